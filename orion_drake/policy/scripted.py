@@ -1,0 +1,87 @@
+"""The scripted pick-and-place policy: the upper-bound baseline.
+
+It reads the simulator's true object poses (never available to ORION), grasps the
+mug top-down across its body with the closing direction perpendicular to the
+handle, carries it over the coaster and sets it down upright.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+from orion_drake.policy.ik import PandaKinematics
+from orion_drake.policy.joint_plan import (
+    CLOSED_WIDTH,
+    OPEN_WIDTH,
+    JointPlan,
+    JointPlanBuilder,
+)
+from orion_drake.tasks.mug_on_coaster import COASTER_THICKNESS, MUG_HEIGHT
+
+GRASP_HEIGHT = MUG_HEIGHT - 0.03
+"""Height of the tool point above the mug's bottom when grasping, m."""
+APPROACH_HEIGHT = 0.12
+"""Height of the pre-grasp / pre-place poses above the grasp / place poses, m."""
+CARRY_HEIGHT = 0.10
+"""Height the mug is lifted before it is carried, m."""
+PLACE_DROP = 0.004
+"""Gap left between the mug and the coaster when the fingers open, m."""
+
+
+def top_down_grasp(X_WM: RigidTransform, height: float, yaw_reference: float) -> RigidTransform:
+    """Tool pose X_WG that grasps an upright mug across its body at ``height``
+    above its bottom: z_G down, fingers closing (y_G) perpendicular to the handle
+    (+x of the mug), of the two such poses the one whose x_G is closest to the
+    direction ``yaw_reference`` (rad, about world z)."""
+    handle = X_WM.rotation().col(0).copy()
+    handle[2] = 0.0
+    handle /= np.linalg.norm(handle)
+    reference = np.array([np.cos(yaw_reference), np.sin(yaw_reference), 0.0])
+    x_G = handle if np.dot(handle, reference) >= 0 else -handle
+    z_G = np.array([0.0, 0.0, -1.0])
+    y_G = np.cross(z_G, x_G)
+    R_WG = RotationMatrix(np.column_stack([x_G, y_G, z_G]))
+    return RigidTransform(R_WG, X_WM.translation() + [0.0, 0.0, height])
+
+
+def plan_pick_and_place(
+    kinematics: PandaKinematics,
+    q_start: np.ndarray,
+    X_WM: RigidTransform,
+    X_WK: RigidTransform,
+) -> JointPlan:
+    """Joint plan that puts the mug at ``X_WM`` upright on the coaster at ``X_WK``."""
+    p_M = X_WM.translation()
+    grasp = top_down_grasp(X_WM, GRASP_HEIGHT, np.arctan2(p_M[1], p_M[0]))
+    up = np.array([0.0, 0.0, 1.0])
+
+    # Place: the same grasp relative to the radial direction of the base, so the
+    # wrist turns with the shoulder and stays well inside its joint range.
+    p_K = X_WK.translation()
+    turn = np.arctan2(p_K[1], p_K[0]) - np.arctan2(p_M[1], p_M[0])
+    R_place = RotationMatrix.MakeZRotation(turn) @ grasp.rotation()
+    place = RigidTransform(
+        R_place,
+        [p_K[0], p_K[1], X_WK.translation()[2] + COASTER_THICKNESS + GRASP_HEIGHT + PLACE_DROP],
+    )
+
+    def above(X: RigidTransform, dz: float) -> RigidTransform:
+        return RigidTransform(X.rotation(), X.translation() + dz * up)
+
+    b = JointPlanBuilder(kinematics, q_start, width=OPEN_WIDTH)
+    b.wait(0.3, "settle")
+    b.move_linear(above(grasp, APPROACH_HEIGHT), speed=0.25, label="approach")
+    b.move_linear(grasp, speed=0.06, label="pre_grasp")
+    b.grip(CLOSED_WIDTH, 0.8, "grasp")
+    b.wait(0.4, "grasp")
+    b.move_linear(above(grasp, CARRY_HEIGHT), speed=0.08, label="lift")
+    b.move_linear(above(place, APPROACH_HEIGHT), speed=0.2, label="carry")
+    b.move_linear(place, speed=0.05, label="carry")
+    b.wait(0.3, "carry")
+    b.grip(OPEN_WIDTH, 0.6, "release")
+    b.wait(0.2, "release")
+    b.move_linear(above(place, APPROACH_HEIGHT), speed=0.1, label="retreat")
+    b.move_joints(q_start, label="retreat")
+    b.wait(0.5, "retreat")
+    return b.build()

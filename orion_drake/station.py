@@ -1,0 +1,260 @@
+"""MakeStation: a simulated Franka Panda station as one Drake ``Diagram``.
+
+The diagram holds a discrete ``MultibodyPlant`` + ``SceneGraph`` (VTK renderer),
+the Panda on a table, the task objects, joint impedance control of the arm,
+position control of the fingers, and RGB-D cameras. Its exported ports:
+
+Inputs
+  ``panda.desired_state``   [q_d (7), v_d (7)] of the arm, rad and rad/s.
+  ``hand.position_command`` [w] commanded finger opening, m (0 = closed, 0.08 open).
+Outputs
+  ``panda.state_estimated`` [q (7), v (7)] of the arm.
+  ``hand.state_measured``   [w, dw/dt] finger opening, m and m/s.
+  ``<camera>.rgb_image``    ImageRgba8U, ``<camera>.depth_image`` ImageDepth32F (m),
+  ``<camera>.label_image``  ImageLabel16I, ``<camera>.X_WC`` RigidTransform of the
+                            colour camera frame C (+z forward, +x right, +y down).
+  ``plant_state``, ``body_poses``, ``contact_results``, ``query_object``:
+                            simulator ground truth, for scoring and for the
+                            ``scripted``/``oracle`` policies only.
+
+Joint impedance control: tau = kp (q_d - q) + kd (v_d - v) + tau_g(q). The
+stiffness and damping terms are the plant's PD-controlled actuators (integrated
+implicitly by the SAP solver, so the authors' gains are stable at any step); the
+gravity term tau_g is computed by ``GravityCompensation`` on a controller plant
+that holds the Panda alone. Actuator efforts are clamped to the Panda's effort limits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.geometry import (
+    MakeRenderEngineVtk,
+    Meshcat,
+    MeshcatParams,
+    RenderEngineVtkParams,
+)
+from pydrake.lcm import DrakeLcm
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import (
+    ModelDirectives,
+    Parser,
+    ProcessModelDirectives,
+)
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    MultibodyPlant,
+)
+from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import ConstantValueSource, MatrixGain, Multiplexer
+from pydrake.common.value import AbstractValue
+from pydrake.systems.sensors import RgbdSensor
+from pydrake.visualization import ApplyVisualizationConfig
+
+from orion_drake.errors import ScenarioError
+from orion_drake.resources import add_models_package
+from orion_drake.scenario import Scenario
+from orion_drake.systems.gravity_compensation import GravityCompensation
+
+ARM_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
+FINGER_JOINTS = ["panda_finger_joint1", "panda_finger_joint2"]
+TOOL_FRAME = "panda_tool"
+HAND_BODY = "panda_hand"
+FINGER_BODIES = ["panda_leftfinger", "panda_rightfinger"]
+MAX_OPENING = 0.08
+
+
+def StartMeshcat() -> Meshcat:
+    """A Meshcat server bound to localhost only."""
+    return Meshcat(MeshcatParams(host="localhost"))
+
+
+def _add_models(scenario: Scenario, plant: MultibodyPlant) -> Parser:
+    parser = Parser(plant)
+    add_models_package(parser.package_map())
+    try:
+        ProcessModelDirectives(
+            ModelDirectives(directives=scenario.directives), plant, parser
+        )
+    except Exception as e:
+        raise ScenarioError("directives: " + " ".join(str(e).split())) from None
+    return parser
+
+
+def _panda_file(scenario: Scenario) -> str:
+    for d in scenario.directives:
+        if d.add_model is not None and d.add_model.name == scenario.panda.model:
+            return d.add_model.file
+    raise ScenarioError(f"panda.model: no add_model named {scenario.panda.model}")
+
+
+def _state_selectors(plant: MultibodyPlant, panda) -> tuple[np.ndarray, np.ndarray]:
+    """Rows that map the Panda instance state [q(9), v(9)] to the arm state
+    [q(7), v(7)] and to the hand state [w, dw/dt]."""
+    starts = sorted(
+        plant.get_joint(j).position_start() for j in plant.GetJointIndices(panda)
+        if plant.get_joint(j).num_positions() > 0
+    )
+    first_q = starts[0]
+    nq = plant.num_positions(panda)
+    nv = plant.num_velocities(panda)
+    vstarts = sorted(
+        plant.get_joint(j).velocity_start() for j in plant.GetJointIndices(panda)
+        if plant.get_joint(j).num_velocities() > 0
+    )
+    first_v = vstarts[0]
+    arm = np.zeros((14, nq + nv))
+    for i, name in enumerate(ARM_JOINTS):
+        joint = plant.GetJointByName(name, panda)
+        arm[i, joint.position_start() - first_q] = 1.0
+        arm[7 + i, nq + joint.velocity_start() - first_v] = 1.0
+    hand = np.zeros((2, nq + nv))
+    for name in FINGER_JOINTS:
+        joint = plant.GetJointByName(name, panda)
+        hand[0, joint.position_start() - first_q] = 1.0
+        hand[1, nq + joint.velocity_start() - first_v] = 1.0
+    return arm, hand
+
+
+def _desired_state_gain(plant: MultibodyPlant, panda) -> np.ndarray:
+    """Maps [q_d arm (7), v_d arm (7), w] to the plant's PD desired state of the
+    Panda instance, [q_d, v_d] over its actuators in actuator order."""
+    actuators = [plant.get_joint_actuator(a) for a in plant.GetJointActuatorIndices(panda)]
+    n = len(actuators)
+    gain = np.zeros((2 * n, 15))
+    for row, actuator in enumerate(actuators):
+        name = actuator.joint().name()
+        if name in ARM_JOINTS:
+            i = ARM_JOINTS.index(name)
+            gain[row, i] = 1.0
+            gain[n + row, 7 + i] = 1.0
+        elif name in FINGER_JOINTS:
+            gain[row, 14] = 0.5  # Each finger opens by half the width.
+        else:
+            raise ScenarioError(f"panda: unexpected actuated joint '{name}'")
+    return gain
+
+
+def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
+    """Builds the station diagram described by ``scenario``.
+
+    ``meshcat``: when given, the plant is drawn there (localhost only; see
+    ``StartMeshcat``) and a rollout can be recorded with ``meshcat.StartRecording``.
+    """
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
+    plant.set_name("plant")
+    _add_models(scenario, plant)
+    panda = plant.GetModelInstanceByName(scenario.panda.model)
+
+    cfg = scenario.panda
+    # (GetJointActuatorIndices is empty before Finalize; walk all actuators.)
+    for i in range(plant.num_actuators()):
+        actuator = plant.get_mutable_joint_actuator(JointActuatorIndex(i))
+        if actuator.model_instance() != panda:
+            continue
+        name = actuator.joint().name()
+        if name in ARM_JOINTS:
+            i = ARM_JOINTS.index(name)
+            actuator.set_controller_gains(PdControllerGains(p=cfg.kp[i], d=cfg.kd[i]))
+        elif name in FINGER_JOINTS:
+            actuator.set_controller_gains(PdControllerGains(p=cfg.hand.kp, d=cfg.hand.kd))
+            actuator.set_effort_limit(cfg.hand.force_limit)
+    plant.Finalize()
+
+    q_home = np.concatenate([cfg.q_home, [MAX_OPENING / 2, MAX_OPENING / 2]])
+    for name, q in zip(ARM_JOINTS + FINGER_JOINTS, q_home):
+        plant.GetJointByName(name, panda).set_default_positions([q])
+
+    # Gravity compensation from a controller plant that holds the Panda alone.
+    controller_plant = MultibodyPlant(time_step=scenario.plant_config.time_step)
+    controller_parser = Parser(controller_plant)
+    add_models_package(controller_parser.package_map())
+    (controller_panda,) = controller_parser.AddModels(url=_panda_file(scenario))
+    default_context = plant.CreateDefaultContext()
+    base = plant.GetBodyByName("panda_link0", panda)
+    controller_plant.WeldFrames(
+        controller_plant.world_frame(),
+        controller_plant.GetBodyByName("panda_link0", controller_panda).body_frame(),
+        plant.EvalBodyPoseInWorld(default_context, base),
+    )
+    controller_plant.Finalize()
+    controller_plant.set_name("controller_plant")
+    gravity = builder.AddNamedSystem("gravity_compensation", GravityCompensation(controller_plant))
+    builder.Connect(plant.get_state_output_port(panda), gravity.get_input_port(0))
+    builder.Connect(gravity.get_output_port(0), plant.get_actuation_input_port(panda))
+
+    # Commands: arm desired state and hand opening -> PD desired state.
+    command_mux = builder.AddNamedSystem("panda_command_mux", Multiplexer([14, 1]))
+    command_gain = builder.AddNamedSystem(
+        "panda_command_gain", MatrixGain(_desired_state_gain(plant, panda))
+    )
+    builder.Connect(command_mux.get_output_port(), command_gain.get_input_port())
+    builder.Connect(command_gain.get_output_port(), plant.get_desired_state_input_port(panda))
+    builder.ExportInput(command_mux.get_input_port(0), "panda.desired_state")
+    builder.ExportInput(command_mux.get_input_port(1), "hand.position_command")
+
+    arm_rows, hand_rows = _state_selectors(plant, panda)
+    arm_state = builder.AddNamedSystem("panda_state_selector", MatrixGain(arm_rows))
+    hand_state = builder.AddNamedSystem("hand_state_selector", MatrixGain(hand_rows))
+    builder.Connect(plant.get_state_output_port(panda), arm_state.get_input_port())
+    builder.Connect(plant.get_state_output_port(panda), hand_state.get_input_port())
+    builder.ExportOutput(arm_state.get_output_port(), "panda.state_estimated")
+    builder.ExportOutput(hand_state.get_output_port(), "hand.state_measured")
+
+    # Cameras.
+    renderers = set()
+    for key, camera in scenario.cameras.items():
+        if camera.renderer_name not in renderers:
+            params = RenderEngineVtkParams()
+            params.default_clear_color = [camera.background.r(), camera.background.g(),
+                                          camera.background.b()]
+            scene_graph.AddRenderer(camera.renderer_name, MakeRenderEngineVtk(params))
+            renderers.add(camera.renderer_name)
+        color, depth = camera.MakeCameras()
+        if camera.X_PB.base_frame not in (None, "", "world"):
+            raise ScenarioError(
+                f"cameras.{key}.X_PB.base_frame: only 'world' is supported, got "
+                f"'{camera.X_PB.base_frame}'"
+            )
+        X_WB = camera.X_PB.GetDeterministicValue()
+        sensor = builder.AddNamedSystem(
+            f"rgbd_sensor_{camera.name}",
+            RgbdSensor(parent_id=scene_graph.world_frame_id(), X_PB=X_WB,
+                       color_camera=color, depth_camera=depth),
+        )
+        builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+        builder.ExportOutput(sensor.color_image_output_port(), f"{camera.name}.rgb_image")
+        builder.ExportOutput(sensor.depth_image_32F_output_port(), f"{camera.name}.depth_image")
+        builder.ExportOutput(sensor.label_image_output_port(), f"{camera.name}.label_image")
+        X_WC = X_WB @ camera.X_BC.GetDeterministicValue()
+        pose = builder.AddNamedSystem(
+            f"{camera.name}_pose", ConstantValueSource(AbstractValue.Make(X_WC))
+        )
+        builder.ExportOutput(pose.get_output_port(), f"{camera.name}.X_WC")
+
+    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+
+    if meshcat is not None:
+        ApplyVisualizationConfig(
+            scenario.visualization, builder, plant=plant, scene_graph=scene_graph,
+            meshcat=meshcat, lcm=DrakeLcm("memq://null"),
+        )
+
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return diagram
+
+
+def station_plant(station: Diagram) -> MultibodyPlant:
+    """The station's MultibodyPlant."""
+    return station.GetSubsystemByName("plant")
+
+
+def camera_X_WC(station: Diagram, camera: str = "camera0") -> RigidTransform:
+    """The fixed pose of ``camera``'s colour frame in the world."""
+    context = station.CreateDefaultContext()
+    return station.GetOutputPort(f"{camera}.X_WC").Eval(context)

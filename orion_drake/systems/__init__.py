@@ -1,0 +1,1 @@
+"""Drake systems of orion_drake, one per module."""

@@ -1,0 +1,97 @@
+"""The interface every task implements."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.geometry import QueryObject
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import Context
+
+#: Failure modes as the ORION paper classifies them.
+MISSED_TRACKING = "missed_tracking"
+MISSED_GRASPING = "missed_grasping"
+UNSATISFIED_CONTACTS = "unsatisfied_contacts"
+
+
+@dc.dataclass
+class TaskOutcome:
+    """Result of a task's success predicate, judged from simulator ground truth."""
+
+    success: bool
+    reason: str
+    """Why the predicate holds or fails, in words."""
+    details: dict = dc.field(default_factory=dict)
+
+
+class Task:
+    """A tabletop task: scenario, free objects, layout sampler, success predicate."""
+
+    name: str = ""
+    scenario: str = ""
+    """Scenario name in ``diagrams/``."""
+    objects: tuple[str, ...] = ()
+    """Model instance (and body) names of the task's free objects."""
+    target: str = ""
+    """The object the hand moves (the first step's target)."""
+
+    def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
+        """Seeded initial poses X_WO of the task objects, resting on the table."""
+        raise NotImplementedError
+
+    def evaluate(
+        self, plant: MultibodyPlant, plant_context: Context,
+        query_object: QueryObject, contact_results,
+    ) -> TaskOutcome:
+        """The ground-truth success predicate at the current state."""
+        raise NotImplementedError
+
+
+def set_layout(plant: MultibodyPlant, plant_context: Context,
+               layout: dict[str, RigidTransform]) -> None:
+    """Puts each object at its pose, at rest."""
+    for name, X_WO in layout.items():
+        body = plant.GetBodyByName(name, plant.GetModelInstanceByName(name))
+        plant.SetFreeBodyPose(plant_context, body, X_WO)
+        plant.SetFreeBodySpatialVelocity(plant_context, body, _zero_spatial_velocity())
+
+
+def _zero_spatial_velocity():
+    from pydrake.multibody.math import SpatialVelocity
+
+    return SpatialVelocity(np.zeros(3), np.zeros(3))
+
+
+def body_pose(plant: MultibodyPlant, plant_context: Context, name: str) -> RigidTransform:
+    """X_WB of the body named like its model instance (task objects)."""
+    body = plant.GetBodyByName(name, plant.GetModelInstanceByName(name))
+    return plant.EvalBodyPoseInWorld(plant_context, body)
+
+
+def bodies_in_contact(
+    plant: MultibodyPlant, query_object: QueryObject, contact_results, bodies_a, bodies_b
+) -> bool:
+    """Whether any body of ``bodies_a`` touches any body of ``bodies_b``, from the
+    plant's contact results (point and hydroelastic contacts)."""
+    ids_a = {b.index() for b in bodies_a}
+    ids_b = {b.index() for b in bodies_b}
+
+    def touching(i, j):
+        return (i in ids_a and j in ids_b) or (i in ids_b and j in ids_a)
+
+    for k in range(contact_results.num_point_pair_contacts()):
+        info = contact_results.point_pair_contact_info(k)
+        if touching(info.bodyA_index(), info.bodyB_index()):
+            return True
+    inspector = query_object.inspector()
+
+    def body_of(geometry_id):
+        return plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id)).index()
+
+    for k in range(contact_results.num_hydroelastic_contacts()):
+        surface = contact_results.hydroelastic_contact_info(k).contact_surface()
+        if touching(body_of(surface.id_M()), body_of(surface.id_N())):
+            return True
+    return False
