@@ -48,8 +48,8 @@ cameras:
     z_far: 3.0
     X_PB:
       base_frame: world
-      translation: [1.2, 0.4, 0.6]
-      rotation: !Rpy {deg: [-124.3, 0.0, 119.74]}
+      translation: [1.2, 0.2, 0.65]
+      rotation: !Rpy {deg: [-125.32, 0.0, 104.93]}  # looks at (0.45, 0, 0.1)
     rgb: true
     depth: true
     label: true
