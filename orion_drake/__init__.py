@@ -6,4 +6,10 @@ Entry points:
   orion_drake.station.MakeStation(scenario)           build the simulated station
 """
 
+import os as _os
+
+# FFmpeg (inside OpenCV) would print its own lines on broken videos; the
+# readers report those as one clear error instead.
+_os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
 __version__ = "0.1.0"

@@ -95,3 +95,25 @@ def bodies_in_contact(
         if touching(body_of(surface.id_M()), body_of(surface.id_N())):
             return True
     return False
+
+
+@dc.dataclass
+class DemoObject:
+    """How a task object looks in a synthetic demonstration (primitives in its
+    frame O, origin at the bottom centre, z up) and how a hand holds it."""
+
+    name: str
+    description: str
+    """Words for meta.json, e.g. "blue mug"."""
+    shapes: list
+    """(drake Shape, X_OG, rgba) triples."""
+    grasp_radius: float
+    """Radius of the cylindrical part the hand wraps, m (0: not graspable)."""
+    height: float
+    """Height of the object, m."""
+    top_height: float
+    """Height of its top surface above its bottom, where objects are set, m."""
+    footprint_radius: float
+    """Radius of a circle around the origin that holds its footprint, m."""
+    handle_yaw: float | None = None
+    """Direction of a handle in O (rad about z), which the hand avoids."""

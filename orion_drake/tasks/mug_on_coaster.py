@@ -10,7 +10,15 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from orion_drake.tasks.base import Task, TaskOutcome, bodies_in_contact, body_pose
+from pydrake.geometry import Box, Cylinder
+
+from orion_drake.tasks.base import (
+    DemoObject,
+    Task,
+    TaskOutcome,
+    bodies_in_contact,
+    body_pose,
+)
 
 MUG_RADIUS = 0.032
 """Outer radius of the mug's body, m."""
@@ -20,6 +28,14 @@ MUG_HANDLE_REACH = 0.058
 """Distance from the mug's axis to the outside of its handle, m."""
 COASTER_RADIUS = 0.055
 COASTER_THICKNESS = 0.008
+
+MUG_COLOUR = (0.15, 0.35, 0.80)
+COASTER_COLOUR = (0.72, 0.52, 0.30)
+
+#: Colours of other mug instances (name, rgb) for the novel-instance axis.
+MUG_VARIANT_COLOURS = (("red", (0.75, 0.12, 0.10)), ("green", (0.15, 0.55, 0.25)),
+                       ("yellow", (0.90, 0.75, 0.15)), ("white", (0.92, 0.92, 0.90)),
+                       ("black", (0.12, 0.12, 0.13)))
 
 MAX_TILT_RAD = np.radians(15.0)
 """Largest angle between the mug's axis and the vertical for "upright"."""
@@ -58,6 +74,26 @@ class MugOnCoaster(Task):
             for name, c, yaw in zip(self.objects, centres, yaws)
         }
 
+    def demo_objects(self, rng: np.random.Generator | None = None) -> dict[str, DemoObject]:
+        """The objects as the synthetic demonstrator draws them: the robot's
+        instances, or with ``rng`` another mug instance (colour and size)."""
+        colour_name, colour, radius, height = "blue", MUG_COLOUR, MUG_RADIUS, MUG_HEIGHT
+        if rng is not None:
+            colour_name, colour = MUG_VARIANT_COLOURS[rng.integers(len(MUG_VARIANT_COLOURS))]
+            radius = float(rng.uniform(0.028, 0.036))
+            height = float(rng.uniform(0.080, 0.100))
+        return {"mug": mug_demo_object(colour_name, colour, radius, height),
+                "coaster": DemoObject(
+                    name="coaster", description="cork coaster",
+                    shapes=[(Cylinder(COASTER_RADIUS, COASTER_THICKNESS),
+                             RigidTransform([0, 0, COASTER_THICKNESS / 2]), (*COASTER_COLOUR, 1.0))],
+                    grasp_radius=0.0, height=COASTER_THICKNESS, top_height=COASTER_THICKNESS,
+                    footprint_radius=COASTER_RADIUS)}
+
+    def demo_steps(self) -> list[tuple[str, str]]:
+        """(target, reference) of each step the person does, in order."""
+        return [("mug", "coaster")]
+
     def evaluate(self, plant, plant_context, query_object, contact_results) -> TaskOutcome:
         X_WM = body_pose(plant, plant_context, "mug")
         X_WK = body_pose(plant, plant_context, "coaster")
@@ -94,3 +130,20 @@ def mug_on_coaster_outcome(X_WM: RigidTransform, X_WK: RigidTransform,
     if held:
         return TaskOutcome(False, "mug still held by the fingers", details)
     return TaskOutcome(True, "mug upright on the coaster", details)
+
+
+def mug_demo_object(colour_name: str, colour, radius: float, height: float) -> DemoObject:
+    """A mug of the given size drawn with primitives (as models/mug/mug.sdf)."""
+    rgba = (*colour, 1.0)
+    inner = tuple(0.35 * c for c in colour) + (1.0,)
+    reach = radius + 0.026
+    shapes = [
+        (Cylinder(radius, height), RigidTransform([0, 0, height / 2]), rgba),
+        (Cylinder(radius - 0.005, 0.002), RigidTransform([0, 0, height + 0.0005]), inner),
+        (Box(reach - radius + 0.004, 0.012, 0.010), RigidTransform([(reach + radius) / 2 - 0.002, 0, 0.78 * height]), rgba),
+        (Box(0.010, 0.012, 0.6 * height), RigidTransform([reach - 0.005, 0, 0.53 * height]), rgba),
+        (Box(reach - radius + 0.004, 0.012, 0.010), RigidTransform([(reach + radius) / 2 - 0.002, 0, 0.28 * height]), rgba),
+    ]
+    return DemoObject(name="mug", description=f"{colour_name} mug", shapes=shapes,
+                      grasp_radius=radius, height=height, top_height=height,
+                      footprint_radius=reach, handle_yaw=0.0)

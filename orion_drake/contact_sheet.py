@@ -1,0 +1,80 @@
+"""A contact sheet of a demonstration: a grid of frames with their numbers and,
+when gt.json exists, the ground-truth events marked."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from orion_drake.video import Demo
+
+
+def _event_frames(demo: Demo) -> dict[int, str]:
+    events = {}
+    if demo.gt:
+        for k, step in enumerate(demo.gt.get("steps", [])):
+            for key, word in (("grasp_frame", "grasp"), ("motion_start_frame", "lift"),
+                              ("motion_end_frame", "placed"), ("release_frame", "release")):
+                if key in step and 0 <= step[key] < demo.num_frames:
+                    events[int(step[key])] = f"{word}" if k == 0 else f"{word} {k}"
+    return events
+
+
+def contact_sheet(demo: Demo, columns: int = 4, rows: int = 4, thumb_width: int = 320,
+                  with_depth: bool = True) -> np.ndarray:
+    """An RGB image (uint8) of ``columns x rows`` frames spread over the video
+    (event frames included); with depth, the last row shows depth maps."""
+    n = columns * rows
+    events = _event_frames(demo)
+    picks = set(np.linspace(0, demo.num_frames - 1, n).round().astype(int).tolist())
+    picks |= set(events)
+    picks = sorted(picks)
+    while len(picks) > n:  # Drop the plain frame closest to another pick.
+        plain = [i for i in picks if i not in events]
+        if not plain:
+            break
+        gaps = [min(abs(i - j) for j in picks if j != i) for i in plain]
+        picks.remove(plain[int(np.argmin(gaps))])
+    scale = thumb_width / demo.camera.width
+    th = int(round(demo.camera.height * scale))
+    depth_row = with_depth and demo.has_depth
+    sheet_rows = rows + (1 if depth_row else 0)
+    sheet = np.full((sheet_rows * (th + 24), columns * thumb_width, 3), 255, np.uint8)
+    for k, i in enumerate(picks[:n]):
+        r, c = divmod(k, columns)
+        thumb = cv2.resize(demo.rgb(i), (thumb_width, th), interpolation=cv2.INTER_AREA)
+        y0 = r * (th + 24)
+        sheet[y0 + 24:y0 + 24 + th, c * thumb_width:(c + 1) * thumb_width] = thumb
+        label = f"frame {i}  t={i / demo.fps:.2f}s" + (f"  [{events[i]}]" if i in events else "")
+        cv2.putText(sheet, label, (c * thumb_width + 4, y0 + 17), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                    (200, 30, 30) if i in events else (20, 20, 20), 1, cv2.LINE_AA)
+    if depth_row:
+        y0 = rows * (th + 24)
+        for c, i in enumerate(np.linspace(0, demo.num_frames - 1, columns).round().astype(int)):
+            d = demo.depth(int(i))
+            valid = d > 0
+            norm = np.zeros(d.shape, np.uint8)
+            if valid.any():
+                lo, hi = np.percentile(d[valid], [1, 99])
+                norm[valid] = np.clip(255 * (1 - (d[valid] - lo) / max(hi - lo, 1e-6)), 1, 255)
+            colour = cv2.applyColorMap(norm, cv2.COLORMAP_TURBO)
+            colour[~valid] = 0
+            colour = cv2.cvtColor(cv2.resize(colour, (thumb_width, th), interpolation=cv2.INTER_NEAREST),
+                                  cv2.COLOR_BGR2RGB)
+            sheet[y0 + 24:y0 + 24 + th, c * thumb_width:(c + 1) * thumb_width] = colour
+            cv2.putText(sheet, f"depth, frame {i}", (c * thumb_width + 4, y0 + 17),
+                        cv2.FONT_HERSHEY_SIMPLEX, 0.45, (20, 20, 20), 1, cv2.LINE_AA)
+    return sheet
+
+
+def write_png(path: Path, rgb: np.ndarray) -> None:
+    """Writes an RGB image as PNG through a temporary file and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    if not cv2.imwrite(str(tmp), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
+        tmp.unlink(missing_ok=True)
+        raise OSError(f"cannot write {path}")
+    tmp.replace(path)

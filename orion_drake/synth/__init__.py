@@ -1,0 +1,1 @@
+"""The synthetic human demonstrator: hand model, settings, textures, rendering."""

@@ -1,0 +1,632 @@
+"""The synthetic human demonstrator: renders with Drake a person's right hand
+doing a task, and writes an orion-demo/1 folder with ground truth.
+
+The hand enters the view, approaches the target, closes its fingers round it,
+carries it along a human path (minimum-jerk segments through an arc, with the
+small speed changes and tremor of a real hand), sets it down on the reference,
+opens and leaves. The scene differs from the robot's: another table and
+background, another light, a tripod camera at another height and angle, another
+layout and, optionally, another object instance.
+
+Demo world D (written as W in gt.json): the table top is z = 0, the person
+stands at -x. Times in seconds, lengths in metres.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import (
+    Box,
+    ClippingRange,
+    ColorRenderCamera,
+    Cylinder,
+    DepthRange,
+    DepthRenderCamera,
+    LightParameter,
+    MakeRenderEngineVtk,
+    RenderCameraCore,
+    RenderEngineVtkParams,
+)
+from pydrake.geometry import Rgba
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.sensors import CameraInfo as DrakeCameraInfo
+from pydrake.geometry import (
+    GeometryInstance,
+    IllustrationProperties,
+    PerceptionProperties,
+    RenderLabel,
+)
+from tqdm import tqdm
+
+from orion_drake.errors import OrionError
+from orion_drake.geometry import look_at
+from orion_drake.synth.hand import HumanHand
+from orion_drake.synth.settings import SETTINGS, Setting, get_setting
+from orion_drake.synth.textures import write_texture
+from orion_drake.tasks import get_task
+from orion_drake.tasks.base import DemoObject
+from orion_drake.video import CameraInfo, DemoWriter
+
+WIDTH, HEIGHT, FPS = 640, 480, 30
+FX = FY = 615.0
+DEPTH_SCALE = 0.001
+RENDERER = "synth_vtk"
+TABLE_SIZE = (1.2, 0.9)
+WORKSPACE = ((-0.12, 0.12), (-0.20, 0.20))
+"""x and y ranges of object centres on the demo table, m."""
+PERSON_DIRECTION = np.array([-1.0, 0.0, 0.0])
+"""Where the person stands, seen from the workspace."""
+
+
+@dc.dataclass
+class DemoSpec:
+    """What to synthesize."""
+
+    task: str = "mug_on_coaster"
+    seed: int = 0
+    setting: str = "kitchen"
+    depth: bool = True
+    depth_noise: bool = False
+    """Add D435-like noise (grows with depth squared) and holes at edges."""
+    novel_instance: bool = False
+    """Draw another instance of the target (colour, size)."""
+
+
+# ----------------------------------------------------------------------------
+# Motion
+# ----------------------------------------------------------------------------
+
+def min_jerk(s: np.ndarray | float) -> np.ndarray | float:
+    """Minimum-jerk progress 10 s^3 - 15 s^4 + 6 s^5 on [0, 1]."""
+    s = np.clip(s, 0.0, 1.0)
+    return s ** 3 * (10 - 15 * s + 6 * s ** 2)
+
+
+def _slerp_R(R0: RotationMatrix, R1: RotationMatrix, s: float) -> RotationMatrix:
+    aa = R0.InvertAndCompose(R1).ToAngleAxis()
+    from pydrake.common.eigen_geometry import AngleAxis
+
+    return R0 @ RotationMatrix(AngleAxis(s * aa.angle(), aa.axis()))
+
+
+@dc.dataclass
+class Segment:
+    """One phase of the hand's motion from ``t0`` for ``duration`` s: the palm
+    frame follows a quadratic Bezier curve (p0, via, p1) with minimum-jerk
+    progress, orientation by SLERP, closure from c0 to c1."""
+
+    name: str
+    t0: float
+    duration: float
+    X0: RigidTransform
+    X1: RigidTransform
+    via: np.ndarray | None = None
+    c0: float = 0.0
+    c1: float = 0.0
+    tremor: bool = True
+    warp: float = 0.0
+    """Amplitude of the speed change (< 1 keeps the motion monotonic)."""
+
+    def at(self, t: float) -> tuple[RigidTransform, float]:
+        tau = np.clip((t - self.t0) / self.duration, 0.0, 1.0)
+        tau = tau + self.warp * np.sin(2 * np.pi * tau) / (2 * np.pi)  # speed change
+        s = float(min_jerk(tau))
+        p0, p1 = self.X0.translation(), self.X1.translation()
+        if self.via is None:
+            p = (1 - s) * p0 + s * p1
+        else:
+            p = (1 - s) ** 2 * p0 + 2 * (1 - s) * s * self.via + s ** 2 * p1
+        R = _slerp_R(self.X0.rotation(), self.X1.rotation(), s)
+        closure = self.c0 + (self.c1 - self.c0) * s
+        return RigidTransform(R, p), closure
+
+
+@dc.dataclass
+class HandTimeline:
+    segments: list[Segment]
+    grasp_time: float
+    release_time: float
+    X_HO: RigidTransform
+    """Pose of the target in the palm frame while held."""
+
+    @property
+    def duration(self) -> float:
+        last = self.segments[-1]
+        return last.t0 + last.duration
+
+    def at(self, t: float) -> tuple[RigidTransform, float, bool]:
+        for seg in self.segments:
+            if t < seg.t0 + seg.duration:
+                X, c = seg.at(t)
+                return X, c, seg.tremor
+        X, c = self.segments[-1].at(t)
+        return X, c, self.segments[-1].tremor
+
+
+def grasp_pose(X_WO: RigidTransform, obj: DemoObject, approach: np.ndarray,
+               palm_thickness: float) -> RigidTransform:
+    """Palm pose wrapping the object's body from the side ``approach`` (unit,
+    horizontal, from the object's axis to the palm), thumb up."""
+    u = approach / np.linalg.norm(approach)
+    z_H = -u
+    x_H = np.array([0.0, 0.0, 1.0])
+    y_H = np.cross(z_H, x_H)
+    height = min(0.53 * obj.height, obj.height - 0.035)
+    p = X_WO.translation() + (obj.grasp_radius + palm_thickness / 2) * u + [0, 0, height]
+    return RigidTransform(RotationMatrix(np.column_stack([x_H, y_H, z_H])), p)
+
+
+def plan_hand_motion(rng: np.random.Generator, X_WT: RigidTransform, target: DemoObject,
+                     X_WT_goal: RigidTransform, approach: np.ndarray, palm_thickness: float,
+                     X_start: RigidTransform, X_exit: RigidTransform) -> HandTimeline:
+    """Timeline of a pick-and-place by hand: target from X_WT to X_WT_goal."""
+    up = np.array([0.0, 0.0, 1.0])
+    X_grasp = grasp_pose(X_WT, target, approach, palm_thickness)
+    X_HO = X_grasp.InvertAndCompose(X_WT)
+    X_place = X_WT_goal @ X_HO.inverse()
+    u0 = approach / np.linalg.norm(approach)
+    u1 = X_place.rotation() @ (X_grasp.rotation().inverse() @ u0)
+
+    def shifted(X, d):
+        return RigidTransform(X.rotation(), X.translation() + d)
+
+    X_pre = shifted(X_grasp, 0.07 * u0 + 0.035 * up)
+    lift = float(rng.uniform(0.10, 0.14))
+    X_lift = shifted(X_grasp, lift * up)
+    X_above = shifted(X_place, 0.06 * up)
+    X_back = shifted(X_place, 0.08 * u1 + 0.05 * up)
+
+    def d(nominal):  # A person's timing varies from phase to phase.
+        return float(nominal * rng.uniform(0.88, 1.12))
+
+    def warp():
+        return float(rng.uniform(-0.25, 0.25))
+
+    segments = []
+    t = 0.0
+
+    def add(name, duration, X0, X1, via=None, c0=0.0, c1=0.0, tremor=True, speed_change=True):
+        nonlocal t
+        segments.append(Segment(name, t, duration, X0, X1, via, c0, c1, tremor,
+                                warp() if speed_change else 0.0))
+        t += duration
+
+    enter_via = 0.5 * (X_start.translation() + X_pre.translation()) + [0, 0, 0.10]
+    add("enter", d(1.0), X_start, X_pre, enter_via)
+    add("approach", d(0.45), X_pre, X_grasp, tremor=False)
+    add("close", d(0.30), X_grasp, X_grasp, c0=0.0, c1=1.0, tremor=False, speed_change=False)
+    grasp_time = t
+    add("hold", d(0.15), X_grasp, X_grasp, c0=1.0, c1=1.0, tremor=False, speed_change=False)
+    add("lift", d(0.45), X_grasp, X_lift, c0=1.0, c1=1.0, tremor=False)
+    carry_via = 0.5 * (X_lift.translation() + X_above.translation()) + [0, 0, float(rng.uniform(0.03, 0.07))]
+    add("carry", d(1.0), X_lift, X_above, carry_via, c0=1.0, c1=1.0)
+    add("lower", d(0.45), X_above, X_place, c0=1.0, c1=1.0, tremor=False)
+    add("settle", d(0.15), X_place, X_place, c0=1.0, c1=1.0, tremor=False, speed_change=False)
+    release_time = t
+    add("open", d(0.30), X_place, X_place, c0=1.0, c1=0.0, tremor=False, speed_change=False)
+    add("back", d(0.35), X_place, X_back, tremor=False)
+    exit_via = 0.5 * (X_back.translation() + X_exit.translation()) + [0, 0, 0.08]
+    add("leave", d(0.8), X_back, X_exit, exit_via)
+    return HandTimeline(segments, grasp_time, release_time, X_HO)
+
+
+def _tremor(t: float, phases: np.ndarray, amplitude: float = 0.0015) -> np.ndarray:
+    """A hand's small unsteadiness: a few incommensurate sines, m."""
+    freqs = np.array([1.3, 2.9, 4.7])
+    return amplitude * np.array([np.sum(np.sin(2 * np.pi * freqs * t + phases[k])) / 3
+                                 for k in range(3)])
+
+
+# ----------------------------------------------------------------------------
+# Scene
+# ----------------------------------------------------------------------------
+
+def _visual(name: str, shape, X_PG: RigidTransform, rgb, texture: Path | None,
+            label: RenderLabel) -> GeometryInstance:
+    """A geometry drawn in Meshcat and by the renderer, optionally textured."""
+    instance = GeometryInstance(X_PG, shape, name)
+    for props in (IllustrationProperties(), PerceptionProperties()):
+        props.AddProperty("phong", "diffuse", Rgba(*rgb, 1.0))
+        if texture is not None and isinstance(props, PerceptionProperties):
+            props.AddProperty("phong", "diffuse_map", str(texture))
+        if isinstance(props, PerceptionProperties):
+            props.AddProperty("label", "id", label)
+            instance.set_perception_properties(props)
+        else:
+            instance.set_illustration_properties(props)
+    return instance
+
+
+class DemoScene:
+    """The rendering scene: static setting, task objects and the hand as free
+    bodies whose poses are set frame by frame (no physics)."""
+
+    def __init__(self, setting: Setting, objects: dict[str, DemoObject], hand: HumanHand,
+                 rng: np.random.Generator, texture_dir: Path, layout: dict[str, RigidTransform],
+                 X_WC: RigidTransform):
+        builder = DiagramBuilder()
+        self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+        plant, sg = self.plant, self.scene_graph
+        self.labels = {}
+        source = plant.get_source_id()
+        world = plant.world_body()
+
+        def add_static(name, shape, X_WG, rgb, texture=None):
+            return plant.RegisterVisualGeometry(
+                world, _visual(name, shape, X_WG, rgb, texture, RenderLabel.kDontCare))
+
+        t_lo, t_hi = setting.table_tint
+        table_tex = write_texture(texture_dir, "table", setting.table_texture, rng, **(
+            {"dark": t_lo, "light": t_hi} if setting.table_texture not in ("tiles",) else {}))
+        add_static("table", Box(TABLE_SIZE[0], TABLE_SIZE[1], 0.04),
+                   RigidTransform([0, 0, -0.02]), (1, 1, 1), table_tex)
+        ground_kind, ground_tint = setting.ground
+        kwargs = {}
+        if ground_kind == "tiles":
+            kwargs = {"base": ground_tint[1], "grout": tuple(0.6 * c for c in ground_tint[1])}
+        elif ground_tint:
+            kwargs = {"dark": ground_tint[0], "light": ground_tint[1]}
+        ground_tex = write_texture(texture_dir, "ground", ground_kind, rng, **kwargs)
+        add_static("ground", Box(6.0, 6.0, 0.02), RigidTransform([0, 0, -0.76]), (1, 1, 1), ground_tex)
+        for k, (kind, tint) in enumerate(setting.walls):
+            kwargs = {"base": tint[1], "grout": tuple(0.7 * c for c in tint[1])} if kind == "tiles" \
+                else {"dark": tint[0], "light": tint[1]}
+            tex = write_texture(texture_dir, f"wall{k}", kind, rng, **kwargs)
+            if k == 0:  # behind the person
+                add_static(f"wall{k}", Box(0.02, 4.0, 3.0), RigidTransform([-1.1, 0, 0.7]), (1, 1, 1), tex)
+            else:  # to the side
+                add_static(f"wall{k}", Box(4.0, 0.02, 3.0), RigidTransform([0, 1.3, 0.7]), (1, 1, 1), tex)
+        if not setting.walls:  # outdoors: a hedge and a far fence for depth cues
+            add_static("hedge", Box(0.4, 5.0, 0.9), RigidTransform([-2.2, 0, -0.3]), (0.18, 0.36, 0.12))
+            add_static("fence", Box(5.0, 0.05, 0.5), RigidTransform([0, 2.4, -0.4]), (0.60, 0.50, 0.38))
+
+        # Props (distractors) on the table, away from the task objects and out
+        # of the line of sight from the camera to the workspace.
+        self.prop_poses = {}
+        taken = [(X.translation()[:2], objects[n].footprint_radius) for n, X in layout.items()]
+        eye = X_WC.translation()[:2]
+        centre = np.mean([c for c, _ in taken], axis=0)
+        for prop in setting.props:
+            r_prop = 0.5 * np.hypot(*prop.size[:2]) if prop.shape == "box" else prop.size[0]
+            for _ in range(500):
+                xy = np.array([rng.uniform(-0.45, 0.45), rng.uniform(-0.35, 0.35)])
+                if all(np.linalg.norm(xy - c) > r + r_prop + 0.05 for c, r in taken) \
+                        and _distance_to_segment(xy, eye, centre) > r_prop + 0.15 \
+                        and np.linalg.norm(xy - eye) > np.linalg.norm(centre - eye) - 0.05 \
+                        and abs(xy[0]) + r_prop < TABLE_SIZE[0] / 2 and abs(xy[1]) + r_prop < TABLE_SIZE[1] / 2:
+                    break
+            else:
+                continue  # No room: leave the prop out (it is decoration only).
+            taken.append((xy, r_prop))
+            height = prop.size[2] if prop.shape == "box" else prop.size[1]
+            shape = Box(*prop.size) if prop.shape == "box" else Cylinder(*prop.size)
+            X = RigidTransform(RotationMatrix.MakeZRotation(rng.uniform(-np.pi, np.pi)),
+                               [xy[0], xy[1], height / 2])
+            add_static(f"prop_{prop.name}", shape, X, prop.colour)
+            self.prop_poses[prop.name] = X
+
+        self.object_bodies = {}
+        for name, obj in objects.items():
+            body = plant.AddRigidBody(name, plant.AddModelInstance(name), _unit_inertia())
+            for k, (shape, X_OG, rgba) in enumerate(obj.shapes):
+                plant.RegisterVisualGeometry(body, X_OG, shape, f"{name}_{k}", np.array(rgba))
+            self.object_bodies[name] = body
+        self.hand = hand
+        self.hand_bodies = hand.add_to_plant(plant, setting.skin_tone, setting.sleeve)
+        plant.Finalize()
+
+        params = RenderEngineVtkParams()
+        params.default_clear_color = list(setting.background)
+        params.lights = [
+            LightParameter(type=l.kind, color=Rgba(*l.colour, 1.0), intensity=l.intensity,
+                           direction=np.asarray(l.direction, float),
+                           position=np.asarray(l.position, float), frame="world",
+                           attenuation_values=[1.0, 0.0, 0.0])
+            for l in setting.lights]
+        params.cast_shadows = setting.shadows
+        params.shadow_map_size = 1024
+        sg.AddRenderer(RENDERER, MakeRenderEngineVtk(params))
+        self.diagram = builder.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
+        self.sg_context = sg.GetMyContextFromRoot(self.context)
+        core = RenderCameraCore(RENDERER, DrakeCameraInfo(WIDTH, HEIGHT, FX, FY, (WIDTH - 1) / 2,
+                                                          (HEIGHT - 1) / 2),
+                                ClippingRange(0.02, 8.0), RigidTransform())
+        self.color_camera = ColorRenderCamera(core, False)
+        self.depth_camera = DepthRenderCamera(core, DepthRange(0.05, 5.0))
+
+    def set_poses(self, object_poses: dict[str, RigidTransform],
+                  hand_poses: dict[str, RigidTransform]) -> None:
+        for name, X in object_poses.items():
+            self.plant.SetFreeBodyPose(self.plant_context, self.object_bodies[name], X)
+        for name, X in hand_poses.items():
+            self.plant.SetFreeBodyPose(self.plant_context, self.hand_bodies[name], X)
+
+    def render(self, X_WC: RigidTransform, depth: bool):
+        query = self.scene_graph.get_query_output_port().Eval(self.sg_context)
+        world = self.scene_graph.world_frame_id()
+        rgb = query.RenderColorImage(self.color_camera, world, X_WC).data[:, :, :3].copy()
+        d = query.RenderDepthImage(self.depth_camera, world, X_WC).data[:, :, 0].copy() if depth else None
+        return rgb, d
+
+    def render_labels(self, X_WC: RigidTransform) -> np.ndarray:
+        query = self.scene_graph.get_query_output_port().Eval(self.sg_context)
+        return query.RenderLabelImage(self.color_camera, self.scene_graph.world_frame_id(),
+                                      X_WC).data[:, :, 0].copy()
+
+    def label_of(self, name: str) -> int:
+        """The label-image value of a task object (its body index)."""
+        return int(self.object_bodies[name].index())
+
+
+def _distance_to_segment(p, a, b) -> float:
+    ab = b - a
+    s = np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-12), 0.0, 1.0)
+    return float(np.linalg.norm(p - (a + s * ab)))
+
+
+def _unit_inertia():
+    from pydrake.multibody.tree import SpatialInertia, UnitInertia
+
+    return SpatialInertia(0.1, np.zeros(3), UnitInertia.SolidSphere(0.02))
+
+
+# ----------------------------------------------------------------------------
+# Depth noise
+# ----------------------------------------------------------------------------
+
+def add_depth_noise(depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """RealSense-like depth: noise with sigma = 0.0015 z^2 (m), readings lost
+    at depth edges and in a few small blobs, quantised later to 1 mm."""
+    out = depth.astype(np.float32).copy()
+    valid = np.isfinite(out) & (out > 0)
+    out[valid] += rng.normal(0.0, 1.0, size=int(valid.sum())).astype(np.float32) * 0.0015 * out[valid] ** 2
+    z = np.where(valid, depth, 0.0)
+    gy, gx = np.gradient(z)
+    edges = (np.hypot(gx, gy) > 0.02) & (rng.random(z.shape) < 0.6)
+    out[edges] = 0.0
+    for _ in range(int(rng.integers(0, 4))):
+        cy, cx = rng.integers(0, depth.shape[0]), rng.integers(0, depth.shape[1])
+        ry, rx = rng.integers(3, 12, size=2)
+        yy, xx = np.ogrid[:depth.shape[0], :depth.shape[1]]
+        out[((yy - cy) / ry) ** 2 + ((xx - cx) / rx) ** 2 <= 1.0] = 0.0
+    out[~valid] = 0.0
+    return out
+
+
+# ----------------------------------------------------------------------------
+# Synthesis
+# ----------------------------------------------------------------------------
+
+def _project(X_WC: RigidTransform, p_W: np.ndarray) -> np.ndarray:
+    p_C = X_WC.inverse() @ np.asarray(p_W, float)
+    return np.array([FX * p_C[0] / p_C[2] + (WIDTH - 1) / 2, FY * p_C[1] / p_C[2] + (HEIGHT - 1) / 2,
+                     p_C[2]])
+
+
+def _in_view(X_WC, p_W, margin=0.0) -> bool:
+    u, v, z = _project(X_WC, p_W)
+    return z > 0.05 and -margin <= u <= WIDTH - 1 + margin and -margin <= v <= HEIGHT - 1 + margin
+
+
+def _sample_layout(rng, task, objects, steps) -> tuple[dict[str, RigidTransform], np.ndarray]:
+    """Object poses on the demo table and the approach direction of the hand."""
+    names = list(objects)
+    for _ in range(2000):
+        centres = {n: np.array([rng.uniform(*WORKSPACE[0]), rng.uniform(*WORKSPACE[1])]) for n in names}
+        ok = all(np.linalg.norm(centres[a] - centres[b]) >= objects[a].footprint_radius
+                 + objects[b].footprint_radius + 0.06
+                 for i, a in enumerate(names) for b in names[i + 1:])
+        if ok:
+            break
+    else:  # pragma: no cover
+        raise OrionError("could not sample a demonstration layout")
+    # The right hand comes from the person's right (palm on that side of the
+    # object, fingers pointing away from the person); a handle points away from it.
+    psi = rng.uniform(np.radians(-25), np.radians(25))
+    approach = RotationMatrix.MakeZRotation(psi) @ np.cross(np.array([0.0, 0.0, 1.0]), PERSON_DIRECTION)
+    layout = {}
+    for n in names:
+        yaw = rng.uniform(-np.pi, np.pi)
+        if objects[n].handle_yaw is not None:
+            away = np.arctan2(-approach[1], -approach[0])
+            yaw = away - objects[n].handle_yaw + rng.uniform(np.radians(-30), np.radians(30))
+        layout[n] = RigidTransform(RotationMatrix.MakeZRotation(yaw), [*centres[n], 0.0])
+    return layout, approach
+
+
+def _sample_camera(rng, setting: Setting, points_W: list[np.ndarray]) -> RigidTransform:
+    centre = np.mean(points_W, axis=0)
+    for _ in range(200):
+        a = rng.uniform(*setting.camera_azimuth)
+        dist = rng.uniform(*setting.camera_distance)
+        h = rng.uniform(*setting.camera_height)
+        eye = centre + [dist * np.cos(a), dist * np.sin(a), h]
+        X_WC = look_at(eye, centre + [0, 0, 0.05])
+        if all(_in_view(X_WC, p, margin=-40) for p in points_W):
+            return X_WC
+    raise OrionError(f"setting {setting.name}: no camera pose sees the whole workspace")
+
+
+def _off_view_point(X_WC, start: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """The first point from ``start`` along ``direction`` outside the image,
+    with some margin (where the hand enters or leaves)."""
+    for k in range(1, 200):
+        p = start + 0.02 * k * direction
+        if not _in_view(X_WC, p, margin=200):
+            return p + 0.10 * direction
+    return start + 4.0 * direction
+
+
+@dc.dataclass
+class DemoPlan:
+    """Everything about a demonstration but its pixels: the scene, the camera,
+    the per-frame poses and the ground truth, all from the spec's seed."""
+
+    spec: DemoSpec
+    setting: Setting
+    objects: dict[str, DemoObject]
+    hand: HumanHand
+    layout: dict[str, RigidTransform]
+    X_WC: RigidTransform
+    target: str
+    reference: str
+    object_poses: dict[str, list[RigidTransform]]
+    hand_poses: list[RigidTransform]
+    closures: list[float]
+    grip_closed: list[bool]
+    fingertips_W: np.ndarray
+    steps: list[dict]
+    scene_rng: np.random.Generator
+    """Seeded generator for the scene's textures and props."""
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.hand_poses)
+
+    def camera_info(self) -> CameraInfo:
+        return CameraInfo(width=WIDTH, height=HEIGHT, fx=FX, fy=FY, cx=(WIDTH - 1) / 2,
+                          cy=(HEIGHT - 1) / 2, fps=FPS,
+                          depth_scale=DEPTH_SCALE if self.spec.depth else None,
+                          X_WC=self.X_WC.GetAsMatrix4())
+
+    def meta_json(self) -> dict:
+        t, r = self.objects[self.target], self.objects[self.reference]
+        return {"objects": [o.description for o in self.objects.values()],
+                "description": f"A person puts the {t.description} on the {r.description}."}
+
+    def gt_json(self, prop_poses: dict[str, RigidTransform]) -> dict:
+        def rows(poses):
+            return [X.GetAsMatrix4().ravel().round(6).tolist() for X in poses]
+
+        return {
+            "frames": self.num_frames,
+            "objects": {n: {"X_WO": rows(self.object_poses[n]),
+                            "description": self.objects[n].description} for n in self.objects},
+            "steps": self.steps,
+            "hand": {"grip_closed": self.grip_closed, "X_WH": rows(self.hand_poses),
+                     "closure": np.round(self.closures, 4).tolist(),
+                     "fingertips_W": np.round(self.fingertips_W, 5).tolist()},
+            "setting": self.setting.name, "seed": self.spec.seed,
+            "novel_instance": self.spec.novel_instance,
+            "distractors": {k: v.GetAsMatrix4().ravel().round(6).tolist()
+                            for k, v in prop_poses.items()},
+        }
+
+
+def plan_demo(spec: DemoSpec) -> DemoPlan:
+    """Samples the scene and the person's motion of ``spec`` (deterministic)."""
+    task = get_task(spec.task)
+    setting = get_setting(spec.setting)
+    setting_index = list(SETTINGS).index(setting.name)
+    rng = np.random.default_rng([spec.seed, setting_index, 7919])
+    objects = task.demo_objects(rng if spec.novel_instance else None)
+    steps = task.demo_steps()
+    if len(steps) != 1:
+        raise OrionError(f"task {spec.task}: the demonstrator does one pick-and-place step")
+    target_name, reference_name = steps[0]
+    target, reference = objects[target_name], objects[reference_name]
+    hand = HumanHand(scale=float(rng.uniform(0.95, 1.05)))
+
+    layout, approach = _sample_layout(rng, task, objects, steps)
+    X_WR = layout[reference_name]
+    offset = rng.uniform(-0.008, 0.008, size=2)
+    turn = rng.uniform(np.radians(-20), np.radians(20))
+    X_WT_goal = RigidTransform(
+        RotationMatrix.MakeZRotation(turn) @ layout[target_name].rotation(),
+        X_WR.translation() + [offset[0], offset[1], reference.top_height])
+
+    points = []
+    for name, X in list(layout.items()) + [(target_name, X_WT_goal)]:
+        for ang in np.linspace(0, 2 * np.pi, 8, endpoint=False):
+            r = objects[name].footprint_radius
+            points.append(X.translation() + [r * np.cos(ang), r * np.sin(ang), 0.0])
+            points.append(X.translation() + [r * np.cos(ang), r * np.sin(ang), objects[name].height])
+    X_WC = _sample_camera(rng, setting, points)
+
+    X_grasp = grasp_pose(layout[target_name], target, approach, hand.palm_size[2])
+    away = PERSON_DIRECTION + 0.8 * approach + np.array([0, 0, 0.5])
+    away /= np.linalg.norm(away)
+    p_start = _off_view_point(X_WC, X_grasp.translation(), away)
+    p_exit = _off_view_point(X_WC, X_WT_goal.translation() + [0, 0, 0.1], away)
+    timeline = plan_hand_motion(rng, layout[target_name], target, X_WT_goal, approach,
+                                hand.palm_size[2], RigidTransform(X_grasp.rotation(), p_start),
+                                RigidTransform(X_grasp.rotation(), p_exit))
+
+    num_frames = int(np.ceil(timeline.duration * FPS))
+    tremor_phases = rng.uniform(0, 2 * np.pi, size=(3, 3))
+    hand_poses, closures, grip, fingertips = [], [], [], []
+    object_poses = {n: [] for n in objects}
+    for i in range(num_frames):
+        t = i / FPS
+        X_WH, closure, tremor = timeline.at(t)
+        if tremor:
+            X_WH = RigidTransform(X_WH.rotation(), X_WH.translation() + _tremor(t, tremor_phases))
+        held = timeline.grasp_time <= t < timeline.release_time
+        for name in objects:
+            X = layout[name]
+            if name == target_name:
+                if held:
+                    X = X_WH @ timeline.X_HO
+                elif t >= timeline.release_time:
+                    X = X_WT_goal
+            object_poses[name].append(X)
+        hand_poses.append(X_WH)
+        closures.append(float(closure))
+        grip.append(bool(held))
+        fingertips.append(hand.fingertips_W(X_WH, closure, target.grasp_radius))
+
+    # Ground-truth events, read off the per-frame poses.
+    z_rest = layout[target_name].translation()[2]
+    heights = np.array([X.translation()[2] for X in object_poses[target_name]])
+    motion_start = int(np.nonzero(heights > z_rest + 0.002)[0][0])
+    final = X_WT_goal.translation()
+    motion_end = next(i for i, X in enumerate(object_poses[target_name])
+                      if i > motion_start and np.linalg.norm(X.translation() - final) < 1e-3)
+    grasp_frame = int(np.argmax(grip))
+    release_frame = int(len(grip) - np.argmax(grip[::-1]))
+    steps_gt = [{"target": target_name, "reference": reference_name,
+                 "motion_start_frame": motion_start, "motion_end_frame": int(motion_end),
+                 "grasp_frame": grasp_frame, "release_frame": release_frame}]
+    return DemoPlan(spec, setting, objects, hand, layout, X_WC, target_name, reference_name,
+                    object_poses, hand_poses, closures, grip, np.array(fingertips), steps_gt, rng)
+
+
+def synthesize(spec: DemoSpec, out: str | Path, *, overwrite: bool = False,
+               progress: bool = True) -> dict:
+    """Renders the demonstration ``spec`` to the folder ``out`` (written to a
+    temporary folder, renamed when complete). Returns a summary: frames,
+    seconds of video, wall and render times."""
+    t_start = time.perf_counter()
+    plan = plan_demo(spec)
+    setting_index = list(SETTINGS).index(plan.setting.name)
+    t_render = 0.0
+    with tempfile.TemporaryDirectory(prefix="orion_textures_") as texture_dir:
+        scene = DemoScene(plan.setting, plan.objects, plan.hand, plan.scene_rng,
+                          Path(texture_dir), plan.layout, plan.X_WC)
+        noise_rng = np.random.default_rng([spec.seed, setting_index, 104729])
+        radius = plan.objects[plan.target].grasp_radius
+        with DemoWriter(out, plan.camera_info(), with_depth=spec.depth, overwrite=overwrite) as writer:
+            for i in tqdm(range(plan.num_frames), desc=f"synth {spec.task} ({spec.setting})",
+                          unit="frame", disable=not progress, leave=False):
+                t0 = time.perf_counter()
+                scene.set_poses({n: plan.object_poses[n][i] for n in plan.objects},
+                                plan.hand.segment_poses(plan.hand_poses[i], plan.closures[i], radius))
+                rgb, depth = scene.render(plan.X_WC, spec.depth)
+                t_render += time.perf_counter() - t0
+                if depth is not None and spec.depth_noise:
+                    depth = add_depth_noise(depth, noise_rng)
+                writer.add_frame(rgb, depth)
+            writer.write_json("meta.json", plan.meta_json())
+            writer.write_json("gt.json", plan.gt_json(scene.prop_poses))
+    return {"frames": plan.num_frames, "seconds": plan.num_frames / FPS,
+            "wall_time_s": time.perf_counter() - t_start, "render_time_s": t_render,
+            "path": str(out)}
