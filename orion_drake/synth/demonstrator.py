@@ -324,12 +324,17 @@ class DemoScene:
 
         params = RenderEngineVtkParams()
         params.default_clear_color = list(setting.background)
-        params.lights = [
+        lights = [
             LightParameter(type=l.kind, color=Rgba(*l.colour, 1.0), intensity=l.intensity,
                            direction=np.asarray(l.direction, float),
                            position=np.asarray(l.position, float), frame="world",
                            attenuation_values=[1.0, 0.0, 0.0])
             for l in setting.lights]
+        # A soft light from the camera, as the room's walls would scatter.
+        lights.append(LightParameter(type="directional", color=Rgba(1, 1, 1, 1),
+                                     intensity=0.45, frame="world",
+                                     direction=X_WC.rotation().col(2)))
+        params.lights = lights  # (A copy: appending to params.lights would be lost.)
         params.cast_shadows = setting.shadows
         params.shadow_map_size = 1024
         sg.AddRenderer(RENDERER, MakeRenderEngineVtk(params))
