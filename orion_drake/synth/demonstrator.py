@@ -336,7 +336,7 @@ class DemoScene:
                                      direction=X_WC.rotation().col(2)))
         params.lights = lights  # (A copy: appending to params.lights would be lost.)
         params.cast_shadows = setting.shadows
-        params.shadow_map_size = 1024
+        params.shadow_map_size = 512
         sg.AddRenderer(RENDERER, MakeRenderEngineVtk(params))
         self.diagram = builder.Build()
         self.context = self.diagram.CreateDefaultContext()
