@@ -23,3 +23,63 @@ def look_at(p_WC: np.ndarray, p_WT: np.ndarray, up_W=(0.0, 0.0, 1.0)) -> RigidTr
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), p_WC)
+
+
+def backproject(u: np.ndarray, v: np.ndarray, z: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Points p_CQ (N, 3) in the camera frame from pixels (u, v) and z-depth (m)."""
+    u = np.asarray(u, float)
+    v = np.asarray(v, float)
+    z = np.asarray(z, float)
+    return np.stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z], axis=-1)
+
+
+def project(p_C: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Pixels (N, 2) of points p_CQ (N, 3) in the camera frame."""
+    p_C = np.asarray(p_C, float)
+    z = np.where(np.abs(p_C[..., 2]) < 1e-9, 1e-9, p_C[..., 2])
+    return np.stack([K[0, 0] * p_C[..., 0] / z + K[0, 2], K[1, 1] * p_C[..., 1] / z + K[1, 2]],
+                    axis=-1)
+
+
+def depth_to_points(depth: np.ndarray, K: np.ndarray, mask: np.ndarray | None = None,
+                    stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Points p_C (N, 3) of the valid depth pixels (optionally within ``mask``,
+    every ``stride`` pixels) and their pixel indices (N, 2) as (v, u)."""
+    valid = depth > 0
+    if mask is not None:
+        valid &= mask
+    if stride > 1:
+        sub = np.zeros_like(valid)
+        sub[::stride, ::stride] = True
+        valid &= sub
+    v, u = np.nonzero(valid)
+    return backproject(u, v, depth[v, u], K), np.stack([v, u], axis=1)
+
+
+def table_frame(normal_C: np.ndarray, point_C: np.ndarray) -> RigidTransform:
+    """X_CW of a table frame W: z along the plane normal (towards the camera),
+    origin ``point_C`` on the plane, x along the camera's x projected on the plane."""
+    n = np.asarray(normal_C, float)
+    n /= np.linalg.norm(n)
+    if np.dot(n, -np.asarray(point_C, float)) < 0:  # Make z point to the camera side.
+        n = -n
+    x = np.array([1.0, 0.0, 0.0]) - n[0] * n
+    if np.linalg.norm(x) < 1e-6:
+        x = np.array([0.0, 1.0, 0.0]) - n[1] * n
+    x /= np.linalg.norm(x)
+    y = np.cross(n, x)
+    return RigidTransform(RotationMatrix(np.column_stack([x, y, n])), np.asarray(point_C, float))
+
+
+def kabsch(P: np.ndarray, Q: np.ndarray, weights: np.ndarray | None = None) -> RigidTransform:
+    """The rigid transform X minimising sum w |X P_i - Q_i|^2 (P, Q: (N, 3))."""
+    P = np.asarray(P, float)
+    Q = np.asarray(Q, float)
+    w = np.ones(len(P)) if weights is None else np.asarray(weights, float)
+    w = w / w.sum()
+    cp, cq = w @ P, w @ Q
+    H = ((P - cp) * w[:, None]).T @ (Q - cq)
+    U, _, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(Vt.T @ U.T))
+    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
+    return RigidTransform(RotationMatrix(R), cq - R @ cp)

@@ -104,6 +104,7 @@ class HumanHand:
         self.digits = [dc.replace(d, base=tuple(scale * b for b in d.base),
                                   lengths=tuple(scale * l for l in d.lengths),
                                   radius=scale * d.radius) for d in DIGITS]
+        self._closed_cache: dict[tuple[str, float], list] = {}
         self.segment_names = ["palm", "forearm", "sleeve"] + [
             f"{d.name}_{k}" for d in self.digits for k in range(1, 4)]
 
@@ -115,8 +116,11 @@ class HumanHand:
         # Curl plane coordinates (a, b): a along sign * y_H, b along z_H.
         start = np.array([sign * y, z])
         centre = np.array([0.0, object_radius + self.palm_size[2] / 2])
-        closed = _wrap_chain(start, digit.base_angle, digit.lengths, centre,
-                             object_radius + digit.radius)
+        key = (digit.name, round(float(object_radius), 9))
+        if key not in self._closed_cache:  # The closed pose depends on the object only.
+            self._closed_cache[key] = _wrap_chain(start, digit.base_angle, digit.lengths, centre,
+                                                  object_radius + digit.radius)
+        closed = self._closed_cache[key]
         opened = _open_chain(start, digit.base_angle, digit.lengths)
         s = float(np.clip(closure, 0.0, 1.0))
         points = []
