@@ -48,7 +48,11 @@ class ObjectNode:
     colors: np.ndarray
     """(N, 3) RGB colours in [0, 1]."""
     name: str | None = None
-    """Word description (from meta.json) when given."""
+    """The object's noun (``mug``) from its meta.json description, when given."""
+    description: str | None = None
+    """The full meta.json description (``blue mug``), when given."""
+    uv: np.ndarray | None = None
+    """(M, 2) pixels of the object at this keyframe (RGB-only plans: its mask)."""
 
 
 @dc.dataclass
@@ -60,6 +64,8 @@ class GraspNode:
     """Whether the grip is closed (the hand holds an object)."""
     object_id: str | None = None
     """The object in the hand, if any."""
+    contact_uv: np.ndarray | None = None
+    """(2,) the contact point in the image, px."""
 
 
 @dc.dataclass
@@ -71,6 +77,8 @@ class PointNode:
     """(T, K, 3) keypoints from this keyframe to the next (T frames), m."""
     visible: np.ndarray
     """(T, K) whether each keypoint is seen in each of those frames."""
+    uv: np.ndarray
+    """(T, K, 2) the keypoints' pixels in those frames."""
 
 
 @dc.dataclass
@@ -173,16 +181,21 @@ def save_plan(plan: ManipulationPlan, path: str | Path, overwrite: bool = False)
     for k, g in enumerate(plan.oogs):
         oogs.append({
             "frame": g.frame,
-            "objects": [{"id": o.id, "name": o.name,
+            "objects": [{"id": o.id, "name": o.name, "description": o.description,
                          "points_W": put(f"oog{k}/{o.id}/points_W", o.points_W),
-                         "colors": put(f"oog{k}/{o.id}/colors", o.colors)} for o in g.objects],
+                         "colors": put(f"oog{k}/{o.id}/colors", o.colors),
+                         "uv": None if o.uv is None else put(f"oog{k}/{o.id}/uv", o.uv)}
+                        for o in g.objects],
             "grasp": {"contact_W": None if g.grasp.contact_W is None
                       else put(f"oog{k}/grasp/contact_W", g.grasp.contact_W),
+                      "contact_uv": None if g.grasp.contact_uv is None
+                      else put(f"oog{k}/grasp/contact_uv", g.grasp.contact_uv),
                       "closed": bool(g.grasp.closed), "object_id": g.grasp.object_id},
             "points": [{"object_id": p.object_id,
                         "keypoints_W": put(f"oog{k}/{p.object_id}/keypoints_W", p.keypoints_W),
                         "trajectory_W": put(f"oog{k}/{p.object_id}/trajectory_W", p.trajectory_W),
-                        "visible": put(f"oog{k}/{p.object_id}/visible", p.visible)}
+                        "visible": put(f"oog{k}/{p.object_id}/visible", p.visible),
+                        "uv": put(f"oog{k}/{p.object_id}/uv", p.uv)}
                        for p in g.points],
             "object_contacts": [list(c) for c in g.object_contacts],
             "hand_contacts": list(g.hand_contacts),
@@ -245,12 +258,15 @@ def load_plan(path: str | Path) -> ManipulationPlan:
             grasp = g["grasp"]
             oogs.append(Oog(
                 frame=int(g["frame"]),
-                objects=[ObjectNode(o["id"], get(o["points_W"]), get(o["colors"]), o["name"])
+                objects=[ObjectNode(o["id"], get(o["points_W"]), get(o["colors"]), o["name"],
+                                    o.get("description"),
+                                    None if o.get("uv") is None else get(o["uv"]))
                          for o in g["objects"]],
                 grasp=GraspNode(None if grasp["contact_W"] is None else get(grasp["contact_W"]),
-                                bool(grasp["closed"]), grasp["object_id"]),
+                                bool(grasp["closed"]), grasp["object_id"],
+                                None if grasp.get("contact_uv") is None else get(grasp["contact_uv"])),
                 points=[PointNode(p["object_id"], get(p["keypoints_W"]), get(p["trajectory_W"]),
-                                  get(p["visible"])) for p in g["points"]],
+                                  get(p["visible"]), get(p["uv"])) for p in g["points"]],
                 object_contacts=[tuple(c) for c in g["object_contacts"]],
                 hand_contacts=list(g["hand_contacts"]),
             ))

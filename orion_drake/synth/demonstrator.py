@@ -99,8 +99,9 @@ def _slerp_R(R0: RotationMatrix, R1: RotationMatrix, s: float) -> RotationMatrix
 @dc.dataclass
 class Segment:
     """One phase of the hand's motion from ``t0`` for ``duration`` s: the palm
-    frame follows a quadratic Bezier curve (p0, via, p1) with minimum-jerk
-    progress, orientation by SLERP, closure from c0 to c1."""
+    frame follows a smooth curve from X0 through the ``via`` points to X1
+    (Catmull-Rom, by arc length) with minimum-jerk progress, orientation by
+    SLERP, finger closure from c0 to c1."""
 
     name: str
     t0: float
@@ -108,24 +109,51 @@ class Segment:
     X0: RigidTransform
     X1: RigidTransform
     via: np.ndarray | None = None
+    """(M, 3) points the palm passes through, m."""
     c0: float = 0.0
     c1: float = 0.0
     tremor: bool = True
-    warp: float = 0.0
-    """Amplitude of the speed change (< 1 keeps the motion monotonic)."""
+    warp: tuple[float, float] = (0.0, 0.0)
+    """Amplitudes of two speed changes along the way (|a1| + |a2| < 1 keeps
+    the motion monotonic)."""
+
+    def __post_init__(self):
+        points = [self.X0.translation()]
+        if self.via is not None:
+            points += list(np.atleast_2d(self.via))
+        points.append(self.X1.translation())
+        self._path = _catmull_rom(np.array(points))
+        seg = np.linalg.norm(np.diff(self._path, axis=0), axis=1)
+        self._arc = np.r_[0.0, np.cumsum(seg)]
 
     def at(self, t: float) -> tuple[RigidTransform, float]:
         tau = np.clip((t - self.t0) / self.duration, 0.0, 1.0)
-        tau = tau + self.warp * np.sin(2 * np.pi * tau) / (2 * np.pi)  # speed change
+        a1, a2 = self.warp
+        tau = tau + a1 * np.sin(2 * np.pi * tau) / (2 * np.pi) + a2 * np.sin(4 * np.pi * tau) / (4 * np.pi)
         s = float(min_jerk(tau))
-        p0, p1 = self.X0.translation(), self.X1.translation()
-        if self.via is None:
-            p = (1 - s) * p0 + s * p1
+        if self._arc[-1] < 1e-9:
+            p = self._path[0]
         else:
-            p = (1 - s) ** 2 * p0 + 2 * (1 - s) * s * self.via + s ** 2 * p1
+            target = s * self._arc[-1]
+            p = np.array([np.interp(target, self._arc, self._path[:, d]) for d in range(3)])
         R = _slerp_R(self.X0.rotation(), self.X1.rotation(), s)
         closure = self.c0 + (self.c1 - self.c0) * s
         return RigidTransform(R, p), closure
+
+
+def _catmull_rom(points: np.ndarray, samples: int = 60) -> np.ndarray:
+    """A dense polyline through ``points`` (uniform Catmull-Rom spline)."""
+    if len(points) == 2:
+        return np.linspace(points[0], points[1], samples)
+    padded = np.vstack([2 * points[0] - points[1], points, 2 * points[-1] - points[-2]])
+    out = []
+    for i in range(1, len(padded) - 2):
+        p0, p1, p2, p3 = padded[i - 1:i + 3]
+        for u in np.linspace(0.0, 1.0, samples, endpoint=False):
+            out.append(0.5 * ((2 * p1) + (-p0 + p2) * u + (2 * p0 - 5 * p1 + 4 * p2 - p3) * u ** 2
+                              + (-p0 + 3 * p1 - 3 * p2 + p3) * u ** 3))
+    out.append(points[-1])
+    return np.array(out)
 
 
 @dc.dataclass
@@ -187,7 +215,8 @@ def plan_hand_motion(rng: np.random.Generator, X_WT: RigidTransform, target: Dem
         return float(nominal * rng.uniform(0.88, 1.12))
 
     def warp():
-        return float(rng.uniform(-0.25, 0.25))
+        a1 = float(rng.uniform(-0.2, 0.2))
+        return a1, float(rng.uniform(-0.15, 0.15))
 
     segments = []
     t = 0.0
@@ -195,7 +224,7 @@ def plan_hand_motion(rng: np.random.Generator, X_WT: RigidTransform, target: Dem
     def add(name, duration, X0, X1, via=None, c0=0.0, c1=0.0, tremor=True, speed_change=True):
         nonlocal t
         segments.append(Segment(name, t, duration, X0, X1, via, c0, c1, tremor,
-                                warp() if speed_change else 0.0))
+                                warp() if speed_change else (0.0, 0.0)))
         t += duration
 
     enter_via = 0.5 * (X_start.translation() + X_pre.translation()) + [0, 0, 0.10]
@@ -204,10 +233,10 @@ def plan_hand_motion(rng: np.random.Generator, X_WT: RigidTransform, target: Dem
     add("close", d(0.30), X_grasp, X_grasp, c0=0.0, c1=1.0, tremor=False, speed_change=False)
     grasp_time = t
     add("hold", d(0.15), X_grasp, X_grasp, c0=1.0, c1=1.0, tremor=False, speed_change=False)
-    add("lift", d(0.45), X_grasp, X_lift, c0=1.0, c1=1.0, tremor=False)
-    carry_via = 0.5 * (X_lift.translation() + X_above.translation()) + [0, 0, float(rng.uniform(0.03, 0.07))]
-    add("carry", d(1.0), X_lift, X_above, carry_via, c0=1.0, c1=1.0)
-    add("lower", d(0.45), X_above, X_place, c0=1.0, c1=1.0, tremor=False)
+    # Lift, arc over and set down: one smooth human movement.
+    top = 0.5 * (X_lift.translation() + X_above.translation()) + [0, 0, float(rng.uniform(0.03, 0.07))]
+    add("transport", d(1.9), X_grasp, X_place, np.array([X_lift.translation(), top, X_above.translation()]),
+        c0=1.0, c1=1.0, tremor=False)
     add("settle", d(0.15), X_place, X_place, c0=1.0, c1=1.0, tremor=False, speed_change=False)
     release_time = t
     add("open", d(0.30), X_place, X_place, c0=1.0, c1=0.0, tremor=False, speed_change=False)

@@ -1,0 +1,309 @@
+"""Keypoint tracking through a video, TAP style: a position and a visibility
+per keypoint and frame.
+
+Default tracker: OpenCV pyramidal Lucas-Kanade with a forward-backward check
+and an appearance check (a point whose colour no longer matches its first-frame
+colour is occluded, e.g. by the hand). Occluded points follow their object:
+with depth, by the object's rigid motion fitted (Kabsch, outliers rejected) to
+its visible keypoints in 3D; without depth, by a 2D similarity fitted to them.
+Invalid depth under a visible keypoint is filled from the same rigid motion.
+
+``DenseFlowTracker`` (the "Dense-Correspondence" baseline) advects the points
+with Farneback dense optical flow instead, with the same checks.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from orion_drake.geometry import backproject, kabsch, project
+
+
+@dc.dataclass
+class KeypointTracks:
+    uv: np.ndarray
+    """(T, N, 2) pixel positions (u right, v down)."""
+    visible: np.ndarray
+    """(T, N) whether each keypoint is seen."""
+    object_index: np.ndarray
+    """(N,) which object each keypoint belongs to."""
+    p_C: np.ndarray | None
+    """(T, N, 3) camera-frame positions (m), with depth; None RGB-only."""
+    X_C0C: np.ndarray | None
+    """(n_objects, T, 4, 4) each object's rigid motion in the camera frame from
+    frame 0 to frame t (p_C(t) = X p_C(0)); None RGB-only."""
+
+
+def sample_keypoints(mask: np.ndarray, rgb: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` pixels (u, v) inside ``mask``: corners first (they track best),
+    then random pixels of the mask."""
+    eroded = cv2.erode(mask.astype(np.uint8), np.ones((5, 5), np.uint8))
+    if eroded.sum() < n:
+        eroded = mask.astype(np.uint8)
+    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    corners = cv2.goodFeaturesToTrack(gray, maxCorners=n, qualityLevel=0.005, minDistance=4,
+                                      mask=eroded)
+    points = [] if corners is None else [c.ravel() for c in corners]
+    v, u = np.nonzero(eroded)
+    if len(u) == 0:
+        return np.zeros((0, 2), np.float32)
+    need = n - len(points)
+    if need > 0:
+        pick = rng.choice(len(u), size=need, replace=len(u) < need)
+        points += [np.array([u[i], v[i]], float) for i in pick]
+    return np.asarray(points[:n], np.float32)
+
+
+def _depth_at(depth: np.ndarray, uv: np.ndarray, radius: int = 2) -> np.ndarray:
+    """Depth (m) at pixels: the reading there, or the median of valid readings
+    within ``radius`` px, or 0 when there is none."""
+    H, W = depth.shape
+    u = np.clip(np.round(uv[:, 0]).astype(int), 0, W - 1)
+    v = np.clip(np.round(uv[:, 1]).astype(int), 0, H - 1)
+    z = depth[v, u].astype(float)
+    for i in np.nonzero(z <= 0)[0]:
+        patch = depth[max(0, v[i] - radius):v[i] + radius + 1, max(0, u[i] - radius):u[i] + radius + 1]
+        good = patch[patch > 0]
+        z[i] = float(np.median(good)) if len(good) else 0.0
+    return z
+
+
+def _robust_rigid(P: np.ndarray, Q: np.ndarray, threshold: float = 0.012):
+    """Kabsch with two rounds of outlier rejection; (X 4x4, inlier mask)."""
+    inliers = np.ones(len(P), bool)
+    X = None
+    for _ in range(3):
+        if inliers.sum() < 3:
+            return None, inliers
+        X = kabsch(P[inliers], Q[inliers])
+        err = np.linalg.norm((X @ P.T).T - Q, axis=1)
+        new = err < max(threshold, 2.5 * np.median(err[inliers]))
+        if np.array_equal(new, inliers):
+            break
+        inliers = new
+    return X.GetAsMatrix4(), inliers
+
+
+class _TrackerBase:
+    def __init__(self, fb_threshold: float = 1.5, colour_threshold: float = 70.0,
+                 motion_gate: float = 0.02, occlusion_margin: float = 0.015):
+        self.fb_threshold = fb_threshold
+        """Largest forward-backward error of a seen point, px."""
+        self.colour_threshold = colour_threshold
+        """Largest RGB distance to the first-frame colour, for dark pixels."""
+        self.motion_gate = motion_gate
+        """Largest distance (m) of a seen point from its predicted position."""
+        self.occlusion_margin = occlusion_margin
+        """A depth reading this much (m) nearer than the point means an occluder."""
+        self.rest_tolerance = 0.006
+        """Distance (m) within which a point supports "the object has not moved"."""
+        self.min_step = 0.001
+        """Smallest mean keypoint motion (m per frame) taken as motion, not drift."""
+        self.hand_reach = 0.04
+        """Distance (m) of the hand within which a still object may start to move."""
+
+    def _flow(self, prev_gray, gray, uv):  # -> (uv_new, ok)
+        raise NotImplementedError
+
+    def _rigid_step(self, X_prev, X_prev2, p0, uv_obs, q, z, seen, depth, K, may_move=True):
+        """One object's motion at one frame, with depth.
+
+        The object's pose is predicted at constant velocity; a tracked point
+        counts as seen only when its 3D position agrees with the prediction (it
+        was not dragged off by the hand) and nothing stands in front of the
+        predicted point (the depth there is not nearer than the point). The
+        pose is fitted to the seen points; all keypoints take their positions
+        from it. Returns (X, seen, p_C, uv)."""
+        X_pred = X_prev @ np.linalg.inv(X_prev2) @ X_prev
+        pred = (X_pred[:3, :3] @ p0.T).T + X_pred[:3, 3]
+        z_front = _depth_at(depth, project(pred, K))
+        occluded = (z_front > 0) & (z_front < pred[:, 2] - self.occlusion_margin)
+        candidates = seen & (z > 0) & ~occluded & (
+            np.linalg.norm(q - pred, axis=1) < self.motion_gate)
+        # Two hypotheses: the object stays (as objects do unless moved) or it
+        # moves rigidly. Motion must be backed clearly better than rest, so
+        # points dragged along by a hand or another object cannot move it.
+        at_rest = (X_prev[:3, :3] @ p0.T).T + X_prev[:3, 3]
+        usable = seen & (z > 0) & ~occluded
+        static = usable & (np.linalg.norm(q - at_rest, axis=1) < self.rest_tolerance)
+        X_new, seen_now = X_prev, static
+        good = np.nonzero(candidates)[0]
+        if len(good) >= 4 and may_move:
+            X_fit, inliers = _robust_rigid(p0[good], q[good])
+            n_moving = int(inliers.sum()) if X_fit is not None else 0
+            shift = np.linalg.norm((X_fit[:3, :3] @ p0.T).T + X_fit[:3, 3] - at_rest, axis=1).mean() \
+                if X_fit is not None else 0.0
+            if n_moving >= max(6, 0.2 * len(p0)) and shift > self.min_step and \
+                    n_moving > max(1.3 * static.sum(), static.sum() + 3):
+                X_new = X_fit
+                seen_now = np.zeros(len(p0), bool)
+                seen_now[good[inliers]] = True
+        # Positions from the rigid fit (less noisy than single readings).
+        fitted = (X_new[:3, :3] @ p0.T).T + X_new[:3, 3]
+        uv = np.where(seen_now[:, None], uv_obs, project(fitted, K)).astype(np.float32)
+        return X_new, seen_now, fitted, uv
+
+    def track(self, demo, uv0: np.ndarray, object_index: np.ndarray, K: np.ndarray,
+              progress: bool = False, frames=None, hand_points=None) -> KeypointTracks:
+        """Tracks keypoints ``uv0`` (N, 2) of frame 0 through ``demo``.
+
+        ``hand_points(rgb, depth) -> (M, 3)``: the hand's points in the camera
+        frame. With it, an object at rest only starts to move while the hand
+        is within ``hand_reach`` of it (objects do not move by themselves: this
+        keeps points dragged by an arm or its shadow from moving a still
+        object)."""
+        T = demo.num_frames
+        N = len(uv0)
+        n_obj = int(object_index.max()) + 1 if N else 0
+        use_depth = demo.has_depth
+        uv = np.zeros((T, N, 2), np.float32)
+        vis = np.zeros((T, N), bool)
+        p_C = np.zeros((T, N, 3)) if use_depth else None
+        X = np.tile(np.eye(4), (n_obj, T, 1, 1)) if use_depth else None
+        iterator = frames if frames is not None else demo.frames()
+        iterator = tqdm(iterator, total=T, desc="tracking", unit="frame", disable=not progress,
+                        leave=False)
+        prev_gray = ref_colour = p0 = None
+        for t, rgb, depth in iterator:
+            gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+            blurred = cv2.blur(rgb, (3, 3)).astype(np.float32)
+            H, W = gray.shape
+            if t == 0:
+                uv[0] = uv0
+                vis[0] = True
+                ref_colour = _sample(blurred, uv0)
+                if use_depth:
+                    z = _depth_at(depth, uv0, radius=4)
+                    p0 = backproject(uv0[:, 0], uv0[:, 1], z, K)
+                    p_C[0] = p0
+                    vis[0] &= z > 0
+                prev_gray = gray
+                continue
+            new, ok = self._flow(prev_gray, gray, uv[t - 1])
+            inside = (new[:, 0] >= 0) & (new[:, 0] <= W - 1) & (new[:, 1] >= 0) & (new[:, 1] <= H - 1)
+            colour_ok = np.zeros(N, bool)
+            colour_ok[inside] = _same_surface(_sample(blurred, new[inside]), ref_colour[inside],
+                                              self.colour_threshold)
+            seen = ok & inside & colour_ok
+            if use_depth:
+                z = _depth_at(depth, new)
+                q = backproject(new[:, 0], new[:, 1], z, K)
+                hand = hand_points(rgb, depth) if hand_points is not None else None
+                for k in range(n_obj):
+                    idx = np.nonzero(object_index == k)[0]
+                    X_prev = X[k, t - 1]
+                    X_prev2 = X[k, t - 2] if t >= 2 else X_prev
+                    at_rest = np.allclose(X_prev, X_prev2)
+                    may_move = True
+                    if hand is not None and at_rest:
+                        may_move = _near(hand, p_C[t - 1, idx], self.hand_reach)
+                    X[k, t], seen[idx], p_C[t, idx], new[idx] = self._rigid_step(
+                        X_prev, X_prev2, p0[idx], new[idx], q[idx], z[idx], seen[idx], depth, K,
+                        may_move)
+            else:
+                for k in range(n_obj):
+                    idx = np.nonzero(object_index == k)[0]
+                    good = idx[seen[idx]]
+                    hidden = idx[~seen[idx]]
+                    if len(hidden) == 0:
+                        continue
+                    if len(good) >= 3:
+                        A, _ = cv2.estimateAffinePartial2D(uv[t - 1, good], new[good],
+                                                           method=cv2.RANSAC,
+                                                           ransacReprojThreshold=2.0)
+                    else:
+                        A = None
+                    if A is None:
+                        new[hidden] = uv[t - 1, hidden]
+                    else:
+                        new[hidden] = uv[t - 1, hidden] @ A[:, :2].T + A[:, 2]
+            uv[t] = new
+            vis[t] = seen
+            prev_gray = gray
+        return KeypointTracks(uv, vis, object_index.copy(), p_C, X)
+
+
+def _same_surface(colour: np.ndarray, reference: np.ndarray, threshold: float) -> np.ndarray:
+    """Whether pixels still show the surface of their first-frame colour:
+    the same chromaticity, brighter or darker within a factor of ~2.5 (light
+    and shadow change brightness, an occluding hand changes the hue). Dark
+    pixels, whose chromaticity is noise, compare by RGB distance."""
+    s_now = colour.sum(axis=1) + 1e-3
+    s_ref = reference.sum(axis=1) + 1e-3
+    chroma = np.linalg.norm(colour / s_now[:, None] - reference / s_ref[:, None], axis=1)
+    ratio = s_now / s_ref
+    bright = (s_ref > 90) & (s_now > 45)
+    ok_bright = (chroma < 0.06) & (ratio > 0.4) & (ratio < 2.5)
+    ok_dark = np.linalg.norm(colour - reference, axis=1) < threshold
+    return np.where(bright, ok_bright, ok_dark)
+
+
+def _near(a: np.ndarray, b: np.ndarray, distance: float) -> bool:
+    """Whether some point of ``a`` lies within ``distance`` of some point of ``b``."""
+    if len(a) == 0 or len(b) == 0:
+        return False
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(a).query(b, k=1, distance_upper_bound=distance)
+    return bool(np.isfinite(d).any())
+
+
+def _sample(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    H, W = image.shape[:2]
+    u = np.clip(np.round(uv[:, 0]).astype(int), 0, W - 1)
+    v = np.clip(np.round(uv[:, 1]).astype(int), 0, H - 1)
+    return image[v, u]
+
+
+class LucasKanadeTracker(_TrackerBase):
+    """Pyramidal Lucas-Kanade (OpenCV) with a forward-backward check."""
+
+    def __init__(self, window: int = 21, levels: int = 3, **kwargs):
+        super().__init__(**kwargs)
+        self.params = dict(winSize=(window, window), maxLevel=levels,
+                           criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
+
+    def _flow(self, prev_gray, gray, uv):
+        p = uv.reshape(-1, 1, 2).astype(np.float32)
+        fwd, st1, _ = cv2.calcOpticalFlowPyrLK(prev_gray, gray, p, None, **self.params)
+        bwd, st2, _ = cv2.calcOpticalFlowPyrLK(gray, prev_gray, fwd, None, **self.params)
+        fb = np.linalg.norm(bwd.reshape(-1, 2) - uv, axis=1)
+        ok = (st1.ravel() == 1) & (st2.ravel() == 1) & (fb < self.fb_threshold)
+        return fwd.reshape(-1, 2), ok
+
+
+class DenseFlowTracker(_TrackerBase):
+    """Farneback dense optical flow (the Dense-Correspondence baseline),
+    computed at half resolution, with a forward-backward check."""
+
+    def __init__(self, scale: float = 0.5, **kwargs):
+        super().__init__(**kwargs)
+        self.scale = scale
+
+    def _dense(self, a, b):
+        a = cv2.resize(a, None, fx=self.scale, fy=self.scale, interpolation=cv2.INTER_AREA)
+        b = cv2.resize(b, None, fx=self.scale, fy=self.scale, interpolation=cv2.INTER_AREA)
+        return cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 3, 15, 3, 5, 1.2, 0) / self.scale
+
+    def _flow(self, prev_gray, gray, uv):
+        fwd_field = self._dense(prev_gray, gray)
+        bwd_field = self._dense(gray, prev_gray)
+        fwd = uv + _bilinear(fwd_field, uv * self.scale)
+        back = fwd + _bilinear(bwd_field, fwd * self.scale)
+        ok = np.linalg.norm(back - uv, axis=1) < self.fb_threshold
+        return fwd.astype(np.float32), ok
+
+
+def _bilinear(field: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    H, W = field.shape[:2]
+    map_x = np.clip(uv[:, 0], 0, W - 1).astype(np.float32).reshape(-1, 1)
+    map_y = np.clip(uv[:, 1], 0, H - 1).astype(np.float32).reshape(-1, 1)
+    out = cv2.remap(field, map_x, map_y, cv2.INTER_LINEAR)
+    return out.reshape(-1, 2)
+
+
+TRACKERS = {"lk": LucasKanadeTracker, "dense": DenseFlowTracker}

@@ -1,0 +1,1 @@
+"""Plan generation (ORION Algorithm 1): keyframes and Open-world Object Graphs."""

@@ -1,0 +1,477 @@
+"""Plan generation (ORION Algorithm 1): one demonstration video -> a
+manipulation plan, a sequence of Open-world Object Graphs.
+
+Stages (each a module with its own interface):
+  1. objects     table plane and object proposals in the first frame
+                 (``perception.objects``; boxes for RGB-only videos)
+  2. tracking    keypoints per object through the video, with visibility
+                 (``perception.tracking``), back-projected to 3D with depth
+  3. keyframes   KernelCPD on keypoint velocity statistics (``planning.keyframes``)
+  4. OOGs        object nodes, grasp node, point nodes and contact edges per
+                 keyframe, in the table frame W; per step the target and the
+                 reference
+Task-relevant objects are those that move and those they touch at a keyframe;
+the others (distractors) are left out of the plan.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from orion_drake.errors import OrionError
+from orion_drake.geometry import backproject, depth_to_points, project
+from orion_drake.oog import GraspNode, ManipulationPlan, ObjectNode, Oog, PointNode, Step
+from orion_drake.perception.hands import contact_point, observe_hand, skin_mask
+from orion_drake.perception.objects import (
+    BoxProposer,
+    FirstFrame,
+    ObjectMask,
+    estimate_table_plane,
+    get_proposer,
+)
+from orion_drake.perception.tracking import TRACKERS, KeypointTracks, sample_keypoints
+from orion_drake.planning.keyframes import (
+    DEFAULT_MIN_SIZE,
+    DEFAULT_PENALTY,
+    detect_keyframes,
+    velocity_signal,
+)
+from orion_drake.video import Demo, open_demo
+
+
+@dc.dataclass
+class PlanConfig:
+    keypoints_per_object: int = 40
+    """Keypoints sampled in each object's first-frame mask (as the authors' code)."""
+    tracker: str = "lk"
+    """``lk`` (Lucas-Kanade, default) or ``dense`` (Farneback: the
+    Dense-Correspondence baseline)."""
+    objects: str = "default"
+    """Object back-end: ``default`` (geometric, label-free) or ``oracle``
+    (names proposals from gt.json: an ablation only)."""
+    boxes: list | None = None
+    """First-frame boxes [(name, (x0, y0, x1, y1)), ...] px, instead of proposals."""
+    penalty: float = DEFAULT_PENALTY
+    min_size: int = DEFAULT_MIN_SIZE
+    contact_distance: float = 0.01
+    """Two clouds closer than this (m) are in contact (any image resolution)."""
+    hand_contact_distance: float = 0.02
+    """The hand touches an object closer than this, m."""
+    moving_distance: float = 0.02
+    """An object moves if its keypoints travel this far (m) from where they started."""
+    moving_pixels: float = 15.0
+    """The same for RGB-only videos, px."""
+    use_depth: bool = True
+    """False: the tracking-only mode (keypoints in the image) even with depth."""
+    seed: int = 0
+    progress: bool = False
+
+
+@dc.dataclass
+class PlanArtifacts:
+    """What plan generation saw, for pictures and debugging."""
+
+    demo: Demo
+    tracks: KeypointTracks
+    masks0: list[np.ndarray]
+    signal: np.ndarray
+    relevant: list[int]
+    """Indices (into the proposals) of the task-relevant objects, in id order."""
+    timings_s: dict[str, float]
+
+
+MIN_FRAMES = 2 * DEFAULT_MIN_SIZE + 1
+
+
+def _voxel(points: np.ndarray, colors: np.ndarray, size: float = 0.004):
+    if len(points) == 0:
+        return points, colors
+    keys = np.floor(points / size).astype(np.int64)
+    _, first = np.unique(keys, axis=0, return_index=True)
+    first.sort()
+    return points[first], colors[first]
+
+
+def _min_distance(a: np.ndarray, b: np.ndarray) -> float:
+    if len(a) == 0 or len(b) == 0:
+        return float("inf")
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(b).query(a, k=1)
+    return float(d.min())
+
+
+def _oracle_masks(demo: Demo, proposals: list[ObjectMask], depth0, K) -> list[ObjectMask]:
+    """Names geometric proposals from the simulator's ground truth (ablation)."""
+    gt = demo.gt
+    if gt is None or demo.camera.X_WC is None:
+        raise OrionError(f"{demo.path}: the oracle object back-end needs gt.json and X_WC")
+    X_CW = np.linalg.inv(demo.camera.X_WC)
+    out = []
+    for name, obj in gt["objects"].items():
+        p_C = (X_CW @ np.array(obj["X_WO"][0]).reshape(4, 4))[:3, 3]
+        best, best_d = None, 0.06
+        for prop in proposals:
+            pts, _ = depth_to_points(depth0, K, prop.mask, stride=2)
+            d = np.linalg.norm(np.median(pts, axis=0)[:2] - p_C[:2]) if len(pts) else np.inf
+            if d < best_d:
+                best, best_d = prop, d
+        if best is not None:
+            out.append(ObjectMask(best.mask, name))
+    return out
+
+
+_COLOURS = {"red": (200, 40, 40), "orange": (230, 130, 40), "yellow": (225, 200, 50),
+            "green": (50, 150, 70), "blue": (40, 80, 200), "purple": (130, 60, 170),
+            "pink": (230, 130, 170), "brown": (130, 85, 50), "black": (25, 25, 28),
+            "white": (235, 235, 232), "grey": (128, 128, 128), "gray": (128, 128, 128),
+            "cork": (190, 140, 85)}
+
+
+def _assign_descriptions(descriptions: list[str], colours: dict[int, np.ndarray],
+                         order: list[int]) -> dict[int, str]:
+    """meta.json words to objects: a colour word picks the object of that colour,
+    the rest go in plan order (targets first)."""
+    out: dict[int, str] = {}
+    left = list(descriptions)
+    for desc in descriptions:
+        words = [w for w in desc.lower().split() if w in _COLOURS]
+        if not words:
+            continue
+        ref = np.array(_COLOURS[words[0]], float)
+        candidates = [k for k in order if k not in out]
+        if not candidates:
+            break
+        k = min(candidates, key=lambda k: np.linalg.norm(colours[k] * 255 - ref))
+        out[k] = desc
+        left.remove(desc)
+    for k in order:
+        if k not in out and left:
+            out[k] = left.pop(0)
+    return out
+
+
+def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[ManipulationPlan, PlanArtifacts]:
+    """Extracts the manipulation plan of one demonstration video."""
+    config = config or PlanConfig()
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    demo = demo_or_path if isinstance(demo_or_path, Demo) else open_demo(demo_or_path)
+    if demo.num_frames < MIN_FRAMES:
+        raise OrionError(f"{demo.path}: the video has {demo.num_frames} frame(s); plan "
+                         f"extraction needs at least {MIN_FRAMES} to find keyframes")
+    if config.tracker not in TRACKERS:
+        raise OrionError(f"unknown tracker '{config.tracker}' (known: {', '.join(TRACKERS)})")
+    K = demo.camera.K
+    use_depth = demo.has_depth and config.use_depth
+    notes: list[str] = []
+    if demo.has_depth and not config.use_depth:
+        notes.append("tracking-only mode: depth ignored")
+
+    # 1. Objects in the first frame.
+    rgb0 = demo.rgb(0)
+    depth0 = demo.depth(0) if use_depth else None
+    plane = estimate_table_plane(depth0, K, seed=config.seed) if use_depth else None
+    frame0 = FirstFrame(rgb0, depth0, K, plane, config.seed)
+    if config.boxes:
+        proposals = BoxProposer(config.boxes).propose(frame0)
+    elif not use_depth:
+        raise OrionError(f"{demo.path}: an RGB-only video needs first-frame object boxes (--boxes)")
+    else:
+        proposals = get_proposer("default").propose(frame0)
+        if config.objects == "oracle":
+            proposals = _oracle_masks(demo, proposals, depth0, K)
+        elif config.objects != "default":
+            proposals = get_proposer(config.objects).propose(frame0)
+    if not proposals:
+        raise OrionError(f"{demo.path}: no objects found on the table in the first frame")
+    masks0 = [p.mask for p in proposals]
+    timings["objects"] = time.perf_counter() - t0
+
+    # 2. Keypoints, tracked.
+    t1 = time.perf_counter()
+    rng = np.random.default_rng(config.seed)
+    uv0, index = [], []
+    for k, mask in enumerate(masks0):
+        pts = sample_keypoints(mask, rgb0, config.keypoints_per_object, rng)
+        if len(pts) == 0:
+            raise OrionError(f"{demo.path}: object {k} has an empty first-frame mask")
+        uv0.append(pts)
+        index += [k] * len(pts)
+    uv0 = np.concatenate(uv0)
+    index = np.array(index)
+    if use_depth:
+        z0 = np.array([depth0[int(round(v)), int(round(u))] for u, v in uv0])
+        for k in range(len(masks0)):
+            sel = index == k
+            missing = sel & (z0 <= 0)
+            if missing.sum() > 0.5 * sel.sum():
+                notes.append(f"object {k}: depth missing under {int(missing.sum())} of "
+                             f"{int(sel.sum())} keypoints in frame 0; filled from nearby readings")
+
+    decode = {"t": 0.0}
+
+    def frames():
+        it = demo.frames()
+        while True:
+            ts = time.perf_counter()
+            try:
+                item = next(it)
+            except StopIteration:
+                return
+            decode["t"] += time.perf_counter() - ts
+            yield item
+
+    hand_fn = None
+    if use_depth:
+        # The hand: skin above the table, outside the objects as they stood at
+        # first (so that skin-coloured objects - wood, cork - are not hands).
+        still = [cv2.dilate(m.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0 for m in masks0]
+
+        def hand_fn(rgb, depth):
+            return observe_hand(rgb, depth, K, plane, still, stride=3).points_C
+
+    tracker = TRACKERS[config.tracker]()
+    if use_depth:
+        tracks = tracker.track(demo, uv0, index, K, progress=config.progress, frames=frames(),
+                               hand_points=hand_fn)
+    else:
+        demo_rgb_only = _RgbOnly(demo)
+        tracks = tracker.track(demo_rgb_only, uv0, index, K, progress=config.progress,
+                               frames=((i, rgb, None) for i, rgb, _ in frames()))
+    timings["decode"] = decode["t"]
+    timings["tracking"] = time.perf_counter() - t1 - decode["t"]
+
+    # Objects leaving the view.
+    T = demo.num_frames
+    H, W = rgb0.shape[:2]
+    for k in range(len(masks0)):
+        sel = index == k
+        u, v = tracks.uv[:, sel, 0], tracks.uv[:, sel, 1]
+        outside = ((u < 0) | (u > W - 1) | (v < 0) | (v > H - 1)).mean(axis=1)
+        if outside.max() > 0.5:
+            notes.append(f"object {k} leaves the view (frames {int(np.argmax(outside > 0.5))}-"
+                         f"{int(T - 1 - np.argmax(outside[::-1] > 0.5))}); its keypoints there "
+                         "are predicted, not seen")
+
+    # 3. Keyframes.
+    t2 = time.perf_counter()
+    positions = tracks.p_C if use_depth else tracks.uv.astype(float)
+    signal = velocity_signal(positions, index, demo.fps)
+    displacement = np.stack([np.linalg.norm(positions[:, index == k] - positions[0, index == k],
+                                            axis=2).mean(axis=1)
+                             for k in range(len(masks0))], axis=1)  # (T, n)
+    threshold = config.moving_distance if use_depth else config.moving_pixels
+    moving = [k for k in range(len(masks0)) if displacement[:, k].max() > threshold]
+    if not moving:
+        raise OrionError(f"{demo.path}: nothing moves in the video (no object travels more than "
+                         f"{threshold:g} {'m' if use_depth else 'px'}); no plan to extract")
+    keyframes = detect_keyframes(signal, config.penalty, config.min_size)
+    if not keyframes:
+        raise OrionError(f"{demo.path}: no keyframes found (the motion shows no change point)")
+    timings["keyframes"] = time.perf_counter() - t2
+
+    # 4. OOGs.
+    t3 = time.perf_counter()
+    X_WC = np.linalg.inv(plane.X_CW.GetAsMatrix4()) if use_depth else np.eye(4)
+    clouds0 = []
+    for k, mask in enumerate(masks0):
+        if use_depth:
+            pts, vu = depth_to_points(depth0, K, mask)
+            cols = rgb0[vu[:, 0], vu[:, 1]] / 255.0
+            clouds0.append(_voxel(pts, cols))
+        else:
+            clouds0.append((np.zeros((0, 3)), np.zeros((0, 3))))
+
+    def cloud_at(k: int, frame: int) -> np.ndarray:
+        X = tracks.X_C0C[k, frame]
+        return (X[:3, :3] @ clouds0[k][0].T).T + X[:3, 3]
+
+    def mask_at(k: int, frame: int) -> np.ndarray:
+        """The object's pixels at ``frame``: its first-frame mask moved with it."""
+        if use_depth:
+            uv = project(cloud_at(k, frame), K)
+            m = np.zeros((H, W), np.uint8)
+            ok = (uv[:, 0] >= 0) & (uv[:, 0] < W) & (uv[:, 1] >= 0) & (uv[:, 1] < H)
+            m[uv[ok, 1].astype(int), uv[ok, 0].astype(int)] = 1
+            return cv2.dilate(m, np.ones((5, 5), np.uint8)) > 0
+        sel = index == k
+        A, _ = cv2.estimateAffinePartial2D(tracks.uv[0, sel], tracks.uv[frame, sel])
+        if A is None:
+            return masks0[k]
+        return cv2.warpAffine(masks0[k].astype(np.uint8), A, (W, H)) > 0
+
+    def contacts_at(frame: int, objs: list[int]) -> set[tuple[int, int]]:
+        out = set()
+        for i, a in enumerate(objs):
+            for b in objs[i + 1:]:
+                if use_depth:
+                    touching = _min_distance(cloud_at(a, frame), cloud_at(b, frame)) < config.contact_distance
+                else:
+                    grow = cv2.dilate(mask_at(a, frame).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+                    touching = bool((grow & mask_at(b, frame)).any())
+                if touching:
+                    out.add((min(a, b), max(a, b)))
+        return out
+
+    all_objs = list(range(len(masks0)))
+    contacts = {f: contacts_at(f, all_objs) for f in keyframes}
+    relevant = list(moving)
+    for f in keyframes:
+        for a, b in contacts[f]:
+            for x, y in ((a, b), (b, a)):
+                if x in moving and y not in relevant:
+                    relevant.append(y)
+
+    # Steps between consecutive keyframes in which something moves.
+    raw_steps = []
+    for l in range(len(keyframes) - 1):
+        f0, f1 = keyframes[l], keyframes[l + 1]
+        travel = {k: float(np.linalg.norm(positions[f1, index == k] - positions[f0, index == k],
+                                          axis=1).mean()) for k in relevant}
+        target = max(travel, key=travel.get)
+        if travel[target] < 0.5 * threshold:
+            continue
+        before = {b for pair in contacts[f0] if target in pair for b in pair if b != target}
+        after = {b for pair in contacts[f1] if target in pair for b in pair if b != target}
+        changed = sorted(after - before) or sorted(before - after)
+        reference = changed[0] if changed else None
+        raw_steps.append((l, target, reference))
+    if not raw_steps:
+        raise OrionError(f"{demo.path}: no object moves between keyframes {keyframes}")
+
+    # Ids in plan order: targets and references as they first appear.
+    order: list[int] = []
+    for _, target, reference in raw_steps:
+        for k in (target, reference):
+            if k is not None and k not in order:
+                order.append(k)
+    for k in relevant:
+        if k not in order:
+            order.append(k)
+    ids = {k: f"o{i}" for i, k in enumerate(order)}
+    mean_colours = {k: (clouds0[k][1].mean(axis=0) if len(clouds0[k][1])
+                        else rgb0[masks0[k]].mean(axis=0) / 255.0) for k in order}
+    descriptions = _assign_descriptions(list((demo.meta or {}).get("objects", [])),
+                                        mean_colours, order)
+
+    oogs = []
+    for l, f in enumerate(keyframes):
+        f_next = keyframes[l + 1] if l + 1 < len(keyframes) else f
+        rgb, depth = demo.rgb(f), (demo.depth(f) if use_depth else None)
+        masks_f = {k: mask_at(k, f) for k in order}
+        nodes, points = [], []
+        for k in order:
+            desc = descriptions.get(k)
+            if use_depth:
+                pts_W = (X_WC[:3, :3] @ cloud_at(k, f).T).T + X_WC[:3, 3]
+                uv_pix = None
+            else:
+                pts_W = np.zeros((0, 3))
+                vv, uu = np.nonzero(masks_f[k])
+                uv_pix = np.stack([uu, vv], axis=1)[::4].astype(np.float32)
+            nodes.append(ObjectNode(ids[k], pts_W, clouds0[k][1] if use_depth else
+                                    np.tile(mean_colours[k], (0, 1)),
+                                    None if desc is None else desc.split()[-1].lower(),
+                                    desc, uv_pix))
+            sel = index == k
+            span = slice(f, f_next + 1)
+            if use_depth:
+                traj = tracks.p_C[span][:, sel]
+                traj_W = traj @ X_WC[:3, :3].T + X_WC[:3, 3]
+            else:
+                traj_W = np.full((f_next + 1 - f, int(sel.sum()), 3), np.nan)
+            points.append(PointNode(ids[k], traj_W[0], traj_W, tracks.visible[span][:, sel],
+                                    tracks.uv[span][:, sel]))
+        # The hand: its contact point and whether it holds an object.
+        grasp = _grasp_node(rgb, depth, K, plane, masks_f, order, ids, tracks, index, f,
+                            use_depth, X_WC, config, moving_near=_moving_near(
+                                displacement, positions, index, order, f, keyframes, l, threshold),
+                            rgb0=rgb0, cloud_at=cloud_at)
+        hand_contacts = [grasp.object_id] if grasp.closed and grasp.object_id else []
+        oogs.append(Oog(f, nodes, grasp, points,
+                        sorted((ids[a], ids[b]) if ids[a] < ids[b] else (ids[b], ids[a])
+                               for a, b in contacts[f] if a in ids and b in ids),
+                        hand_contacts))
+
+    steps = []
+    for l, target, reference in raw_steps:
+        grip = "closed" if (oogs[l].grasp.closed and oogs[l].grasp.object_id == ids[target]) or \
+            (oogs[l + 1].grasp.closed and oogs[l + 1].grasp.object_id == ids[target]) else "open"
+        steps.append(Step(ids[target], None if reference is None else ids[reference],
+                          keyframes[l], keyframes[l + 1], grip))
+    object_p_C = {ids[k]: (clouds0[k][0].mean(axis=0).tolist() if use_depth else None) for k in order}
+    plan = ManipulationPlan(oogs, steps, T, demo.fps, X_WC, K, use_depth, object_p_C,
+                            str(demo.path), notes)
+    timings["oogs"] = time.perf_counter() - t3
+    artifacts = PlanArtifacts(demo, tracks, masks0, signal, order, timings)
+    return plan, artifacts
+
+
+def _moving_near(displacement, positions, index, order, f, keyframes, l, threshold) -> set[int]:
+    """Objects that move in a segment touching keyframe ``l``."""
+    out = set()
+    lo = keyframes[l - 1] if l > 0 else keyframes[l]
+    hi = keyframes[l + 1] if l + 1 < len(keyframes) else keyframes[l]
+    for k in order:
+        sel = index == k
+        for a, b in ((lo, f), (f, hi)):
+            if b > a and np.linalg.norm(positions[b, sel] - positions[a, sel], axis=1).mean() > 0.5 * threshold:
+                out.add(k)
+    return out
+
+
+def _grasp_node(rgb, depth, K, plane, masks, order, ids, tracks, index, f, use_depth, X_WC,
+                config, moving_near, rgb0, cloud_at) -> GraspNode:
+    """The grasp node of one keyframe, from the frame itself: the hand point
+    nearest to an object it touches; closed if that object moves with it."""
+    if use_depth:
+        hand = observe_hand(rgb, depth, K, plane, list(masks.values()))
+        if len(hand.points_C) == 0:
+            return GraspNode(None, False, None, None)
+        best = (None, float("inf"), None)
+        for k in order:
+            p, d = contact_point(hand.points_C, cloud_at(k, f))
+            if d < best[1]:
+                best = (k, d, p)
+        k, d, p = best
+        p_W = X_WC[:3, :3] @ p + X_WC[:3, 3]
+        uv = project(p[None], K)[0]
+        closed = d < config.hand_contact_distance and k in moving_near
+        return GraspNode(p_W, bool(closed), ids[k] if closed else None, uv)
+    # RGB-only: skin that has changed since the first frame, outside the objects.
+    changed = np.linalg.norm(rgb.astype(float) - rgb0.astype(float), axis=2) > 30
+    hand = skin_mask(rgb) & changed
+    for m in masks.values():
+        hand &= ~m
+    if hand.sum() < 100:
+        return GraspNode(None, False, None, None)
+    vv, uu = np.nonzero(hand)
+    best = (None, float("inf"), None)
+    for k in order:
+        ov, ou = np.nonzero(masks[k])
+        if len(ou) == 0:
+            continue
+        from scipy.spatial import cKDTree
+
+        d, i = cKDTree(np.stack([ou, ov], 1)).query(np.stack([uu, vv], 1), k=1)
+        j = int(np.argmin(d))
+        if d[j] < best[1]:
+            best = (k, float(d[j]), np.array([uu[j], vv[j]], float))
+    k, d, uv = best
+    closed = k is not None and d < 6 and k in moving_near
+    return GraspNode(None, bool(closed), ids[k] if closed else None, uv)
+
+
+class _RgbOnly:
+    """A view of a demo without its depth (the tracking-only mode)."""
+
+    def __init__(self, demo: Demo):
+        self._demo = demo
+        self.num_frames = demo.num_frames
+        self.has_depth = False
