@@ -63,8 +63,8 @@ class ObjectMask:
 def estimate_table_plane(depth: np.ndarray, K: np.ndarray, seed: int = 0,
                          distance_threshold: float = 0.005) -> TablePlane:
     """The table: of the planes found by RANSAC whose normal points up in the
-    image (against +y of the camera), the nearest to the camera with at least
-    5% of the points."""
+    image (against +y of the camera), the one with the most points (flat
+    objects on the table, such as a closed laptop, are smaller planes)."""
     p_C, _ = depth_to_points(depth, K, stride=4)
     if len(p_C) < 500:
         raise OrionError("too few depth readings in the first frame to find the table plane")
@@ -82,7 +82,7 @@ def estimate_table_plane(depth: np.ndarray, K: np.ndarray, seed: int = 0,
         fraction = len(inliers) / total
         # "Up" in the image is -y of the camera; the table faces the camera.
         if fraction >= 0.05 and -n[1] > 0.35:
-            if best is None or d < best[1]:
+            if best is None or fraction > best[2]:
                 best = (n, d, fraction)
         cloud = cloud.select_by_index(inliers, invert=True)
     if best is None:

@@ -72,6 +72,23 @@ def _depth_at(depth: np.ndarray, uv: np.ndarray, radius: int = 2) -> np.ndarray:
     return z
 
 
+def _depth_near(depth: np.ndarray, uv: np.ndarray, z_expected: np.ndarray, radius: int = 2) -> np.ndarray:
+    """Per pixel, the valid reading within ``radius`` px closest to the
+    expected depth (0 when there is none)."""
+    H, W = depth.shape
+    u = np.clip(np.round(uv[:, 0]).astype(int), 0, W - 1)
+    v = np.clip(np.round(uv[:, 1]).astype(int), 0, H - 1)
+    offsets = np.arange(-radius, radius + 1)
+    du, dv = np.meshgrid(offsets, offsets)
+    uu = np.clip(u[:, None] + du.ravel()[None], 0, W - 1)
+    vv = np.clip(v[:, None] + dv.ravel()[None], 0, H - 1)
+    patch = depth[vv, uu].astype(float)
+    cost = np.where(patch > 0, np.abs(patch - z_expected[:, None]), np.inf)
+    best = np.argmin(cost, axis=1)
+    z = patch[np.arange(len(u)), best]
+    return np.where(np.isfinite(cost[np.arange(len(u)), best]), z, 0.0)
+
+
 def _robust_rigid(P: np.ndarray, Q: np.ndarray, threshold: float = 0.012):
     """Kabsch with two rounds of outlier rejection; (X 4x4, inlier mask)."""
     inliers = np.ones(len(P), bool)
@@ -103,13 +120,23 @@ class _TrackerBase:
         """Distance (m) within which a point supports "the object has not moved"."""
         self.min_step = 0.001
         """Smallest mean keypoint motion (m per frame) taken as motion, not drift."""
+        self.min_texture = 1e-4
+        """Smallest structure-tensor eigenvalue (image in [0, 1]) of a trackable point."""
         self.hand_reach = 0.04
+        """Distance (m) of the hand within which a still object may start to move."""
+        self.grip_contact = 0.015
+        """Distance (m) of the hand to an object it holds."""
+        self.settle_frames = 6
+        """Frames without motion after which an object counts as at rest."""
+        self.carried_distance = 0.02
+        """Travel (m) between two rests that counts as carried and set down."""
         """Distance (m) of the hand within which a still object may start to move."""
 
     def _flow(self, prev_gray, gray, uv):  # -> (uv_new, ok)
         raise NotImplementedError
 
-    def _rigid_step(self, X_prev, X_prev2, p0, uv_obs, q, z, seen, depth, K, may_move=True):
+    def _rigid_step(self, X_prev, X_prev2, p0, uv_obs, seen, depth, K, may_move=True,
+                    up_C=None):
         """One object's motion at one frame, with depth.
 
         The object's pose is predicted at constant velocity; a tracked point
@@ -120,6 +147,10 @@ class _TrackerBase:
         from it. Returns (X, seen, p_C, uv)."""
         X_pred = X_prev @ np.linalg.inv(X_prev2) @ X_prev
         pred = (X_pred[:3, :3] @ p0.T).T + X_pred[:3, 3]
+        # At an object's silhouette the reading under a point may be the
+        # background: take the nearby reading that agrees best with the point.
+        z = _depth_near(depth, uv_obs, pred[:, 2])
+        q = backproject(uv_obs[:, 0], uv_obs[:, 1], z, K)
         z_front = _depth_at(depth, project(pred, K))
         occluded = (z_front > 0) & (z_front < pred[:, 2] - self.occlusion_margin)
         candidates = seen & (z > 0) & ~occluded & (
@@ -137,7 +168,15 @@ class _TrackerBase:
             n_moving = int(inliers.sum()) if X_fit is not None else 0
             shift = np.linalg.norm((X_fit[:3, :3] @ p0.T).T + X_fit[:3, 3] - at_rest, axis=1).mean() \
                 if X_fit is not None else 0.0
-            if n_moving >= max(6, 0.2 * len(p0)) and shift > self.min_step and \
+            lifted = True
+            if up_C is not None and np.array_equal(X_prev, X_prev2) and X_fit is not None \
+                    and n_moving < 0.5 * len(p0):
+                # A still object starts to move by being lifted (unless most
+                # of it is seen to move): points sliding with a hand that
+                # lets go do not start it again.
+                rise = ((X_fit[:3, :3] @ p0.T).T + X_fit[:3, 3] - at_rest) @ up_C
+                lifted = float(rise.mean()) > self.min_step
+            if n_moving >= max(4, 0.1 * len(p0)) and shift > self.min_step and lifted and \
                     n_moving > max(1.3 * static.sum(), static.sum() + 3):
                 X_new = X_fit
                 seen_now = np.zeros(len(p0), bool)
@@ -148,14 +187,18 @@ class _TrackerBase:
         return X_new, seen_now, fitted, uv
 
     def track(self, demo, uv0: np.ndarray, object_index: np.ndarray, K: np.ndarray,
-              progress: bool = False, frames=None, hand_points=None) -> KeypointTracks:
+              progress: bool = False, frames=None, hand_points=None,
+              up_C: np.ndarray | None = None) -> KeypointTracks:
         """Tracks keypoints ``uv0`` (N, 2) of frame 0 through ``demo``.
 
         ``hand_points(rgb, depth) -> (M, 3)``: the hand's points in the camera
         frame. With it, an object at rest only starts to move while the hand
         is within ``hand_reach`` of it (objects do not move by themselves: this
         keeps points dragged by an arm or its shadow from moving a still
-        object)."""
+        object). With ``up_C`` too (the table's normal in the camera frame), an
+        object hidden in the hand (fewer than 4 of its points seen) moves with
+        the hand: it starts to when the hand touching it lifts, and follows the
+        hand's translation while it moves."""
         T = demo.num_frames
         N = len(uv0)
         n_obj = int(object_index.max()) + 1 if N else 0
@@ -167,7 +210,10 @@ class _TrackerBase:
         iterator = frames if frames is not None else demo.frames()
         iterator = tqdm(iterator, total=T, desc="tracking", unit="frame", disable=not progress,
                         leave=False)
-        prev_gray = ref_colour = p0 = None
+        prev_gray = ref_colour = p0 = hand_prev = None
+        released = np.zeros(n_obj, bool)
+        still_frames = np.zeros(n_obj, int)
+        rest_points = None  # Where each object last came to rest.
         for t, rgb, depth in iterator:
             gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
             blurred = cv2.blur(rgb, (3, 3)).astype(np.float32)
@@ -176,10 +222,15 @@ class _TrackerBase:
                 uv[0] = uv0
                 vis[0] = True
                 ref_colour = _sample(blurred, uv0)
+                # Points on textureless patches cannot be tracked by image
+                # motion (they slide); they follow their object's fit only.
+                eig = cv2.cornerMinEigenVal(gray.astype(np.float32) / 255.0, 7, 3)
+                trackable = _sample(eig[..., None], uv0)[:, 0] > self.min_texture
                 if use_depth:
                     z = _depth_at(depth, uv0, radius=4)
                     p0 = backproject(uv0[:, 0], uv0[:, 1], z, K)
                     p_C[0] = p0
+                    rest_points = p0.copy()
                     vis[0] &= z > 0
                 prev_gray = gray
                 continue
@@ -188,10 +239,8 @@ class _TrackerBase:
             colour_ok = np.zeros(N, bool)
             colour_ok[inside] = _same_surface(_sample(blurred, new[inside]), ref_colour[inside],
                                               self.colour_threshold)
-            seen = ok & inside & colour_ok
+            seen = ok & inside & colour_ok & trackable
             if use_depth:
-                z = _depth_at(depth, new)
-                q = backproject(new[:, 0], new[:, 1], z, K)
                 hand = hand_points(rgb, depth) if hand_points is not None else None
                 for k in range(n_obj):
                     idx = np.nonzero(object_index == k)[0]
@@ -200,10 +249,36 @@ class _TrackerBase:
                     at_rest = np.allclose(X_prev, X_prev2)
                     may_move = True
                     if hand is not None and at_rest:
-                        may_move = _near(hand, p_C[t - 1, idx], self.hand_reach)
+                        hand_near = _near(hand, p_C[t - 1, idx], self.hand_reach)
+                        if not hand_near:
+                            released[k] = False
+                        # A still object may move only with the hand near it,
+                        # and not again right after being set down: the hand
+                        # that let go of it must leave before it can pick it
+                        # up again (a hand letting go drags points along).
+                        may_move = hand_near and not released[k]
                     X[k, t], seen[idx], p_C[t, idx], new[idx] = self._rigid_step(
-                        X_prev, X_prev2, p0[idx], new[idx], q[idx], z[idx], seen[idx], depth, K,
-                        may_move)
+                        X_prev, X_prev2, p0[idx], new[idx], seen[idx], depth, K, may_move, up_C)
+                    if (hand is not None and hand_prev is not None and up_C is not None and may_move
+                            and np.array_equal(X[k, t], X_prev) and seen[idx].sum() < 4):
+                        # The object is hidden in the hand: it moves with the hand.
+                        X_hand = _follow_hand(hand_prev, hand, p_C[t - 1, idx], up_C, at_rest,
+                                              self.grip_contact)
+                        if X_hand is not None:
+                            X[k, t] = X_hand @ X_prev
+                            Xk = X[k, t]
+                            p_C[t, idx] = (Xk[:3, :3] @ p0[idx].T).T + Xk[:3, 3]
+                            new[idx] = project(p_C[t, idx], K)
+                    if np.array_equal(X[k, t], X_prev):
+                        still_frames[k] += 1
+                        travel = np.linalg.norm(p_C[t, idx] - rest_points[idx], axis=1).mean()
+                        if still_frames[k] == self.settle_frames:
+                            # It has come to rest: set down, if it was carried.
+                            released[k] = travel > self.carried_distance
+                            rest_points[idx] = p_C[t, idx]
+                    else:
+                        still_frames[k] = 0
+                hand_prev = hand
             else:
                 for k in range(n_obj):
                     idx = np.nonzero(object_index == k)[0]
@@ -240,6 +315,31 @@ def _same_surface(colour: np.ndarray, reference: np.ndarray, threshold: float) -
     ok_bright = (chroma < 0.06) & (ratio > 0.4) & (ratio < 2.5)
     ok_dark = np.linalg.norm(colour - reference, axis=1) < threshold
     return np.where(bright, ok_bright, ok_dark)
+
+
+def _follow_hand(hand_prev: np.ndarray, hand: np.ndarray, object_points: np.ndarray,
+                 up_C: np.ndarray, at_rest: bool, contact: float) -> np.ndarray | None:
+    """The translation (4x4) of the hand near an object from one frame to the
+    next, if the hand touches the object and moves it: a still object only by
+    a lift (at least 2 mm up), a moving one by any motion of 2 mm or more."""
+    if len(hand) < 30 or len(hand_prev) < 30 or len(object_points) == 0:
+        return None
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(object_points).query(hand, k=1)
+    if d.min() > (contact if at_rest else 2 * contact):
+        return None
+    centre = object_points.mean(axis=0)
+    near_now = hand[np.linalg.norm(hand - centre, axis=1) < 0.12]
+    near_prev = hand_prev[np.linalg.norm(hand_prev - centre, axis=1) < 0.12]
+    if len(near_now) < 30 or len(near_prev) < 30:
+        return None
+    delta = np.median(near_now, axis=0) - np.median(near_prev, axis=0)
+    if (at_rest and float(np.dot(delta, up_C)) < 0.002) or np.linalg.norm(delta) < 0.002:
+        return None
+    X = np.eye(4)
+    X[:3, 3] = delta
+    return X
 
 
 def _near(a: np.ndarray, b: np.ndarray, distance: float) -> bool:

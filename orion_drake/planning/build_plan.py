@@ -39,6 +39,7 @@ from orion_drake.planning.keyframes import (
     DEFAULT_MIN_SIZE,
     DEFAULT_PENALTY,
     detect_keyframes,
+    motion_keyframes,
     velocity_signal,
 )
 from orion_drake.video import Demo, open_demo
@@ -239,7 +240,7 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
     tracker = TRACKERS[config.tracker]()
     if use_depth:
         tracks = tracker.track(demo, uv0, index, K, progress=config.progress, frames=frames(),
-                               hand_points=hand_fn)
+                               hand_points=hand_fn, up_C=plane.X_CW.rotation().col(2))
     else:
         demo_rgb_only = _RgbOnly(demo)
         tracks = tracker.track(demo_rgb_only, uv0, index, K, progress=config.progress,
@@ -271,7 +272,8 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
     if not moving:
         raise OrionError(f"{demo.path}: nothing moves in the video (no object travels more than "
                          f"{threshold:g} {'m' if use_depth else 'px'}); no plan to extract")
-    keyframes = detect_keyframes(signal, config.penalty, config.min_size)
+    changepoints = detect_keyframes(signal, config.penalty, config.min_size)
+    keyframes = motion_keyframes(signal, changepoints)
     if not keyframes:
         raise OrionError(f"{demo.path}: no keyframes found (the motion shows no change point)")
     timings["keyframes"] = time.perf_counter() - t2

@@ -4,8 +4,14 @@ authors' code do.
 
 The signal has one column per object: the mean speed of the object's
 keypoints, frame to frame (m/s with depth, px/s RGB-only), lightly smoothed.
-Each changepoint is a keyframe: the frame where the motion of the objects
-changes (a target leaves its support, comes to rest on its reference).
+
+The changepoints cut the video into segments; each segment is "still" or "the
+motion of object k". A keyframe is kept where that label changes (a target
+leaves its support, or comes to rest on its reference): changepoints inside one
+continuous motion (a person speeding up and slowing down while carrying) are
+dropped. Each kept keyframe is then moved to where the motion really starts or
+ends: the first (last) frame whose speed exceeds ``ONSET_FRACTION`` of that
+motion's peak.
 """
 
 from __future__ import annotations
@@ -20,6 +26,13 @@ DEFAULT_PENALTY = 3.0
 validation demos (benchmarks/plan_accuracy.py, seeds 100-102 of every setting)."""
 DEFAULT_MIN_SIZE = 5
 """Smallest number of frames between two changepoints."""
+MOVING_FRACTION = 0.15
+"""A segment is the motion of an object whose mean speed there exceeds this
+fraction of the signal's peak."""
+ONSET_FRACTION = 0.06
+"""Motion starts (ends) where the speed crosses this fraction of its peak."""
+REFINE_WINDOW = 12
+"""Frames around a changepoint searched for the start or end of the motion."""
 
 
 @dc.dataclass
@@ -62,3 +75,38 @@ def detect_keyframes(signal: np.ndarray, penalty: float = DEFAULT_PENALTY,
     algo = rpt.KernelCPD(kernel="rbf", min_size=min_size).fit(x)
     breakpoints = algo.predict(pen=penalty)
     return [int(b) for b in breakpoints[:-1]]
+
+
+def motion_keyframes(signal: np.ndarray, changepoints: list[int]) -> list[int]:
+    """Keyframes where the segments' motion label changes, refined to the
+    start and end of each motion (see the module docstring)."""
+    T, n = signal.shape
+    peak = float(signal.max()) if signal.size else 0.0
+    if peak <= 0:
+        return []
+    bounds = [0] + sorted(changepoints) + [T]
+    labels = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        means = signal[a:b].mean(axis=0)
+        k = int(np.argmax(means))
+        labels.append(k if means[k] > MOVING_FRACTION * peak else -1)
+    keyframes = []
+    for i in range(1, len(labels)):
+        if labels[i] == labels[i - 1]:
+            continue
+        c = bounds[i]
+        if labels[i] >= 0:  # Motion of labels[i] starts near c.
+            k = labels[i]
+            end = next((bounds[j + 1] for j in range(i, len(labels)) if labels[j] != k), T)
+            thr = ONSET_FRACTION * signal[c:end, k].max()
+            lo = max(1, c - REFINE_WINDOW)
+            above = np.nonzero(signal[lo:min(T, c + REFINE_WINDOW), k] > thr)[0]
+            keyframes.append(int(lo + above[0]) if len(above) else c)
+        if labels[i - 1] >= 0:  # Motion of labels[i - 1] ends near c.
+            k = labels[i - 1]
+            start = next((bounds[j] for j in range(i - 1, -1, -1) if labels[j] != k), 0)
+            thr = ONSET_FRACTION * signal[start:c, k].max()
+            hi = min(T, c + REFINE_WINDOW)
+            above = np.nonzero(signal[max(0, c - REFINE_WINDOW):hi, k] > thr)[0]
+            keyframes.append(int(max(0, c - REFINE_WINDOW) + above[-1] + 1) if len(above) else c)
+    return sorted(set(min(T - 1, f) for f in keyframes))

@@ -1,0 +1,99 @@
+"""Plan extraction on synthesized mug_on_coaster demos, scored against gt.json.
+
+    python -m benchmarks.plan_accuracy [--seeds 0-4] [--settings kitchen,office,outdoor]
+                                       [--demos DIR] [--penalty P] [--tracker lk|dense]
+
+Demos are synthesized into --demos (kept, reused). Prints per demo: the
+keyframes against the gt motion start/end, extra keyframes, whether target and
+reference are right, the median 3D keypoint error; then the totals, the
+throughput (frames/s) and the share of each stage.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from orion_drake.errors import OrionError
+from orion_drake.planning.build_plan import PlanConfig, build_plan
+from orion_drake.planning.scoring import TOLERANCE_FRAMES, score_plan
+from orion_drake.synth.demonstrator import DemoSpec, synthesize
+from orion_drake.video import open_demo
+
+
+def _seeds(text: str) -> list[int]:
+    out = []
+    for part in text.split(","):
+        if "-" in part:
+            a, b = part.split("-")
+            out += list(range(int(a), int(b) + 1))
+        else:
+            out.append(int(part))
+    return out
+
+
+def ensure_demo(root: Path, setting: str, seed: int, noise: bool = False) -> Path:
+    path = root / f"{setting}_{seed}{'_noisy' if noise else ''}"
+    if not (path / "camera.json").is_file():
+        synthesize(DemoSpec(setting=setting, seed=seed, depth_noise=noise), path, overwrite=True,
+                   progress=False)
+    return path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", default="0-4")
+    parser.add_argument("--settings", default="kitchen,office,outdoor")
+    parser.add_argument("--demos", type=Path, default=Path("/tmp/orion_demos"))
+    parser.add_argument("--penalty", type=float, default=None)
+    parser.add_argument("--tracker", default="lk")
+    parser.add_argument("--depth-noise", action="store_true", help="demos with depth noise")
+    args = parser.parse_args()
+    config = PlanConfig(tracker=args.tracker)
+    if args.penalty is not None:
+        config.penalty = args.penalty
+    rows, totals = [], {"frames": 0}
+    for setting in args.settings.split(","):
+        for seed in _seeds(args.seeds):
+            path = ensure_demo(args.demos, setting, seed, args.depth_noise)
+            demo = open_demo(path)
+            gt = demo.gt["steps"][0]
+            try:
+                plan, art = build_plan(demo, config)
+            except OrionError as e:
+                print(f"{setting:8s} seed {seed}: FAILED: {e}", flush=True)
+                rows.append(None)
+                continue
+            score = score_plan(plan, art)
+            rows.append(score)
+            totals["frames"] += demo.num_frames
+            for k, v in art.timings_s.items():
+                totals[k] = totals.get(k, 0.0) + v
+            err = "n/a" if score.median_keypoint_error_m is None else f"{1000 * score.median_keypoint_error_m:.1f} mm"
+            print(f"{setting:8s} seed {seed}: keyframes {plan.keyframes} vs gt "
+                  f"[{gt['motion_start_frame']}, {gt['motion_end_frame']}]  event errors "
+                  f"{score.event_errors} extra {score.extra_keyframes}  target/reference "
+                  f"{'ok' if score.steps_correct else 'WRONG'} {score.object_map}  keypoint error {err}",
+                  flush=True)
+    n = len(rows)
+    failed = sum(r is None for r in rows)
+    rows = [r for r in rows if r is not None]
+    if failed:
+        print(f"{failed} demos without a plan")
+    ok_kf = sum(r.keyframes_ok for r in rows)
+    ok_steps = sum(r.steps_correct for r in rows)
+    medians = [r.median_keypoint_error_m for r in rows if r.median_keypoint_error_m is not None]
+    print(f"\n{n} demos: keyframes within +-{TOLERANCE_FRAMES} frames with <= 1 extra: {ok_kf}/{n}; "
+          f"target and reference right: {ok_steps}/{n}; median 3D keypoint error: "
+          f"{1000 * np.median(medians):.1f} mm (worst demo {1000 * max(medians):.1f} mm)"
+          if medians else "")
+    work = sum(v for k, v in totals.items() if k != "frames")
+    print(f"throughput: {totals['frames'] / work:.1f} frames/s over {totals['frames']} frames of "
+          f"640x480 RGB-D; stage shares: " + ", ".join(
+              f"{k} {100 * v / work:.0f}%" for k, v in totals.items() if k != "frames"))
+
+
+if __name__ == "__main__":
+    main()

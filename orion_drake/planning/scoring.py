@@ -1,0 +1,103 @@
+"""Scoring a plan against a synthetic demonstration's ground truth (gt.json and
+the camera pose X_WC). Scoring only: plan generation never reads these."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+
+from orion_drake.oog import ManipulationPlan
+from orion_drake.planning.build_plan import PlanArtifacts
+
+TOLERANCE_FRAMES = 5
+
+
+@dc.dataclass
+class PlanScore:
+    event_errors: list[int]
+    """|keyframe - event| of the nearest keyframe, for every gt motion start and end."""
+    extra_keyframes: int
+    """Keyframes farther than the tolerance from every gt motion start/end."""
+    steps_correct: bool
+    """Each gt step has a plan step with the right target and reference."""
+    object_map: dict[str, str]
+    """Plan object id -> gt object name."""
+    median_keypoint_error_m: float | None
+    """Median 3D error of the moved objects' keypoints while they move
+    (gt motion start to end), over keypoints and frames."""
+
+    @property
+    def keyframes_ok(self) -> bool:
+        return all(e <= TOLERANCE_FRAMES for e in self.event_errors) and self.extra_keyframes <= 1
+
+    def to_json(self) -> dict:
+        return dc.asdict(self) | {"keyframes_ok": self.keyframes_ok}
+
+
+def score_plan(plan: ManipulationPlan, art: PlanArtifacts) -> PlanScore:
+    demo = art.demo
+    gt = demo.gt
+    if gt is None or demo.camera.X_WC is None:
+        raise ValueError(f"{demo.path}: scoring needs gt.json and X_WC in camera.json")
+    X_WC = np.asarray(demo.camera.X_WC)
+    X_CW = np.linalg.inv(X_WC)
+    poses = {n: np.array(o["X_WO"], float).reshape(-1, 4, 4) for n, o in gt["objects"].items()}
+
+    events = []
+    for step in gt["steps"]:
+        events += [step["motion_start_frame"], step["motion_end_frame"]]
+    kf = np.array(plan.keyframes)
+    errors = [int(np.min(np.abs(kf - e))) for e in events]
+    extra = int(sum(np.min(np.abs(np.array(events) - k)) > TOLERANCE_FRAMES for k in kf))
+
+    # Plan objects to gt objects: nearest first-frame position.
+    K = demo.camera.K
+    mapping: dict[str, str] = {}
+    taken = set()
+    for i, k in enumerate(art.relevant):
+        oid = f"o{i}"
+        sel = art.tracks.object_index == k
+        if plan.has_depth:
+            p = art.tracks.p_C[0, sel].mean(axis=0)
+            dist = {n: np.linalg.norm((X_CW @ P[0])[:3, 3][[0, 2]] - p[[0, 2]]) for n, P in poses.items()}
+        else:
+            uv = art.tracks.uv[0, sel].mean(axis=0)
+            dist = {}
+            for n, P in poses.items():
+                c = (X_CW @ P[0])[:3, 3]
+                dist[n] = np.linalg.norm(K[:2, :2] @ (c[:2] / c[2]) + K[:2, 2] - uv) / 100.0
+        for n in sorted(dist, key=dist.get):
+            if n not in taken and dist[n] < 0.1:
+                mapping[oid] = n
+                taken.add(n)
+                break
+
+    steps_ok = True
+    for step in gt["steps"]:
+        found = any(mapping.get(s.target) == step["target"] and
+                    (mapping.get(s.reference) if s.reference else None) == step["reference"]
+                    for s in plan.steps)
+        steps_ok &= found
+
+    median = None
+    if plan.has_depth:
+        errs = []
+        for i, k in enumerate(art.relevant):
+            name = mapping.get(f"o{i}")
+            if name is None:
+                continue
+            spans = [(s["motion_start_frame"], s["motion_end_frame"]) for s in gt["steps"]
+                     if s["target"] == name]
+            if not spans:
+                continue
+            sel = art.tracks.object_index == k
+            p0 = art.tracks.p_C[0, sel]
+            P = poses[name]
+            # The keypoints fixed on the object: carried by its true motion.
+            p0_O = np.linalg.inv(P[0]) @ X_WC @ np.c_[p0, np.ones(len(p0))].T
+            for t in (t for a, b in spans for t in range(a, b + 1)):
+                truth = (X_CW @ P[t] @ p0_O)[:3].T
+                errs.append(np.linalg.norm(art.tracks.p_C[t, sel] - truth, axis=1))
+        median = float(np.median(np.concatenate(errs))) if errs else None
+    return PlanScore(errors, extra, bool(steps_ok), mapping, median)
