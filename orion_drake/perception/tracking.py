@@ -126,6 +126,8 @@ class _TrackerBase:
         """Distance (m) of the hand within which a still object may start to move."""
         self.grip_contact = 0.015
         """Distance (m) of the hand to an object it holds."""
+        self.grasp_frames = 8
+        """Frames the hand must touch a still object before it can lift it."""
         self.settle_frames = 6
         """Frames without motion after which an object counts as at rest."""
         self.carried_distance = 0.02
@@ -176,8 +178,11 @@ class _TrackerBase:
                 # lets go do not start it again.
                 rise = ((X_fit[:3, :3] @ p0.T).T + X_fit[:3, 3] - at_rest) @ up_C
                 lifted = float(rise.mean()) > self.min_step
-            if n_moving >= max(4, 0.1 * len(p0)) and shift > self.min_step and lifted and \
-                    n_moving > max(1.3 * static.sum(), static.sum() + 3):
+            moving = not np.array_equal(X_prev, X_prev2)
+            # A moving object keeps moving while its points follow one motion;
+            # a still one needs motion backed clearly better than rest.
+            backed = moving or n_moving > max(1.3 * static.sum(), static.sum() + 3)
+            if n_moving >= max(4, 0.1 * len(p0)) and shift > self.min_step and lifted and backed:
                 X_new = X_fit
                 seen_now = np.zeros(len(p0), bool)
                 seen_now[good[inliers]] = True
@@ -213,6 +218,7 @@ class _TrackerBase:
         prev_gray = ref_colour = p0 = hand_prev = None
         released = np.zeros(n_obj, bool)
         still_frames = np.zeros(n_obj, int)
+        held_frames = np.zeros(n_obj, int)
         rest_points = None  # Where each object last came to rest.
         for t, rgb, depth in iterator:
             gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
@@ -259,8 +265,13 @@ class _TrackerBase:
                         may_move = hand_near and not released[k]
                     X[k, t], seen[idx], p_C[t, idx], new[idx] = self._rigid_step(
                         X_prev, X_prev2, p0[idx], new[idx], seen[idx], depth, K, may_move, up_C)
+                    touching = hand is not None and _near(hand, p_C[t - 1, idx], self.grip_contact)
+                    held_frames[k] = held_frames[k] + 1 if touching else 0
+                    # A grasp holds the object a while before lifting it; an
+                    # arm brushing past does not.
+                    gripped = held_frames[k] >= self.grasp_frames or not at_rest
                     if (hand is not None and hand_prev is not None and up_C is not None and may_move
-                            and np.array_equal(X[k, t], X_prev) and seen[idx].sum() < 4):
+                            and gripped and np.array_equal(X[k, t], X_prev) and seen[idx].sum() < 4):
                         # The object is hidden in the hand: it moves with the hand.
                         X_hand = _follow_hand(hand_prev, hand, p_C[t - 1, idx], up_C, at_rest,
                                               self.grip_contact)
