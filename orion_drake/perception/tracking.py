@@ -118,6 +118,8 @@ class _TrackerBase:
         """A depth reading this much (m) nearer than the point means an occluder."""
         self.rest_tolerance = 0.006
         """Distance (m) within which a point supports "the object has not moved"."""
+        self.max_step = 0.03
+        """Largest motion (m per frame) of any keypoint of an accepted fit."""
         self.min_step = 0.001
         """Smallest mean keypoint motion (m per frame) taken as motion, not drift."""
         self.min_texture = 1e-4
@@ -168,8 +170,11 @@ class _TrackerBase:
         if len(good) >= 4 and may_move:
             X_fit, inliers = _robust_rigid(p0[good], q[good])
             n_moving = int(inliers.sum()) if X_fit is not None else 0
-            shift = np.linalg.norm((X_fit[:3, :3] @ p0.T).T + X_fit[:3, 3] - at_rest, axis=1).mean() \
-                if X_fit is not None else 0.0
+            steps = np.linalg.norm((X_fit[:3, :3] @ p0.T).T + X_fit[:3, 3] - at_rest, axis=1) \
+                if X_fit is not None else np.zeros(1)
+            shift = float(steps.mean())
+            if steps.max() > self.max_step:  # A degenerate fit (e.g. points in a line).
+                n_moving = 0
             lifted = True
             if up_C is not None and np.array_equal(X_prev, X_prev2) and X_fit is not None \
                     and n_moving < 0.5 * len(p0):

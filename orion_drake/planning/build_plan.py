@@ -230,12 +230,16 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
 
     hand_fn = None
     if use_depth:
-        # The hand: skin above the table, outside the objects as they stood at
-        # first (so that skin-coloured objects - wood, cork - are not hands).
-        still = [cv2.dilate(m.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0 for m in masks0]
+        # The hand: skin above the table that is not one of the objects where
+        # it stood at first (skin-coloured objects - wood, cork - are not
+        # hands; a hand in front of an object is nearer than the object was).
+        still = np.zeros(depth0.shape, bool)
+        for m in masks0:
+            still |= cv2.dilate(m.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
 
         def hand_fn(rgb, depth):
-            return observe_hand(rgb, depth, K, plane, still, stride=3).points_C
+            same = still & (np.abs(depth - depth0) < 0.015)
+            return observe_hand(rgb, depth, K, plane, [same], stride=3).points_C
 
     tracker = TRACKERS[config.tracker]()
     if use_depth:
