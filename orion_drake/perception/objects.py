@@ -133,7 +133,7 @@ class GeometricProposer:
             return []
         cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
         labels = np.asarray(cloud.cluster_dbscan(self.cluster_eps, 8))
-        proposals = []
+        kept = []
         for label in range(labels.max() + 1 if len(labels) else 0):
             sel = labels == label
             if sel.sum() < self.min_points:
@@ -144,10 +144,27 @@ class GeometricProposer:
             v, u = vu[sel, 0], vu[sel, 1]
             if v.min() <= 2 or u.min() <= 2 or v.max() >= H - 3 or u.max() >= W - 3:
                 continue  # Cut by the border: an arm, or an object not fully in view.
-            mask = np.zeros((H, W), np.uint8)
-            mask[v, u] = 1
-            mask = cv2.dilate(mask, np.ones((3, 3), np.uint8)) > 0
-            mask &= depth > 0
+            kept.append(label)
+        if not kept:
+            return []
+        # Every pixel above the table joins the nearest kept cluster within
+        # the clustering distance: full-resolution masks that never overlap.
+        from scipy.spatial import cKDTree
+
+        full, full_vu = depth_to_points(depth, K)
+        full_h = frame.plane.heights(full)
+        band = (full_h > self.min_height) & (full_h < self.max_height)
+        full, full_vu = full[band], full_vu[band]
+        in_kept = np.isin(labels, kept)
+        tree = cKDTree(pts[in_kept])
+        d, nearest = tree.query(full, k=1, distance_upper_bound=self.cluster_eps)
+        ok = np.isfinite(d)
+        owner = labels[in_kept][nearest[ok]]
+        proposals = []
+        for label in kept:
+            mask = np.zeros((H, W), bool)
+            pix = full_vu[ok][owner == label]
+            mask[pix[:, 0], pix[:, 1]] = True
             proposals.append(ObjectMask(mask))
         # Left to right for a stable order.
         proposals.sort(key=lambda m: np.nonzero(m.mask)[1].mean())

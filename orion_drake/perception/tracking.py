@@ -140,7 +140,7 @@ class _TrackerBase:
         raise NotImplementedError
 
     def _rigid_step(self, X_prev, X_prev2, p0, uv_obs, seen, depth, K, may_move=True,
-                    up_C=None):
+                    up_C=None, touched=False):
         """One object's motion at one frame, with depth.
 
         The object's pose is predicted at constant velocity; a tracked point
@@ -184,6 +184,10 @@ class _TrackerBase:
                 rise = ((X_fit[:3, :3] @ p0.T).T + X_fit[:3, 3] - at_rest) @ up_C
                 lifted = float(rise.mean()) > self.min_step
             moving = not np.array_equal(X_prev, X_prev2)
+            if touched and not moving and n_moving < 0.5 * len(p0):
+                # A still object in a closing (or opening) hand: the fingers
+                # drag its visible points; it starts when the hand lifts it.
+                n_moving = 0
             # A moving object keeps moving while its points follow one motion;
             # a still one needs motion backed clearly better than rest.
             backed = moving or n_moving > max(1.3 * static.sum(), static.sum() + 3)
@@ -224,6 +228,7 @@ class _TrackerBase:
         released = np.zeros(n_obj, bool)
         still_frames = np.zeros(n_obj, int)
         held_frames = np.zeros(n_obj, int)
+        placed = np.zeros(n_obj, bool)  # Set down after being carried, at some point.
         rest_points = None  # Where each object last came to rest.
         for t, rgb, depth in iterator:
             gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
@@ -268,9 +273,10 @@ class _TrackerBase:
                         # that let go of it must leave before it can pick it
                         # up again (a hand letting go drags points along).
                         may_move = hand_near and not released[k]
-                    X[k, t], seen[idx], p_C[t, idx], new[idx] = self._rigid_step(
-                        X_prev, X_prev2, p0[idx], new[idx], seen[idx], depth, K, may_move, up_C)
                     touching = hand is not None and _near(hand, p_C[t - 1, idx], self.grip_contact)
+                    X[k, t], seen[idx], p_C[t, idx], new[idx] = self._rigid_step(
+                        X_prev, X_prev2, p0[idx], new[idx], seen[idx], depth, K, may_move, up_C,
+                        touching or placed[k])
                     held_frames[k] = held_frames[k] + 1 if touching else 0
                     # A grasp holds the object a while before lifting it; an
                     # arm brushing past does not.
@@ -291,6 +297,7 @@ class _TrackerBase:
                         if still_frames[k] == self.settle_frames:
                             # It has come to rest: set down, if it was carried.
                             released[k] = travel > self.carried_distance
+                            placed[k] |= released[k]
                             rest_points[idx] = p_C[t, idx]
                     else:
                         still_frames[k] = 0
@@ -355,6 +362,23 @@ def _follow_hand(hand_prev: np.ndarray, hand: np.ndarray, object_points: np.ndar
         return None
     X = np.eye(4)
     X[:3, 3] = delta
+    # Refine to the hand's rigid motion (rotation too) by ICP of its surface.
+    import open3d as o3d
+
+    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(near_prev))
+    target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(near_now))
+    result = o3d.pipelines.registration.registration_icp(
+        source, target, 0.01, X, o3d.pipelines.registration.TransformationEstimationPointToPoint(),
+        o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=15))
+    if result.fitness > 0.5:
+        R = np.asarray(result.transformation)
+        angle = np.arccos(np.clip((np.trace(R[:3, :3]) - 1) / 2, -1, 1))
+        if angle < np.radians(8):  # A hand turns a few degrees per frame at most.
+            # Rotate about the hand's centre, not the camera's.
+            c = np.median(near_prev, axis=0)
+            X = np.eye(4)
+            X[:3, :3] = R[:3, :3]
+            X[:3, 3] = (R[:3, :3] @ -c + c) + delta
     return X
 
 

@@ -278,6 +278,14 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
                          f"{threshold:g} {'m' if use_depth else 'px'}); no plan to extract")
     changepoints = detect_keyframes(signal, config.penalty, config.min_size)
     keyframes = motion_keyframes(signal, changepoints)
+    penalty = config.penalty
+    while not keyframes and penalty > config.penalty / 16:
+        # Something moves but the default penalty finds no change point (a
+        # short or slow motion): look again with a smaller penalty.
+        penalty /= 2
+        keyframes = motion_keyframes(signal, detect_keyframes(signal, penalty, config.min_size))
+        if keyframes:
+            notes.append(f"keyframes found with the KernelCPD penalty lowered to {penalty:g}")
     if not keyframes:
         raise OrionError(f"{demo.path}: no keyframes found (the motion shows no change point)")
     timings["keyframes"] = time.perf_counter() - t2
