@@ -17,22 +17,6 @@ from orion_drake.video import open_demo, validate_demo
 SETTINGS = ["kitchen", "office", "outdoor"]
 
 
-@pytest.fixture(scope="module")
-def demos(tmp_path_factory):
-    root = tmp_path_factory.mktemp("demos")
-    out = {}
-    # One through the command line, the others through the library.
-    proc = subprocess.run([sys.executable, "-m", "orion_drake.demo", "synth", "--task",
-                           "mug_on_coaster", "--setting", "kitchen", "--seed", "0", "--out",
-                           str(root / "kitchen"), "--no-progress"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    out["kitchen"] = root / "kitchen"
-    for setting in SETTINGS[1:]:
-        synthesize(DemoSpec(setting=setting, seed=0), root / setting, progress=False)
-        out[setting] = root / setting
-    return out
-
-
 def _project(camera, X_WC, p_W):
     p_C = np.linalg.inv(X_WC) @ np.r_[p_W, 1.0]
     u = camera.fx * p_C[0] / p_C[2] + camera.cx

@@ -177,18 +177,22 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
     # 1. Objects in the first frame.
     rgb0 = demo.rgb(0)
     depth0 = demo.depth(0) if use_depth else None
-    plane = estimate_table_plane(depth0, K, seed=config.seed) if use_depth else None
-    frame0 = FirstFrame(rgb0, depth0, K, plane, config.seed)
-    if config.boxes:
-        proposals = BoxProposer(config.boxes).propose(frame0)
-    elif not use_depth:
-        raise OrionError(f"{demo.path}: an RGB-only video needs first-frame object boxes (--boxes)")
-    else:
-        proposals = get_proposer("default").propose(frame0)
-        if config.objects == "oracle":
-            proposals = _oracle_masks(demo, proposals, depth0, K)
-        elif config.objects != "default":
-            proposals = get_proposer(config.objects).propose(frame0)
+    try:
+        plane = estimate_table_plane(depth0, K, seed=config.seed) if use_depth else None
+        frame0 = FirstFrame(rgb0, depth0, K, plane, config.seed)
+        if config.boxes:
+            proposals = BoxProposer(config.boxes).propose(frame0)
+        elif not use_depth:
+            raise OrionError("an RGB-only video needs first-frame object boxes (--boxes)")
+        else:
+            proposals = get_proposer("default").propose(frame0)
+            if config.objects == "oracle":
+                proposals = _oracle_masks(demo, proposals, depth0, K)
+            elif config.objects != "default":
+                proposals = get_proposer(config.objects).propose(frame0)
+    except OrionError as e:
+        message = str(e)
+        raise OrionError(message if message.startswith(str(demo.path)) else f"{demo.path}: {message}") from None
     if not proposals:
         raise OrionError(f"{demo.path}: no objects found on the table in the first frame")
     masks0 = [p.mask for p in proposals]
@@ -373,6 +377,9 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
                         else rgb0[masks0[k]].mean(axis=0) / 255.0) for k in order}
     descriptions = _assign_descriptions(list((demo.meta or {}).get("objects", [])),
                                         mean_colours, order)
+    for k in order:  # Names given with first-frame boxes win.
+        if proposals[k].name:
+            descriptions[k] = proposals[k].name
 
     oogs = []
     for l, f in enumerate(keyframes):

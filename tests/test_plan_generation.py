@@ -1,0 +1,258 @@
+"""Plan generation (Algorithm 1): accuracy on a synthesized demo against its
+ground truth, the plan file, the CLI, bad input, real videos."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from orion_drake.errors import OrionError
+from orion_drake.oog import load_plan, save_plan
+from orion_drake.planning.build_plan import PlanConfig, build_plan
+from orion_drake.planning.keyframes import motion_keyframes, velocity_signal
+from orion_drake.planning.scoring import score_plan
+from orion_drake.perception.tracking import DenseFlowTracker, LucasKanadeTracker
+from orion_drake.video import CameraInfo, DemoWriter, open_demo
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "real_videos"
+BOXES = json.loads((Path(__file__).parent / "data" / "real_video_boxes.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def kitchen_plan(demos):
+    return build_plan(demos["kitchen"], PlanConfig())
+
+
+def test_plan_matches_ground_truth(kitchen_plan):
+    plan, art = kitchen_plan
+    score = score_plan(plan, art)
+    assert all(e <= 5 for e in score.event_errors), (plan.keyframes, art.demo.gt["steps"])
+    assert score.extra_keyframes <= 1
+    assert score.steps_correct, (plan.summary_json(), score.object_map)
+    assert score.median_keypoint_error_m < 0.01
+    # Distractors (the kitchen's bottle and cutting board) are left out.
+    assert sorted(score.object_map.values()) == ["coaster", "mug"]
+    assert len(plan.object_ids) == 2
+
+
+def test_oogs_hold_the_paper_nodes(kitchen_plan):
+    plan, art = kitchen_plan
+    start, end = plan.oogs[0], plan.oogs[-1]
+    target, reference = plan.steps[0].target, plan.steps[0].reference
+    # Contact: the target touches the reference only at the end.
+    assert (min(target, reference), max(target, reference)) in end.object_contacts
+    assert not start.object_contacts
+    # Grasp node from the video: the hand holds the target while it moves.
+    for g in (start, end):
+        assert g.grasp.closed and g.grasp.object_id == target
+        assert np.linalg.norm(g.grasp.contact_W - g.object(target).points_W.mean(axis=0)) < 0.12
+    assert plan.steps[0].grip == "closed"
+    # Table-aligned frame: objects stand on z = 0, z up.
+    for node in start.objects:
+        assert -0.01 < np.percentile(node.points_W[:, 2], 2) < 0.015
+    coaster = end.object(reference).points_W
+    mug = end.object(target).points_W
+    assert np.percentile(mug[:, 2], 5) > np.percentile(coaster[:, 2], 50) - 0.005
+    # Point nodes: trajectories from keyframe to keyframe, with visibility.
+    pn = start.point_node(target)
+    assert pn.trajectory_W.shape == (end.frame - start.frame + 1, 40, 3)
+    assert pn.visible.shape == pn.trajectory_W.shape[:2] and pn.visible.any()
+    np.testing.assert_allclose(pn.trajectory_W[-1], end.point_node(target).keypoints_W)
+    # Names from meta.json.
+    assert start.object(target).name == "mug" and start.object(reference).name == "coaster"
+
+
+def test_plan_file_round_trip(kitchen_plan, tmp_path):
+    plan, _ = kitchen_plan
+    save_plan(plan, tmp_path / "plan")
+    again = load_plan(tmp_path / "plan")
+    assert again.summary_json() == plan.summary_json()
+    assert again.steps == plan.steps and again.notes == plan.notes
+    for a, b in zip(plan.oogs, again.oogs):
+        assert a.frame == b.frame and a.object_contacts == b.object_contacts
+        assert a.hand_contacts == b.hand_contacts and a.grasp.closed == b.grasp.closed
+        np.testing.assert_array_equal(a.grasp.contact_W, b.grasp.contact_W)
+        for na, nb in zip(a.objects, b.objects):
+            assert (na.id, na.name, na.description) == (nb.id, nb.name, nb.description)
+            np.testing.assert_array_equal(na.points_W, nb.points_W)
+            np.testing.assert_array_equal(na.colors, nb.colors)
+        for pa, pb in zip(a.points, b.points):
+            np.testing.assert_array_equal(pa.trajectory_W, pb.trajectory_W)
+            np.testing.assert_array_equal(pa.visible, pb.visible)
+            np.testing.assert_array_equal(pa.uv, pb.uv)
+    np.testing.assert_array_equal(again.X_WC, plan.X_WC)
+    with np.load(tmp_path / "plan" / "arrays.npz", allow_pickle=False) as npz:
+        assert all(npz[k].dtype != object for k in npz.files)
+
+
+def test_plan_is_deterministic(demos, kitchen_plan):
+    plan, _ = kitchen_plan
+    again, _ = build_plan(demos["kitchen"], PlanConfig())
+    assert json.dumps(again.summary_json()) == json.dumps(plan.summary_json())
+    np.testing.assert_array_equal(again.oogs[0].points[0].trajectory_W,
+                                  plan.oogs[0].points[0].trajectory_W)
+
+
+def _cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "orion_drake.plan", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd)
+
+
+def test_cli_plan_show_and_summary(demos, tmp_path):
+    proc = _cli(demos["office"], "--out", tmp_path / "plan", "--json", tmp_path / "s.json",
+                "--no-progress", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["format"] == "orion-plan-summary/1"
+    assert summary["frames"] == open_demo(demos["office"]).num_frames
+    assert len(summary["steps"]) == 1 and summary["steps"][0]["grip"] == "closed"
+    step = summary["steps"][0]
+    assert {o["id"] for o in summary["objects"]} == {step["target"], step["reference"]}
+    assert all(len(o["p_C"]) == 3 for o in summary["objects"])
+    for name in ("plan.json", "arrays.npz", "velocity.png", "keyframe_00.png", "keyframe_01.png"):
+        assert (tmp_path / "plan" / name).is_file()
+    assert cv2.imread(str(tmp_path / "plan" / "keyframe_01.png")).shape == (480, 640, 3)
+    shown = _cli("show", tmp_path / "plan", cwd=tmp_path)
+    assert shown.returncode == 0 and "step 0" in shown.stdout and "grip closed" in shown.stdout
+
+
+# --- bad input -------------------------------------------------------------
+
+def _copy_frames(src, dst, frames, depth_edit=None, keep_depth=True):
+    demo = open_demo(src)
+    camera = demo.camera if keep_depth else CameraInfo(**{**demo.camera.__dict__, "depth_scale": None})
+    with DemoWriter(dst, camera, with_depth=keep_depth) as w:
+        for i in frames:
+            d = demo.depth(i)
+            if depth_edit is not None:
+                d = depth_edit(i, d)
+            w.add_frame(demo.rgb(i), d if keep_depth else None)
+    return dst
+
+
+@pytest.mark.parametrize("case", ["still", "one_frame", "rgb_no_boxes", "no_depth_on_objects"])
+def test_bad_videos_give_one_clear_error(demos, tmp_path, case):
+    src = demos["kitchen"]
+    if case == "still":  # Nothing moves: the first frame, over and over.
+        path = _copy_frames(src, tmp_path / case, [0] * 40)
+        needle = "nothing moves"
+    elif case == "one_frame":
+        path = _copy_frames(src, tmp_path / case, [0])
+        needle = "1 frame"
+    elif case == "rgb_no_boxes":
+        path = _copy_frames(src, tmp_path / case, range(30), keep_depth=False)
+        needle = "boxes"
+    else:  # No depth readings anywhere above the table.
+        plane_depth = open_demo(src).depth(0)
+
+        def flatten(i, d):
+            d = d.copy()
+            d[d < np.percentile(plane_depth[plane_depth > 0], 60)] = 0.0
+            return d
+
+        path = _copy_frames(src, tmp_path / case, range(0, 160, 2), depth_edit=flatten)
+        needle = None  # The plane or the objects: either is named in the message.
+    with pytest.raises(OrionError):
+        build_plan(path, PlanConfig())
+    proc = _cli(path, "--out", tmp_path / "plan_out", "--no-progress", cwd=tmp_path)
+    assert proc.returncode == 2, proc.stdout
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert str(path) in proc.stderr
+    if needle is not None:
+        assert needle in proc.stderr
+    assert not (tmp_path / "plan_out").exists()
+
+
+def test_bad_boxes_file(demos, tmp_path):
+    (tmp_path / "boxes.json").write_text('{"objects": [{"box": [10, 10, 5]}]}')
+    proc = _cli(demos["kitchen"], "--out", tmp_path / "p", "--boxes", tmp_path / "boxes.json",
+                cwd=tmp_path)
+    assert proc.returncode == 2 and "boxes.json" in proc.stderr and "Traceback" not in proc.stderr
+
+
+# --- parts -------------------------------------------------------------------
+
+class _FakeDemo:
+    """A textured square moving right 2 px per frame over a textured background."""
+
+    def __init__(self, frames=20):
+        rng = np.random.default_rng(1)
+        self.background = (rng.random((120, 200, 3)) * 255).astype(np.uint8)
+        self.patch = cv2.GaussianBlur((rng.random((50, 50, 3)) * 255).astype(np.uint8), (3, 3), 0)
+        self.num_frames = frames
+        self.has_depth = False
+
+    def frame(self, t):
+        img = cv2.GaussianBlur(self.background, (5, 5), 0).copy()
+        x = 40 + 2 * t
+        img[35:85, x:x + 50] = self.patch
+        return img
+
+    def frames(self):
+        for t in range(self.num_frames):
+            yield t, self.frame(t), None
+
+
+@pytest.mark.parametrize("tracker", [LucasKanadeTracker, DenseFlowTracker])
+def test_trackers_follow_a_moving_patch(tracker):
+    demo = _FakeDemo()
+    uv0 = np.array([[62.0, 58.0], [68.0, 62.0], [64.0, 66.0], [70.0, 56.0]], np.float32)
+    tracks = tracker().track(demo, uv0, np.zeros(4, int), np.eye(3))
+    truth = uv0[None] + np.stack([2.0 * np.arange(demo.num_frames), np.zeros(demo.num_frames)], 1)[:, None]
+    err = np.linalg.norm(tracks.uv - truth, axis=2)
+    assert np.median(err) < 0.6 and err[-1].max() < 2.0
+    assert tracks.visible[1:].mean() > 0.5
+
+
+def test_keyframes_at_motion_start_and_end():
+    T = 100
+    positions = np.zeros((T, 10, 3))
+    for t in range(T):
+        s = np.clip((t - 30) / 30, 0, 1)
+        s = s ** 3 * (10 - 15 * s + 6 * s ** 2)
+        positions[t, :, 0] = 0.2 * s
+    signal = velocity_signal(positions, np.zeros(10, int), 30.0)
+    from orion_drake.planning.keyframes import detect_keyframes
+
+    keyframes = motion_keyframes(signal, detect_keyframes(signal))
+    assert len(keyframes) == 2
+    assert abs(keyframes[0] - 30) <= 3 and abs(keyframes[1] - 60) <= 3
+
+
+# --- real videos (tracking-only mode, given first-frame boxes) ----------------
+
+@pytest.mark.skipif(not (REAL / "place_mug.mp4").is_file(), reason="../shared/real_videos not present")
+def test_real_place_mug_video(tmp_path):
+    from orion_drake.importers import import_mp4
+    from orion_drake.plan import load_boxes
+
+    demo_dir = import_mp4(REAL / "place_mug.mp4", tmp_path / "demo")
+    (tmp_path / "boxes.json").write_text(json.dumps(BOXES["place_mug.mp4"]))
+    plan, art = build_plan(demo_dir, PlanConfig(boxes=load_boxes(tmp_path / "boxes.json")))
+    # The hand grasps about frame 20 and lets go about frame 75 (contact sheet).
+    assert 12 <= plan.keyframes[0] <= 35 and 50 <= plan.keyframes[-1] <= 90, plan.keyframes
+    step = plan.steps[0]
+    names = {n.id: n.name for n in plan.oogs[0].objects}
+    assert names[step.target] == "mug" and names[step.reference] == "coaster"
+    # The mug's keypoints stay on the mug: at the end they sit over the coaster.
+    end = plan.oogs[-1].point_node(step.target).uv[0]
+    u, v = np.median(end, axis=0)
+    assert 120 <= u <= 270 and 220 <= v <= 340, (u, v)
+
+
+@pytest.mark.skipif(not (REAL / "llama.mp4").is_file(), reason="../shared/real_videos not present")
+def test_real_llama_video(tmp_path):
+    from orion_drake.importers import import_mp4
+    from orion_drake.plan import load_boxes
+
+    demo_dir = import_mp4(REAL / "llama.mp4", tmp_path / "demo")
+    (tmp_path / "boxes.json").write_text(json.dumps(BOXES["llama.mp4"]))
+    plan, _ = build_plan(demo_dir, PlanConfig(boxes=load_boxes(tmp_path / "boxes.json")))
+    names = {n.id: n.description for n in plan.oogs[0].objects}
+    assert names[plan.steps[0].target] == "succulents"
+    assert names[plan.steps[0].reference] == "llama vase"
+    assert 15 <= plan.keyframes[0] <= 45 and 75 <= plan.keyframes[-1] <= 110, plan.keyframes
