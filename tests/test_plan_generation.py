@@ -256,3 +256,27 @@ def test_real_llama_video(tmp_path):
     assert names[plan.steps[0].target] == "succulents"
     assert names[plan.steps[0].reference] == "llama vase"
     assert 15 <= plan.keyframes[0] <= 45 and 75 <= plan.keyframes[-1] <= 110, plan.keyframes
+
+
+def test_object_leaving_the_view_is_noted(tmp_path):
+    """A documented degraded result: the plan is made, and says so."""
+    rng = np.random.default_rng(2)
+    background = cv2.GaussianBlur((rng.random((240, 320, 3)) * 255).astype(np.uint8), (5, 5), 0)
+    patch = cv2.resize((rng.random((8, 8, 3)) * 255).astype(np.uint8), (50, 50),
+                       interpolation=cv2.INTER_CUBIC)
+    still = cv2.resize((rng.random((6, 6, 3)) * 255).astype(np.uint8), (40, 40),
+                       interpolation=cv2.INTER_CUBIC)
+    camera = CameraInfo(width=320, height=240, fx=300.0, fy=300.0, cx=159.5, cy=119.5, fps=30.0)
+    with DemoWriter(tmp_path / "demo", camera, with_depth=False) as w:
+        for t in range(60):
+            img = background.copy()
+            img[150:190, 30:70] = still
+            x = 120 + max(0, t - 10) * 5
+            if x < 320:
+                img[60:110, x:min(320, x + 50)] = patch[:, :min(50, 320 - x)]
+            w.add_frame(img)
+    boxes = [("block", (120, 60, 170, 110)), ("pad", (30, 150, 70, 190))]
+    plan, _ = build_plan(tmp_path / "demo", PlanConfig(boxes=boxes))
+    assert any("leaves the view" in note for note in plan.notes), plan.notes
+    assert plan.steps and plan.oogs[0].object(plan.steps[0].target).description == "block"
+    assert 8 <= plan.keyframes[0] <= 14
