@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 from orion_drake.errors import ScenarioError
 from orion_drake.resources import diagrams_dir
 from orion_drake.scenario import ORION_KD, ORION_KP, load_scenario
-from orion_drake.station import MakeStation, station_plant
+from orion_drake.station import station_plant
 from orion_drake.tasks import get_task
 from orion_drake.tasks.base import set_layout
 
@@ -63,7 +63,6 @@ def test_camera_sees_the_mug(station):
 
 
 def test_impedance_control_holds_and_tracks(scenario, station):
-    plant = station_plant(station)
     simulator = Simulator(station)
     context = simulator.get_mutable_context()
     q_home = np.array(scenario.panda.q_home)

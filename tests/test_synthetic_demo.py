@@ -10,7 +10,7 @@ import pytest
 from pydrake.math import RigidTransform
 
 from orion_drake.scenario import load_scenario
-from orion_drake.synth.demonstrator import DemoScene, DemoSpec, add_depth_noise, plan_demo, synthesize
+from orion_drake.synth.demonstrator import DemoScene, DemoSpec, add_depth_noise, plan_demo
 from orion_drake.tasks.mug_on_coaster import COASTER_THICKNESS
 from orion_drake.video import open_demo, validate_demo
 

@@ -18,13 +18,12 @@ from __future__ import annotations
 
 import dataclasses as dc
 import time
-from pathlib import Path
 
 import cv2
 import numpy as np
 
 from orion_drake.errors import OrionError
-from orion_drake.geometry import backproject, depth_to_points, project
+from orion_drake.geometry import depth_to_points, project
 from orion_drake.oog import GraspNode, ManipulationPlan, ObjectNode, Oog, PointNode, Step
 from orion_drake.perception.hands import contact_point, observe_hand, skin_mask
 from orion_drake.perception.objects import (
@@ -396,8 +395,7 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
                 pts_W = np.zeros((0, 3))
                 vv, uu = np.nonzero(masks_f[k])
                 uv_pix = np.stack([uu, vv], axis=1)[::4].astype(np.float32)
-            nodes.append(ObjectNode(ids[k], pts_W, clouds0[k][1] if use_depth else
-                                    np.tile(mean_colours[k], (0, 1)),
+            nodes.append(ObjectNode(ids[k], pts_W, clouds0[k][1] if use_depth else np.zeros((0, 3)),
                                     None if desc is None else desc.split()[-1].lower(),
                                     desc, uv_pix))
             sel = index == k

@@ -283,8 +283,6 @@ class DemoScene:
         builder = DiagramBuilder()
         self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         plant, sg = self.plant, self.scene_graph
-        self.labels = {}
-        source = plant.get_source_id()
         world = plant.world_body()
 
         def add_static(name, shape, X_WG, rgb, texture=None):
