@@ -280,3 +280,10 @@ def test_object_leaving_the_view_is_noted(tmp_path):
     assert any("leaves the view" in note for note in plan.notes), plan.notes
     assert plan.steps and plan.oogs[0].object(plan.steps[0].target).description == "block"
     assert 8 <= plan.keyframes[0] <= 14
+
+
+def test_oracle_ablation_names_objects_from_ground_truth(demos):
+    plan, art = build_plan(demos["office"], PlanConfig(objects="oracle"))
+    names = {n.id: n.name for n in plan.oogs[0].objects}
+    assert names[plan.steps[0].target] == "mug" and names[plan.steps[0].reference] == "coaster"
+    assert score_plan(plan, art).keyframes_ok
