@@ -8,6 +8,12 @@ with depth, by the object's rigid motion fitted (Kabsch, outliers rejected) to
 its visible keypoints in 3D; without depth, by a 2D similarity fitted to them.
 Invalid depth under a visible keypoint is filled from the same rigid motion.
 
+With depth, objects behave as objects do: a still object stays still unless
+most of its seen keypoints agree on one motion, or a hand that has held it for
+a while lifts it (then, while hidden in the hand, it follows the hand's rigid
+motion, corrected by ICP of its surface against the depth image); an object
+just set down is not moved again by the hand letting go of it.
+
 ``DenseFlowTracker`` (the "Dense-Correspondence" baseline) advects the points
 with Farneback dense optical flow instead, with the same checks.
 """
@@ -139,8 +145,7 @@ class _TrackerBase:
     def _flow(self, prev_gray, gray, uv):  # -> (uv_new, ok)
         raise NotImplementedError
 
-    def _rigid_step(self, X_prev, X_prev2, p0, uv_obs, seen, depth, K, may_move=True,
-                    up_C=None, touched=False):
+    def _rigid_step(self, X_prev, X_prev2, p0, uv_obs, seen, depth, K, may_move=True):
         """One object's motion at one frame, with depth.
 
         The object's pose is predicted at constant velocity; a tracked point
@@ -175,23 +180,17 @@ class _TrackerBase:
             shift = float(steps.mean())
             if steps.max() > self.max_step:  # A degenerate fit (e.g. points in a line).
                 n_moving = 0
-            lifted = True
-            if up_C is not None and np.array_equal(X_prev, X_prev2) and X_fit is not None \
-                    and n_moving < 0.5 * len(p0):
-                # A still object starts to move by being lifted (unless most
-                # of it is seen to move): points sliding with a hand that
-                # lets go do not start it again.
-                rise = ((X_fit[:3, :3] @ p0.T).T + X_fit[:3, 3] - at_rest) @ up_C
-                lifted = float(rise.mean()) > self.min_step
             moving = not np.array_equal(X_prev, X_prev2)
-            if touched and not moving and n_moving < 0.5 * len(p0):
-                # A still object in a closing (or opening) hand: the fingers
-                # drag its visible points; it starts when the hand lifts it.
+            if not moving and n_moving < 0.5 * len(p0):
+                # A still object starts to move on its own points only when
+                # most of them agree: fingers closing or opening round it, an
+                # arm or its shadow passing, drag a few points along. An object
+                # hidden in a hand starts when the hand lifts it (track()).
                 n_moving = 0
             # A moving object keeps moving while its points follow one motion;
             # a still one needs motion backed clearly better than rest.
             backed = moving or n_moving > max(1.3 * static.sum(), static.sum() + 3)
-            if n_moving >= max(4, 0.1 * len(p0)) and shift > self.min_step and lifted and backed:
+            if n_moving >= max(4, 0.1 * len(p0)) and shift > self.min_step and backed:
                 X_new = X_fit
                 seen_now = np.zeros(len(p0), bool)
                 seen_now[good[inliers]] = True
@@ -202,7 +201,8 @@ class _TrackerBase:
 
     def track(self, demo, uv0: np.ndarray, object_index: np.ndarray, K: np.ndarray,
               progress: bool = False, frames=None, hand_points=None,
-              up_C: np.ndarray | None = None) -> KeypointTracks:
+              up_C: np.ndarray | None = None,
+              object_clouds: list[np.ndarray] | None = None) -> KeypointTracks:
         """Tracks keypoints ``uv0`` (N, 2) of frame 0 through ``demo``.
 
         ``hand_points(rgb, depth) -> (M, 3)``: the hand's points in the camera
@@ -228,7 +228,6 @@ class _TrackerBase:
         released = np.zeros(n_obj, bool)
         still_frames = np.zeros(n_obj, int)
         held_frames = np.zeros(n_obj, int)
-        placed = np.zeros(n_obj, bool)  # Set down after being carried, at some point.
         rest_points = None  # Where each object last came to rest.
         for t, rgb, depth in iterator:
             gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
@@ -275,8 +274,7 @@ class _TrackerBase:
                         may_move = hand_near and not released[k]
                     touching = hand is not None and _near(hand, p_C[t - 1, idx], self.grip_contact)
                     X[k, t], seen[idx], p_C[t, idx], new[idx] = self._rigid_step(
-                        X_prev, X_prev2, p0[idx], new[idx], seen[idx], depth, K, may_move, up_C,
-                        touching or placed[k])
+                        X_prev, X_prev2, p0[idx], new[idx], seen[idx], depth, K, may_move)
                     held_frames[k] = held_frames[k] + 1 if touching else 0
                     # A grasp holds the object a while before lifting it; an
                     # arm brushing past does not.
@@ -288,6 +286,8 @@ class _TrackerBase:
                                               self.grip_contact)
                         if X_hand is not None:
                             X[k, t] = X_hand @ X_prev
+                            if object_clouds is not None:
+                                X[k, t] = _refine_on_depth(X[k, t], object_clouds[k], depth, K, hand)
                             Xk = X[k, t]
                             p_C[t, idx] = (Xk[:3, :3] @ p0[idx].T).T + Xk[:3, 3]
                             new[idx] = project(p_C[t, idx], K)
@@ -297,7 +297,6 @@ class _TrackerBase:
                         if still_frames[k] == self.settle_frames:
                             # It has come to rest: set down, if it was carried.
                             released[k] = travel > self.carried_distance
-                            placed[k] |= released[k]
                             rest_points[idx] = p_C[t, idx]
                     else:
                         still_frames[k] = 0
@@ -338,6 +337,48 @@ def _same_surface(colour: np.ndarray, reference: np.ndarray, threshold: float) -
     ok_bright = (chroma < 0.06) & (ratio > 0.4) & (ratio < 2.5)
     ok_dark = np.linalg.norm(colour - reference, axis=1) < threshold
     return np.where(bright, ok_bright, ok_dark)
+
+
+def _refine_on_depth(X: np.ndarray, cloud0: np.ndarray, depth: np.ndarray, K: np.ndarray,
+                     hand: np.ndarray) -> np.ndarray:
+    """Corrects an object pose estimated from the hand by ICP of the object's
+    first-frame surface against what the depth image shows of it (hand points
+    left out). Small corrections only (under 1.5 cm and 8 degrees)."""
+    import open3d as o3d
+    from scipy.spatial import cKDTree
+
+    if len(cloud0) < 30:
+        return X
+    model = (X[:3, :3] @ cloud0.T).T + X[:3, 3]
+    uv = project(model, K)
+    H, W = depth.shape
+    u0, v0 = np.clip(uv.min(axis=0) - 10, 0, [W - 1, H - 1]).astype(int)
+    u1, v1 = np.clip(uv.max(axis=0) + 10, 0, [W - 1, H - 1]).astype(int)
+    vv, uu = np.mgrid[v0:v1 + 1:2, u0:u1 + 1:2]
+    z = depth[vv, uu].ravel()
+    ok = z > 0
+    scene = backproject(uu.ravel()[ok], vv.ravel()[ok], z[ok], K)
+    if len(hand) and len(scene):
+        d_hand, _ = cKDTree(hand).query(scene, k=1)
+        scene = scene[d_hand > 0.008]
+    if len(scene) < 60:
+        return X
+    d_model, _ = cKDTree(model).query(scene, k=1)
+    scene = scene[d_model < 0.02]
+    if len(scene) < 60:
+        return X
+    result = o3d.pipelines.registration.registration_icp(
+        o3d.geometry.PointCloud(o3d.utility.Vector3dVector(model)),
+        o3d.geometry.PointCloud(o3d.utility.Vector3dVector(scene)), 0.01, np.eye(4),
+        o3d.pipelines.registration.TransformationEstimationPointToPoint(),
+        o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=20))
+    C = np.asarray(result.transformation)
+    angle = np.arccos(np.clip((np.trace(C[:3, :3]) - 1) / 2, -1, 1))
+    centre = model.mean(axis=0)
+    move = np.linalg.norm(C[:3, :3] @ centre + C[:3, 3] - centre)
+    if result.fitness > 0.4 and move < 0.015 and angle < np.radians(8):
+        return C @ X
+    return X
 
 
 def _follow_hand(hand_prev: np.ndarray, hand: np.ndarray, object_points: np.ndarray,

@@ -246,8 +246,11 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
 
     tracker = TRACKERS[config.tracker]()
     if use_depth:
+        surfaces = [_voxel(*[depth_to_points(depth0, K, m)[0]] * 2, 0.006)[0]
+                    for m in masks0]
         tracks = tracker.track(demo, uv0, index, K, progress=config.progress, frames=frames(),
-                               hand_points=hand_fn, up_C=plane.X_CW.rotation().col(2))
+                               hand_points=hand_fn, up_C=plane.X_CW.rotation().col(2),
+                               object_clouds=surfaces)
     else:
         demo_rgb_only = _RgbOnly(demo)
         tracks = tracker.track(demo_rgb_only, uv0, index, K, progress=config.progress,
