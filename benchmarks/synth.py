@@ -12,7 +12,8 @@ import argparse
 import tempfile
 from pathlib import Path
 
-from orion_drake.contact_sheet import contact_sheet, write_png
+from orion_drake.contact_sheet import contact_sheet
+from orion_drake.files import write_png
 from orion_drake.synth.demonstrator import DemoSpec, synthesize
 from orion_drake.synth.settings import SETTINGS
 from orion_drake.video import open_demo

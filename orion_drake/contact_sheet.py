@@ -3,7 +3,6 @@ when gt.json exists, the ground-truth events marked."""
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -67,14 +66,3 @@ def contact_sheet(demo: Demo, columns: int = 4, rows: int = 4, thumb_width: int 
             cv2.putText(sheet, f"depth, frame {i}", (c * thumb_width + 4, y0 + 17),
                         cv2.FONT_HERSHEY_SIMPLEX, 0.45, (20, 20, 20), 1, cv2.LINE_AA)
     return sheet
-
-
-def write_png(path: Path, rgb: np.ndarray) -> None:
-    """Writes an RGB image as PNG through a temporary file and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    if not cv2.imwrite(str(tmp), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
-        tmp.unlink(missing_ok=True)
-        raise OSError(f"cannot write {path}")
-    tmp.replace(path)

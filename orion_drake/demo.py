@@ -16,7 +16,7 @@ import json
 import sys
 from pathlib import Path
 
-from orion_drake.errors import OrionError
+from orion_drake.errors import OrionError, run_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -77,7 +77,8 @@ def _intrinsics(text: str | None):
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
+
+    def body():
         if args.command == "synth":
             from orion_drake.synth.demonstrator import DemoSpec, synthesize
 
@@ -103,7 +104,8 @@ def main(argv: list[str] | None = None) -> int:
                 raise OrionError(f"{args.input}: unknown input type '{suffix}' (.mp4 or .r3d)")
             print(f"imported {args.input} to {path}")
         elif args.command == "show":
-            from orion_drake.contact_sheet import contact_sheet, write_png
+            from orion_drake.contact_sheet import contact_sheet
+            from orion_drake.files import write_png
             from orion_drake.video import open_demo
 
             if args.out.suffix.lower() != ".png":
@@ -118,10 +120,8 @@ def main(argv: list[str] | None = None) -> int:
 
             report = validate_demo(args.demo)
             print(json.dumps(report))
-    except OrionError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
+
+    return run_cli(body)
 
 
 if __name__ == "__main__":

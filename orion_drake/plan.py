@@ -15,7 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-from orion_drake.errors import OrionError
+from orion_drake.errors import OrionError, run_cli
 
 
 def load_boxes(path: Path) -> list[tuple[str | None, tuple[float, float, float, float]]]:
@@ -97,7 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    try:
+
+    def body():
         if argv[:1] == ["show"]:
             if len(argv) != 2 or argv[1].startswith("-"):
                 print("usage: python -m orion_drake.plan show PLAN_DIR", file=sys.stderr)
@@ -108,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         from orion_drake.oog import save_plan
         from orion_drake.planning.build_plan import PlanConfig, build_plan
         from orion_drake.planning.pictures import write_pictures
-        from orion_drake.rollout import write_atomically
+        from orion_drake.files import write_atomically
 
         if args.out.exists() and not args.overwrite:
             raise OrionError(f"--out: {args.out} already exists (pass --overwrite to replace it)")
@@ -135,10 +136,8 @@ def main(argv: list[str] | None = None) -> int:
               f"objects, steps: {steps} -> {args.out}")
         for note in plan.notes:
             print(f"note: {note}")
-    except OrionError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
+
+    return run_cli(body)
 
 
 if __name__ == "__main__":

@@ -4,8 +4,6 @@ closed loop, judge the outcome from ground truth."""
 from __future__ import annotations
 
 import dataclasses as dc
-import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -16,6 +14,7 @@ from pydrake.systems.primitives import TrajectorySource
 from tqdm import tqdm
 
 from orion_drake.errors import OrionError
+from orion_drake.files import write_atomically
 from orion_drake.policy.ik import PandaKinematics
 from orion_drake.policy.scripted import plan_pick_and_place
 from orion_drake.scenario import load_scenario
@@ -89,20 +88,6 @@ def _image_value(name: str):
     if name.endswith("depth_image"):
         return AbstractValue.Make(ImageDepth32F())
     return AbstractValue.Make(ImageLabel16I())
-
-
-def write_atomically(path: Path, text: str) -> None:
-    """Writes ``text`` to ``path`` through a temporary file and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def run_episode(

@@ -13,8 +13,9 @@ import sys
 import time
 from pathlib import Path
 
-from orion_drake.errors import OrionError
-from orion_drake.rollout import POLICIES, run_episode, write_atomically
+from orion_drake.errors import OrionError, run_cli
+from orion_drake.files import write_atomically
+from orion_drake.rollout import POLICIES, run_episode
 from orion_drake.tasks import TASKS
 
 
@@ -46,7 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
+
+    def body():
         for path, flag, suffix in ((args.json, "--json", None), (args.record, "--record", ".html")):
             if path is None:
                 continue
@@ -75,10 +77,8 @@ def main(argv: list[str] | None = None) -> int:
                     time.sleep(1.0)
             except KeyboardInterrupt:
                 pass
-    except OrionError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
+
+    return run_cli(body)
 
 
 if __name__ == "__main__":

@@ -89,7 +89,7 @@ def keyframe_image(plan: ManipulationPlan, art: PlanArtifacts, l: int) -> np.nda
 
 
 def write_pictures(plan: ManipulationPlan, art: PlanArtifacts, folder: Path) -> list[Path]:
-    from orion_drake.contact_sheet import write_png
+    from orion_drake.files import write_png
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
