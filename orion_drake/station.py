@@ -34,7 +34,6 @@ from pydrake.geometry import (
     RenderEngineVtkParams,
 )
 from pydrake.lcm import DrakeLcm
-from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import (
     ModelDirectives,
     Parser,
@@ -252,9 +251,3 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
 def station_plant(station: Diagram) -> MultibodyPlant:
     """The station's MultibodyPlant."""
     return station.GetSubsystemByName("plant")
-
-
-def camera_X_WC(station: Diagram, camera: str = "camera0") -> RigidTransform:
-    """The fixed pose of ``camera``'s colour frame in the world."""
-    context = station.CreateDefaultContext()
-    return station.GetOutputPort(f"{camera}.X_WC").Eval(context)

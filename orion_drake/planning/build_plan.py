@@ -232,6 +232,8 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
             yield item
 
     hand_fn = None
+    # Each object's first-frame surface (camera frame) and its pixels.
+    points0 = [depth_to_points(depth0, K, m) for m in masks0] if use_depth else []
     if use_depth:
         # The hand: skin above the table that is not one of the objects where
         # it stood at first (skin-coloured objects - wood, cork - are not
@@ -246,8 +248,7 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
 
     tracker = TRACKERS[config.tracker]()
     if use_depth:
-        surfaces = [_voxel(*[depth_to_points(depth0, K, m)[0]] * 2, 0.006)[0]
-                    for m in masks0]
+        surfaces = [_voxel(pts, pts, 0.006)[0] for pts, _ in points0]
         tracks = tracker.track(demo, uv0, index, K, progress=config.progress, frames=frames(),
                                hand_points=hand_fn, up_C=plane.X_CW.rotation().col(2),
                                object_clouds=surfaces)
@@ -300,11 +301,10 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
     t3 = time.perf_counter()
     X_WC = np.linalg.inv(plane.X_CW.GetAsMatrix4()) if use_depth else np.eye(4)
     clouds0 = []
-    for k, mask in enumerate(masks0):
+    for k in range(len(masks0)):
         if use_depth:
-            pts, vu = depth_to_points(depth0, K, mask)
-            cols = rgb0[vu[:, 0], vu[:, 1]] / 255.0
-            clouds0.append(_voxel(pts, cols))
+            pts, vu = points0[k]
+            clouds0.append(_voxel(pts, rgb0[vu[:, 0], vu[:, 1]] / 255.0))
         else:
             clouds0.append((np.zeros((0, 3)), np.zeros((0, 3))))
 

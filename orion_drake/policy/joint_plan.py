@@ -53,13 +53,6 @@ class JointPlan:
             return 0.0
         return float(np.max(np.abs(np.diff(self.q, axis=0))))
 
-    def phase_times(self, label: str) -> tuple[float, float] | None:
-        """First and last knot time of a phase, s."""
-        idx = [i for i, l in enumerate(self.labels) if l == label]
-        if not idx:
-            return None
-        return float(self.times[idx[0]]), float(self.times[idx[-1]])
-
 
 class JointPlanBuilder:
     """Appends motions to a plan that starts at arm joints ``q_start``."""
