@@ -1,7 +1,7 @@
 """Open-world object proposals, offline and without labels or model weights.
 
 Default back-end (``GeometricProposer``), in the first frame of an RGB-D video:
-estimate the table plane (Open3D ``segment_plane``), keep what stands on it,
+estimate the table plane (seeded RANSAC + least squares), keep what stands on it,
 cluster it in 3D (DBSCAN) and leave out clusters cut by the image border (an
 arm entering the view, an object half in view). The first frame should show
 the scene before the hand reaches in; skin colour is not used here, since
@@ -62,29 +62,26 @@ class ObjectMask:
 
 def estimate_table_plane(depth: np.ndarray, K: np.ndarray, seed: int = 0,
                          distance_threshold: float = 0.005) -> TablePlane:
-    """The table: of the planes found by RANSAC whose normal points up in the
+    """The table: of the planes found by (seeded) RANSAC whose normal points up in the
     image (against +y of the camera), the one with the most points (flat
     objects on the table, such as a closed laptop, are smaller planes)."""
     p_C, _ = depth_to_points(depth, K, stride=4)
     if len(p_C) < 500:
         raise OrionError("too few depth readings in the first frame to find the table plane")
-    o3d.utility.random.seed(seed)
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p_C))
+    rng = np.random.default_rng(seed)
+    remaining = p_C
     total = len(p_C)
     best = None
     for _ in range(5):
-        if len(cloud.points) < 0.05 * total:
+        if len(remaining) < 0.05 * total:
             break
-        (a, b, c, d), inliers = cloud.segment_plane(distance_threshold, 3, 400)
-        n = np.array([a, b, c])
-        if d < 0:  # Orient the normal towards the camera (origin).
-            n, d = -n, -d
-        fraction = len(inliers) / total
+        n, d, inliers = _ransac_plane(remaining, distance_threshold, 1000, rng)
+        fraction = inliers.sum() / total
         # "Up" in the image is -y of the camera; the table faces the camera.
         if fraction >= 0.05 and -n[1] > 0.35:
             if best is None or fraction > best[2]:
                 best = (n, d, fraction)
-        cloud = cloud.select_by_index(inliers, invert=True)
+        remaining = remaining[~inliers]
     if best is None:
         raise OrionError("no table plane found in the first frame (no large up-facing plane)")
     n, d, fraction = best
@@ -95,6 +92,33 @@ def estimate_table_plane(depth: np.ndarray, K: np.ndarray, seed: int = 0,
     if s is not None and s > 0:
         point = s * ray
     return TablePlane(table_frame(n, point), float(fraction))
+
+
+def _ransac_plane(points: np.ndarray, threshold: float, iterations: int,
+                  rng: np.random.Generator) -> tuple[np.ndarray, float, np.ndarray]:
+    """The plane n.p + d = 0 (n towards the camera at the origin) with the most
+    points within ``threshold`` (m), refined by least squares on them.
+    Deterministic for a given ``rng`` (Open3D's parallel RANSAC is not)."""
+    triples = rng.integers(0, len(points), size=(iterations, 3))
+    a, b, c = points[triples[:, 0]], points[triples[:, 1]], points[triples[:, 2]]
+    normals = np.cross(b - a, c - a)
+    norms = np.linalg.norm(normals, axis=1)
+    good = norms > 1e-9
+    normals = normals[good] / norms[good, None]
+    offsets = -np.einsum("ij,ij->i", normals, a[good])
+    best, best_count = None, -1
+    for n, d in zip(normals, offsets):
+        count = int(np.count_nonzero(np.abs(points @ n + d) < threshold))
+        if count > best_count:
+            best, best_count = (n, d), count
+    n, d = best
+    inliers = np.abs(points @ n + d) < threshold
+    centre = points[inliers].mean(axis=0)
+    n = np.linalg.svd(points[inliers] - centre, full_matrices=False)[2][2]
+    d = -float(n @ centre)
+    if d < 0:  # Orient the normal towards the camera (origin).
+        n, d = -n, -d
+    return n, d, np.abs(points @ n + d) < threshold
 
 
 class ObjectProposer(Protocol):
