@@ -26,7 +26,7 @@ def main() -> None:
     for render in (False, True):
         rtfs, plans = [], []
         for _ in range(args.repeats):
-            r = run_episode(seed=args.seed, progress=False, render_cameras=render)
+            r = run_episode(policy="scripted", seed=args.seed, progress=False, render_cameras=render)
             rtfs.append(r.sim_time_s / r.timings_s["simulation"])
             plans.append(r.timings_s["planning"])
             frames = r.details.get("camera_frames", 0)

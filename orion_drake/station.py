@@ -251,3 +251,20 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
 def station_plant(station: Diagram) -> MultibodyPlant:
     """The station's MultibodyPlant."""
     return station.GetSubsystemByName("plant")
+
+
+def camera_intrinsics(scenario: Scenario, camera: str = "camera0") -> np.ndarray:
+    """K (3x3, px) of the colour image of the scenario's camera ``camera``."""
+    for key, config in scenario.cameras.items():
+        if config.name == camera or key == camera:
+            color, _ = config.MakeCameras()
+            return np.asarray(color.core().intrinsics().intrinsic_matrix())
+    raise ScenarioError(f"cameras: no camera named '{camera}'")
+
+
+def body_render_labels(station: Diagram, names) -> dict[int, str]:
+    """Render label value -> body name for the bodies ``names`` (each named
+    like its model instance): what the camera's label image shows. MultibodyPlant
+    labels every geometry with its body's index."""
+    plant = station_plant(station)
+    return {int(plant.GetBodyByName(n, plant.GetModelInstanceByName(n)).index()): n for n in names}

@@ -14,7 +14,7 @@ FAST_SEEDS = [0, 1, 2]
 
 @pytest.fixture(scope="module")
 def results():
-    return {seed: run_episode(seed=seed, progress=False) for seed in FAST_SEEDS}
+    return {seed: run_episode(policy="scripted", seed=seed, progress=False) for seed in FAST_SEEDS}
 
 
 @pytest.mark.parametrize("seed", FAST_SEEDS)
@@ -28,7 +28,7 @@ def test_scripted_policy_places_mug_on_coaster(results, seed):
 
 
 def test_same_seed_same_rollout(results):
-    again = run_episode(seed=FAST_SEEDS[0], progress=False)
+    again = run_episode(policy="scripted", seed=FAST_SEEDS[0], progress=False)
     first = results[FAST_SEEDS[0]]
     assert again.details == first.details
     assert again.sim_time_s == first.sim_time_s
@@ -37,7 +37,7 @@ def test_same_seed_same_rollout(results):
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", range(3, 20))
 def test_scripted_policy_many_seeds(seed):
-    r = run_episode(seed=seed, progress=False)
+    r = run_episode(policy="scripted", seed=seed, progress=False)
     assert r.success, r.reason
 
 

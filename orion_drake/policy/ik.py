@@ -20,7 +20,7 @@ PANDA_URL = f"package://{MODELS_PACKAGE}/panda/panda.urdf"
 
 # Points (in their body frames, m) that must stay above the table: the
 # fingertips and the lower corners of the hand.
-_CLEARANCE_POINTS = {
+CLEARANCE_POINTS = {
     "panda_leftfinger": [[0.01, 0.012, 0.054], [-0.01, 0.012, 0.054]],
     "panda_rightfinger": [[0.01, -0.012, 0.054], [-0.01, -0.012, 0.054]],
     "panda_hand": [[sx * 0.0275, sy * 0.1, 0.058] for sx in (-1, 1) for sy in (-1, 1)],
@@ -39,6 +39,7 @@ class PandaKinematics:
     """
 
     def __init__(self, X_WBase: RigidTransform = RigidTransform(), finger_q: float = 0.04):
+        self.X_WBase = X_WBase
         self.plant = MultibodyPlant(time_step=0.0)
         parser = Parser(self.plant)
         add_models_package(parser.package_map())
@@ -63,6 +64,14 @@ class PandaKinematics:
         self.plant.SetPositions(self.context, self._full(q))
         return self.tool.CalcPoseInWorld(self.context)
 
+    def link_origins(self, q: np.ndarray) -> np.ndarray:
+        """(9, 3) origins of panda_link0..7 and the tool frame in W at ``q``, m:
+        the robot's link chain, for masking it out of the camera's depth."""
+        self.plant.SetPositions(self.context, self._full(q))
+        names = [f"panda_link{i}" for i in range(8)]
+        frames = [self.plant.GetFrameByName(n, self.model) for n in names] + [self.tool]
+        return np.array([f.CalcPoseInWorld(self.context).translation() for f in frames])
+
     def solve(
         self,
         X_WG: RigidTransform,
@@ -86,7 +95,7 @@ class PandaKinematics:
             self.plant.world_frame(), X_WG.rotation(), self.tool,
             RigidTransform().rotation(), angle_tolerance,
         )
-        for body, points in _CLEARANCE_POINTS.items():
+        for body, points in CLEARANCE_POINTS.items():
             frame = self.plant.GetFrameByName(body, self.model)
             for p_BQ in points:
                 ik.AddPositionConstraint(

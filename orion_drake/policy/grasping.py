@@ -1,0 +1,158 @@
+"""A top-down parallel-jaw grasp on the observed target, placed where the
+person's hand held it.
+
+The demo's grasp node (the hand's contact point) is mapped into the scene
+through the target's registration. The grasp is then fitted to the observed
+cloud (with the registered demo cloud, seen from another side, filling in):
+
+- the object's vertical axis from a RANSAC circle fit of its horizontal
+  section (cylinders: mugs, cans, pots), else the centre of its footprint;
+- the height: the mapped contact height, kept between ``top - max_depth`` and
+  ``top - min_depth`` so the finger pads hold the object below its rim;
+- the closing direction: of the yaws whose jaw slab holds the object within
+  the opening (a mug's handle does not fit: the fingers close across the
+  body), the one whose palm axis is nearest to the radial direction from the
+  robot base (comfortable for the wrist).
+
+Frames: W world (table z = 0), G the tool frame (z_G down to the object,
+fingers closing along y_G).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+from orion_drake.errors import OrionError
+
+MAX_OPENING = 0.08
+
+
+class GraspError(OrionError):
+    """No top-down grasp fits the observed object."""
+
+
+@dc.dataclass
+class GraspConfig:
+    min_depth: float = 0.03
+    """Tool point at least this far below the object's top, m."""
+    max_depth: float = 0.05
+    jaw_clearance: float = 0.003
+    """Free space kept between each finger and the object when open, m."""
+    finger_half_width: float = 0.012
+    """Half the finger pad width along x_G plus a margin, m."""
+    yaw_samples: int = 24
+
+
+@dc.dataclass
+class Grasp:
+    X_WG: RigidTransform
+    width: float
+    """Object width between the jaws, m."""
+    centre_method: str
+
+
+def _circle_fit(xy: np.ndarray, rng: np.random.Generator, threshold: float = 0.003,
+                iterations: int = 300) -> tuple[np.ndarray, float, float] | None:
+    """RANSAC circle (centre, radius, inlier fraction) of 2D points."""
+    if len(xy) < 10:
+        return None
+    best = None
+    for _ in range(iterations):
+        a, b, c = xy[rng.choice(len(xy), 3, replace=False)]
+        A = 2 * np.array([b - a, c - a])
+        if abs(np.linalg.det(A)) < 1e-10:
+            continue
+        centre = np.linalg.solve(A, [b @ b - a @ a, c @ c - a @ a])
+        r = np.linalg.norm(a - centre)
+        if not 0.01 < r < 0.06:
+            continue
+        inl = np.abs(np.linalg.norm(xy - centre, axis=1) - r) < threshold
+        if best is None or inl.sum() > best[2].sum():
+            best = (centre, r, inl)
+    if best is None:
+        return None
+    centre, r, inl = best
+    # Least squares (Kasa) on the inliers.
+    p = xy[inl]
+    A = np.column_stack([2 * p, np.ones(len(p))])
+    sol, *_ = np.linalg.lstsq(A, (p ** 2).sum(axis=1), rcond=None)
+    centre = sol[:2]
+    r = float(np.sqrt(max(sol[2] + centre @ centre, 1e-12)))
+    return centre, r, float(inl.mean())
+
+
+def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.ndarray,
+               extra_points_W: np.ndarray | None = None,
+               config: GraspConfig | None = None, seed: int = 0) -> Grasp:
+    """The grasp on an object seen as ``points_W`` (N, 3); ``contact_W``: the
+    mapped hand contact point (or None); ``extra_points_W``: the registered
+    demo cloud; ``p_WBase``: the robot base position (for the wrist's yaw)."""
+    config = config or GraspConfig()
+    pts = np.asarray(points_W, float)
+    if len(pts) < 10:
+        raise GraspError(f"too few points on the target to grasp ({len(pts)})")
+    union = pts if extra_points_W is None else np.vstack([pts, extra_points_W])
+    top = float(np.percentile(pts[:, 2], 98))
+    z_lo = max(top - config.max_depth, 0.5 * top)
+    z_hi = max(top - config.min_depth, 0.5 * top)
+    z = float(np.clip(contact_W[2], z_lo, z_hi)) if contact_W is not None else z_hi
+
+    band = union[(union[:, 2] > 0.3 * top) & (union[:, 2] < 0.9 * top)]
+    fit = _circle_fit(band[:, :2], np.random.default_rng(seed))
+    if fit is not None and fit[2] > 0.4:
+        centre, method = fit[0], "circle"
+    elif contact_W is not None:
+        centre, method = None, "contact"
+    else:
+        centre, method = union[:, :2].mean(axis=0), "footprint"
+
+    upper = pts[pts[:, 2] > z - 0.005]
+    upper_union = union[union[:, 2] > z - 0.005]
+    radial = centre - p_WBase[:2] if centre is not None else contact_W[:2] - p_WBase[:2]
+    radial_yaw = float(np.arctan2(radial[1], radial[0]))
+    best = None
+    limit = MAX_OPENING - 2 * config.jaw_clearance
+    for k in range(config.yaw_samples):
+        yaw = radial_yaw + np.pi * k / config.yaw_samples   # yaw of x_G (palm axis)
+        x = np.array([np.cos(yaw), np.sin(yaw)])
+        y = np.array([-x[1], x[0]])                         # closing direction
+        c = centre
+        if c is None:  # Centre the jaws on the object near the contact point.
+            rel = upper[:, :2] - contact_W[:2]
+            slab = upper[np.abs(rel @ x) < config.finger_half_width]
+            if len(slab) < 5:
+                continue
+            s = slab[:, :2] @ y
+            c = contact_W[:2] + (0.5 * (s.min() + s.max()) - contact_W[:2] @ y) * y
+        rel = upper[:, :2] - c
+        slab = np.abs(rel @ x) < config.finger_half_width
+        if slab.sum() < 5:
+            continue
+        s = rel[slab] @ y
+        width = float(2 * np.max(np.abs(s)))
+        if width > limit:
+            continue
+        # Nothing (seen from either side) where the fingers come down.
+        rel_u = upper_union[:, :2] - c
+        s_u = np.abs(rel_u @ y)[np.abs(rel_u @ x) < config.finger_half_width]
+        if np.count_nonzero((s_u > limit / 2 + 0.002) & (s_u < MAX_OPENING / 2 + 0.02)) > 3:
+            continue
+        # Prefer the palm axis along the radial direction (either sign).
+        off = abs(np.angle(np.exp(1j * (yaw - radial_yaw))))
+        off = min(off, np.pi - off)
+        key = (off, width)
+        if best is None or key < best[0]:
+            best = (key, yaw, c, width)
+    if best is None:
+        raise GraspError("no top-down grasp fits the target within the gripper's opening")
+    _, yaw, c, width = best
+    x_G = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    if np.dot(x_G[:2], radial) < 0:
+        x_G = -x_G
+    z_G = np.array([0.0, 0.0, -1.0])
+    y_G = np.cross(z_G, x_G)
+    X_WG = RigidTransform(RotationMatrix(np.column_stack([x_G, y_G, z_G])), [c[0], c[1], z])
+    return Grasp(X_WG, width, method)

@@ -1,0 +1,271 @@
+"""The robot's view of the scene as an Open-world Object Graph (the policy's
+perception front-end, as plain functions; ``systems.perception`` wraps them).
+
+From one RGB-D image of the robot camera (calibrated: ``X_WC`` known, the table
+top is the world plane z = 0):
+
+1. self-filter: pixels on the robot's own links (from its joint state) are
+   dropped, as a real robot masks itself out of its depth image;
+2. object proposals with the same label-free back-end as plan generation
+   (``perception.objects.GeometricProposer``), or, as the ``oracle`` ablation,
+   from the simulator's label image;
+3. correspondence of the plan's objects with the observed ones by geometry and
+   appearance (height, footprint, chromaticity): what the paper asks a VLM to
+   do, robust to a novel instance of the same kind (another colour or size);
+4. the observed OOG: object nodes in W, object-object contact edges (the same
+   1 cm distance test as plan generation).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.math import RigidTransform
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial import cKDTree
+
+from orion_drake.geometry import depth_to_points
+from orion_drake.oog import GraspNode, ManipulationPlan, ObjectNode, Oog
+from orion_drake.perception.objects import FirstFrame, GeometricProposer, TablePlane
+
+CONTACT_DISTANCE = 0.01
+"""Two clouds closer than this (m) are in contact (as in plan generation)."""
+
+
+@dc.dataclass
+class ObservedObject:
+    """One object the robot camera sees."""
+
+    points_W: np.ndarray
+    """(N, 3) visible surface in the world frame, m (voxelised to 4 mm)."""
+    colors: np.ndarray
+    """(N, 3) RGB in [0, 1]."""
+    mask: np.ndarray
+    """(H, W) bool pixels."""
+    name: str | None = None
+    """Set by the oracle back-end only (the simulator's body name)."""
+
+
+@dc.dataclass
+class SceneObservation:
+    """What the policy's perception hands on: the observed OOG (object ids are
+    the plan's ids), the observed objects, and the correspondence."""
+
+    oog: Oog
+    objects: list[ObservedObject]
+    correspondence: dict[str, int]
+    """Plan object id -> index into ``objects``."""
+    unmatched: list[str]
+    """Plan object ids with no observed counterpart (missed tracking)."""
+    costs: dict[str, float] = dc.field(default_factory=dict)
+    """Correspondence cost of each matched plan object (0 = identical)."""
+    timings_s: dict[str, float] = dc.field(default_factory=dict)
+
+    def cloud(self, object_id: str) -> np.ndarray:
+        return self.objects[self.correspondence[object_id]].points_W
+
+
+def robot_pixels(depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform,
+                 link_points_W: np.ndarray, radius: float = 0.085,
+                 base_radius: float = 0.13) -> np.ndarray:
+    """(H, W) bool: pixels whose point lies within ``radius`` (m) of the robot's
+    link chain (``link_points_W``: (L, 3) joint origins from base to tool, in
+    order) or within ``base_radius`` of the base axis."""
+    p_C, vu = depth_to_points(depth, K)
+    p_W = X_WC.multiply(p_C.T).T
+    near = np.hypot(p_W[:, 0] - link_points_W[0, 0], p_W[:, 1] - link_points_W[0, 1]) < base_radius
+    for a, b in zip(link_points_W[:-1], link_points_W[1:]):
+        ab = b - a
+        s = np.clip(((p_W - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+        near |= np.linalg.norm(p_W - (a + s[:, None] * ab), axis=1) < radius
+    mask = np.zeros(depth.shape, bool)
+    mask[vu[near, 0], vu[near, 1]] = True
+    return mask
+
+
+def _voxel(points: np.ndarray, colors: np.ndarray, size: float = 0.004):
+    keys = np.floor(points / size).astype(np.int64)
+    _, first = np.unique(keys, axis=0, return_index=True)
+    first.sort()
+    return points[first], colors[first]
+
+
+def _objects_from_masks(masks, rgb, depth, K, X_WC, names=None) -> list[ObservedObject]:
+    out = []
+    for k, mask in enumerate(masks):
+        p_C, vu = depth_to_points(depth, K, mask)
+        if len(p_C) < 20:
+            continue
+        p_W = X_WC.multiply(p_C.T).T
+        pts, cols = _voxel(p_W, rgb[vu[:, 0], vu[:, 1]] / 255.0)
+        out.append(ObservedObject(pts, cols, mask, None if names is None else names[k]))
+    return out
+
+
+def propose_objects(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform,
+                    exclude: np.ndarray | None = None, seed: int = 0) -> list[ObservedObject]:
+    """Label-free object proposals on the table (world plane z = 0)."""
+    depth = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
+    if exclude is not None:
+        depth = np.where(exclude, 0.0, depth).astype(np.float32)
+    plane = TablePlane(X_WC.inverse(), 1.0)
+    masks = [m.mask for m in GeometricProposer().propose(FirstFrame(rgb, depth, K, plane, seed))]
+    return _objects_from_masks(masks, rgb, depth, K, X_WC)
+
+
+def oracle_objects(rgb: np.ndarray, depth: np.ndarray, label: np.ndarray, K: np.ndarray,
+                   X_WC: RigidTransform, label_names: dict[int, str]) -> list[ObservedObject]:
+    """Objects from the simulator's label image (the ``oracle`` ablation):
+    ``label_names`` maps render labels to the task objects' names."""
+    depth = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
+    masks, names = [], []
+    for value, name in sorted(label_names.items()):
+        mask = label == value
+        if mask.sum() >= 20:
+            masks.append(mask)
+            names.append(name)
+    return _objects_from_masks(masks, rgb, depth, K, X_WC, names)
+
+
+@dc.dataclass
+class ShapeDescriptor:
+    """What identifies an object across scenes and instances."""
+
+    height: float
+    """98th percentile of z above the table, m."""
+    width: float
+    """Largest horizontal extent (5th-95th percentile), m."""
+    chroma: np.ndarray
+    """(2,) mean chromaticity (r, g) / (r + g + b): brightness-free colour."""
+
+
+def describe(points_W: np.ndarray, colors: np.ndarray) -> ShapeDescriptor:
+    z = points_W[:, 2]
+    xy = points_W[:, :2] - points_W[:, :2].mean(axis=0)
+    evals, evecs = np.linalg.eigh(np.cov(xy.T) if len(xy) > 2 else np.eye(2))
+    major = xy @ evecs[:, -1]
+    width = float(np.percentile(major, 95) - np.percentile(major, 5))
+    c = colors.mean(axis=0) + 1e-3
+    return ShapeDescriptor(float(np.percentile(z, 98)), max(width, 0.005), c[:2] / c.sum())
+
+
+def correspondence_cost(a: ShapeDescriptor, b: ShapeDescriptor) -> float:
+    """0 for identical objects; about 1 per factor e in height, 0.5 per factor e
+    in width, 1 per 0.1 of chromaticity."""
+    return (abs(np.log(max(a.height, 0.003) / max(b.height, 0.003)))
+            + 0.5 * abs(np.log(a.width / b.width))
+            + 10.0 * float(np.linalg.norm(a.chroma - b.chroma)))
+
+
+MAX_CORRESPONDENCE_COST = 2.0
+"""Above this a plan object has no counterpart in the scene."""
+
+
+def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
+               use_names: bool = False) -> tuple[dict[str, int], dict[str, float]]:
+    """Plan object id -> observed index, by a minimum-cost assignment (or by
+    name, for the oracle back-end)."""
+    if use_names:
+        out = {}
+        for node in plan_objects:
+            for i, obj in enumerate(observed):
+                if obj.name is not None and obj.name == node.name:
+                    out[node.id] = i
+        return out, {k: 0.0 for k in out}
+    if not plan_objects or not observed:
+        return {}, {}
+    demo = [describe(o.points_W, o.colors) for o in plan_objects]
+    seen = [describe(o.points_W, o.colors) for o in observed]
+    cost = np.array([[correspondence_cost(d, s) for s in seen] for d in demo])
+    rows, cols = linear_sum_assignment(cost)
+    out, costs = {}, {}
+    for r, c in zip(rows, cols):
+        if cost[r, c] <= MAX_CORRESPONDENCE_COST:
+            out[plan_objects[r].id] = int(c)
+            costs[plan_objects[r].id] = float(cost[r, c])
+    return out, costs
+
+
+def _chroma(colors: np.ndarray) -> np.ndarray:
+    c = colors + 1e-3
+    return c[:, :2] / c.sum(axis=1, keepdims=True)
+
+
+def _two_means(x: np.ndarray, iterations: int = 20) -> np.ndarray:
+    """Labels (0/1) of a deterministic 2-means of the rows of x (initialised
+    at the extremes of the first principal direction)."""
+    centred = x - x.mean(axis=0)
+    axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+    proj = centred @ axis
+    centres = np.stack([x[np.argmin(proj)], x[np.argmax(proj)]])
+    labels = np.zeros(len(x), int)
+    for _ in range(iterations):
+        d = np.linalg.norm(x[:, None] - centres[None], axis=2)
+        labels = np.argmin(d, axis=1)
+        if labels.min() == labels.max():
+            break
+        centres = np.stack([x[labels == k].mean(axis=0) for k in (0, 1)])
+    return labels
+
+
+MIN_SPLIT_POINTS = 40
+MIN_CHROMA_SEPARATION = 0.05
+
+
+def split_merged(objects: list[ObservedObject], expected: int) -> list[ObservedObject]:
+    """Objects in contact (a mug standing on a coaster) come out of the
+    proposer as one cluster. While fewer objects are seen than the plan has,
+    the cluster with the most varied colour is split in two by colour (a
+    2-means of chromaticity), if the two parts are distinct and large enough."""
+    objects = list(objects)
+    tried = set()
+    while len(objects) < expected:
+        candidates = [(float(np.trace(np.cov(_chroma(o.colors).T))), i) for i, o in enumerate(objects)
+                      if i not in tried and len(o.points_W) >= 2 * MIN_SPLIT_POINTS]
+        if not candidates:
+            break
+        _, i = max(candidates)
+        obj = objects[i]
+        chroma = _chroma(obj.colors)
+        labels = _two_means(chroma)
+        parts = [labels == k for k in (0, 1)]
+        sizes = [int(p.sum()) for p in parts]
+        separation = (float(np.linalg.norm(chroma[parts[0]].mean(0) - chroma[parts[1]].mean(0)))
+                      if min(sizes) > 0 else 0.0)
+        if min(sizes) < MIN_SPLIT_POINTS or separation < MIN_CHROMA_SEPARATION:
+            tried.add(i)
+            continue
+        new = [ObservedObject(obj.points_W[p], obj.colors[p], obj.mask, obj.name) for p in parts]
+        objects = objects[:i] + new + objects[i + 1:]
+        tried = {j + (1 if j > i else 0) for j in tried}
+    return objects
+
+
+def _min_distance(a: np.ndarray, b: np.ndarray) -> float:
+    if len(a) == 0 or len(b) == 0:
+        return float("inf")
+    d, _ = cKDTree(b).query(a, k=1)
+    return float(d.min())
+
+
+def observed_oog(plan: ManipulationPlan, objects: list[ObservedObject],
+                 gripper_closed: bool = False, use_names: bool = False) -> SceneObservation:
+    """The scene's OOG with the plan's object ids."""
+    plan_objects = plan.oogs[0].objects
+    if not use_names:
+        objects = split_merged(objects, len(plan_objects))
+    correspondence, costs = correspond(plan_objects, objects, use_names)
+    nodes = [ObjectNode(pid, objects[i].points_W, objects[i].colors,
+                        next(o.name for o in plan_objects if o.id == pid))
+             for pid, i in sorted(correspondence.items())]
+    contacts = []
+    ids = [n.id for n in nodes]
+    for i, a in enumerate(nodes):
+        for b in nodes[i + 1:]:
+            if _min_distance(a.points_W, b.points_W) < CONTACT_DISTANCE:
+                contacts.append(tuple(sorted((a.id, b.id))))
+    oog = Oog(frame=-1, objects=nodes, grasp=GraspNode(None, bool(gripper_closed)), points=[],
+              object_contacts=sorted(contacts), hand_contacts=[])
+    unmatched = [o.id for o in plan_objects if o.id not in ids]
+    return SceneObservation(oog, objects, correspondence, unmatched, costs)

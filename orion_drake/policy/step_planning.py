@@ -1,0 +1,252 @@
+"""One ORION decision as plain functions: warp the matched demo step to the
+scene (``warp_step``), then optimise and turn it into a joint plan
+(``plan_step``). The Drake systems in ``orion_drake.systems`` call these.
+
+Data flow: plan + observed OOG + keyframe match -> registrations of the demo
+target and reference clouds -> new start S and goal G of the target's
+keypoints -> warped keypoint trajectory -> eq. (1) SE(3) sequence -> tool
+poses (the grasp carried by that sequence) -> IK -> a joint plan with the
+gripper schedule (phases ``pre_grasp``, ``grasp``, ``carry``, ``release``,
+``retreat``).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import time
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from orion_drake.errors import OrionError
+from orion_drake.geometry import kabsch
+from orion_drake.oog import ManipulationPlan, Step
+from orion_drake.policy.grasping import Grasp, GraspConfig, GraspError, plan_grasp
+from orion_drake.policy.ik import IkError, PandaKinematics
+from orion_drake.policy.joint_plan import CLOSED_WIDTH, OPEN_WIDTH, JointPlan, JointPlanBuilder
+from orion_drake.policy.matching import KeyframeMatch
+from orion_drake.policy.registration import (
+    Registration,
+    RegistrationConfig,
+    RegistrationError,
+    register,
+    yaw_of,
+)
+from orion_drake.policy.scene import SceneObservation
+from orion_drake.policy.trajectory_optimization import (
+    ObjectMotion,
+    keypoint_weights,
+    optimize_motion,
+)
+from orion_drake.policy.warping import warp
+from orion_drake.tasks.base import MISSED_GRASPING, MISSED_TRACKING, UNSATISFIED_CONTACTS
+
+
+@dc.dataclass
+class PolicyConfig:
+    """Settings of the ORION policy (defaults are the ones measured)."""
+
+    registration: RegistrationConfig = dc.field(default_factory=RegistrationConfig)
+    grasp: GraspConfig = dc.field(default_factory=GraspConfig)
+    rotation_warping: bool = True
+    """Algorithm 4 before Algorithm 3 (False: translation warping only)."""
+    symmetric_tolerance: float = 0.03
+    """Reference registrations within this overlap of the best count as equally
+    good (a symmetric reference); of those the one that turns the target least wins."""
+    approach_height: float = 0.12
+    """Pre-grasp and retreat height above the grasp / release pose, m."""
+    approach_speed: float = 0.25
+    grasp_speed: float = 0.06
+    carry_speed: float = 0.10
+    """Tool speeds, m/s."""
+    waypoint_spacing: float = 0.01
+    """Carry waypoints at least this far apart (m) (or 0.1 rad)."""
+    max_joint_step: float = 0.2
+    """Largest joint change between consecutive knots, rad (the issue's limit is 0.5)."""
+    place_lift: float = 0.002
+    """The final carry pose raised by this much (m), so the target is set down
+    rather than pressed into its support."""
+    seed: int = 0
+
+
+class StepFailure(OrionError):
+    """A decision that cannot be carried out; ``mode`` is the paper's failure mode."""
+
+    def __init__(self, message: str, mode: str):
+        super().__init__(message)
+        self.mode = mode
+
+
+@dc.dataclass
+class WarpedStep:
+    """The trajectory warper's output."""
+
+    step: Step
+    warped_W: np.ndarray
+    """(T, K, 3) the target keypoints' warped trajectory in W, m."""
+    weights: np.ndarray
+    """(T, K) per-keypoint weights for eq. (1)."""
+    target_registration: Registration
+    reference_registration: Registration | None
+    contact_W: np.ndarray | None
+    """The demo hand's contact point mapped into W (None: not seen)."""
+    target_points_W: np.ndarray
+    """The observed target cloud."""
+    demo_target_W: np.ndarray
+    """The demo target cloud registered into W."""
+    timings_s: dict[str, float] = dc.field(default_factory=dict)
+
+
+@dc.dataclass
+class StepPlan:
+    """The trajectory optimiser's output: what the robot does for one step."""
+
+    joint_plan: JointPlan
+    tool_poses: list[RigidTransform]
+    """X_WG of the carry waypoints."""
+    grasp: Grasp
+    motion: ObjectMotion
+    warped: WarpedStep
+    timings_s: dict[str, float] = dc.field(default_factory=dict)
+
+
+def _index_of_frame(plan: ManipulationPlan, frame: int) -> int:
+    for k, g in enumerate(plan.oogs):
+        if g.frame == frame:
+            return k
+    raise OrionError(f"plan has no keyframe at frame {frame}")
+
+
+def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservation,
+              config: PolicyConfig | None = None) -> WarpedStep:
+    """Registers the matched step's demo objects to the scene and warps the
+    target's keypoint trajectory to the new start and goal."""
+    config = config or PolicyConfig()
+    if match.step is None:
+        raise StepFailure(f"no step to warp: {match.reason}", MISSED_TRACKING)
+    step = plan.steps[match.step]
+    timings = {}
+    k0 = _index_of_frame(plan, step.start_frame)
+    k1 = _index_of_frame(plan, step.end_frame)
+    t0 = time.perf_counter()
+    demo_target = plan.oogs[k0].object(step.target).points_W
+    try:
+        reg_t = register(demo_target, scene.cloud(step.target), config.registration)
+    except (RegistrationError, KeyError) as e:
+        raise StepFailure(f"target {step.target}: {e}", MISSED_TRACKING) from None
+    point_node = plan.oogs[k0].point_node(step.target)
+    P = np.asarray(point_node.trajectory_W, float)
+    if np.isnan(P).any():
+        raise StepFailure("the plan has no 3D keypoints (an RGB-only plan); the policy needs "
+                          "a plan from an RGB-D demonstration", MISSED_TRACKING)
+    reg_r = None
+    if step.reference is not None:
+        demo_ref = plan.oogs[k1].object(step.reference).points_W
+        try:
+            reg_r = register(demo_ref, scene.cloud(step.reference), config.registration)
+        except (RegistrationError, KeyError) as e:
+            raise StepFailure(f"reference {step.reference}: {e}", MISSED_TRACKING) from None
+        # A symmetric reference fits equally well at many yaws: take the one
+        # that turns the target least (the demo's own turn, yaw_D, kept).
+        yaw_D = yaw_of(kabsch(P[0], P[-1]))
+        good = [h for h in reg_r.hypotheses
+                if h.fitness >= reg_r.fitness - config.symmetric_tolerance]
+
+        def turn(h):
+            a = yaw_of(h.X) + yaw_D - yaw_of(reg_t.X)
+            return abs(np.angle(np.exp(1j * a)))
+
+        chosen = min(good, key=turn)
+        reg_r = dc.replace(reg_r, X=chosen.X, fitness=chosen.fitness, rmse=chosen.rmse,
+                           method=chosen.method)
+    timings["registration"] = time.perf_counter() - t0
+
+    t1 = time.perf_counter()
+    S = reg_t.apply(P[0])
+    G = reg_r.apply(P[-1]) if reg_r is not None else reg_t.apply(P[-1])
+    warped = warp(P, S, G, rotation=config.rotation_warping)
+    weights = keypoint_weights(point_node.visible, P.shape[:2])
+    grasp_node = plan.oogs[k0].grasp
+    contact = None
+    if grasp_node.contact_W is not None and grasp_node.object_id == step.target:
+        contact = reg_t.apply(np.asarray(grasp_node.contact_W)[None])[0]
+    timings["warping"] = time.perf_counter() - t1
+    return WarpedStep(step, warped, weights, reg_t, reg_r, contact,
+                      scene.cloud(step.target), reg_t.apply(demo_target), timings)
+
+
+def _above(X: RigidTransform, dz: float) -> RigidTransform:
+    return RigidTransform(X.rotation(), X.translation() + [0.0, 0.0, dz])
+
+
+def carry_waypoints(transforms: list[RigidTransform], X_WG: RigidTransform,
+                    spacing: float, angle: float = 0.1) -> list[RigidTransform]:
+    """Tool poses T_t X_WG, thinned to ``spacing`` (m) / ``angle`` (rad) apart;
+    the last one always kept."""
+    poses = [X @ X_WG for X in transforms]
+    out = [poses[0]]
+    for X in poses[1:-1]:
+        d = np.linalg.norm(X.translation() - out[-1].translation())
+        a = out[-1].rotation().InvertAndCompose(X.rotation()).ToAngleAxis().angle()
+        if d >= spacing or a >= angle:
+            out.append(X)
+    out.append(poses[-1])
+    return out
+
+
+def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray,
+              q_home: np.ndarray, config: PolicyConfig | None = None) -> StepPlan:
+    """Optimises the object motion (eq. 1), places the grasp, and builds the
+    joint plan of the whole step, from ``q_now`` back to ``q_home``."""
+    config = config or PolicyConfig()
+    timings = {}
+    t0 = time.perf_counter()
+    motion = optimize_motion(warped.warped_W, warped.weights)
+    timings["optimization"] = time.perf_counter() - t0
+    if not motion.success:
+        raise StepFailure(f"eq. (1) did not solve ({motion.solver})", UNSATISFIED_CONTACTS)
+
+    t1 = time.perf_counter()
+    p_WBase = kinematics.X_WBase.translation()
+    closed = warped.step.grip == "closed"
+    try:
+        grasp = plan_grasp(warped.target_points_W, warped.contact_W, p_WBase,
+                           warped.demo_target_W, config.grasp, config.seed)
+    except GraspError as e:
+        raise StepFailure(str(e), MISSED_GRASPING) from None
+    # The grasp is made on the object where it stands now: the motion's first
+    # transform maps the start keypoints to themselves (to within the fit).
+    X_start = motion.transforms[0]
+    rel = [X_start.inverse() @ X for X in motion.transforms]
+    waypoints = carry_waypoints(rel, grasp.X_WG, config.waypoint_spacing)
+    if config.place_lift:
+        waypoints[-1] = _above(waypoints[-1], config.place_lift)
+
+    b = JointPlanBuilder(kinematics, q_now, width=OPEN_WIDTH, max_joint_step=config.max_joint_step)
+    phase = "pre_grasp"
+    try:
+        b.wait(0.2, "pre_grasp")
+        b.move_linear(_above(grasp.X_WG, config.approach_height), speed=config.approach_speed,
+                      label="pre_grasp")
+        phase = "grasp"
+        b.move_linear(grasp.X_WG, speed=config.grasp_speed, label="grasp")
+        if closed:
+            b.grip(CLOSED_WIDTH, 0.8, "grasp")
+            b.wait(0.4, "grasp")
+        phase = "carry"
+        for X in waypoints[1:]:
+            b.move_linear(X, speed=config.carry_speed, label="carry")
+        b.wait(0.3, "carry")
+        phase = "release"
+        if closed:
+            b.grip(OPEN_WIDTH, 0.6, "release")
+            b.wait(0.2, "release")
+        phase = "retreat"
+        b.move_linear(_above(b.X_WG, config.approach_height), speed=0.1, label="retreat")
+        b.move_joints(q_home, label="retreat")
+        b.wait(0.3, "retreat")
+    except IkError as e:
+        mode = MISSED_GRASPING if phase in ("pre_grasp", "grasp") else UNSATISFIED_CONTACTS
+        raise StepFailure(f"{phase}: {e}", mode) from None
+    timings["ik"] = time.perf_counter() - t1
+    return StepPlan(b.build(), waypoints, grasp, motion, warped, timings)

@@ -1,0 +1,41 @@
+"""``OogMatcher``: plan + observed OOG -> the matched keyframe pair.
+
+Input  ``observed_oog``   ``policy.scene.SceneObservation``.
+Output ``keyframe_match`` ``policy.matching.KeyframeMatch`` (complete / step /
+                          target / reference), with ``timings_s["matching"]``.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import time
+
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+
+from orion_drake.oog import ManipulationPlan
+from orion_drake.policy.matching import KeyframeMatch, match_keyframe
+
+
+@dc.dataclass
+class MatchResult:
+    match: KeyframeMatch
+    unmatched: list[str]
+    """Plan objects not seen in the scene (the step cannot be done)."""
+    timings_s: dict[str, float]
+
+
+class OogMatcher(LeafSystem):
+    def __init__(self, plan: ManipulationPlan):
+        super().__init__()
+        self._plan = plan
+        self._scene = self.DeclareAbstractInputPort("observed_oog", AbstractValue.Make(object()))
+        self.DeclareAbstractOutputPort("keyframe_match", lambda: AbstractValue.Make(object()),
+                                       self._calc)
+
+    def _calc(self, context, output):
+        scene = self._scene.Eval(context)
+        t0 = time.perf_counter()
+        match = match_keyframe(self._plan, scene.oog)
+        timings = dict(scene.timings_s, matching=time.perf_counter() - t0)
+        output.set_value(MatchResult(match, list(scene.unmatched), timings))

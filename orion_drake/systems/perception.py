@@ -1,0 +1,90 @@
+"""``OrionPerception``: the policy's perception front-end as a Drake system.
+
+Inputs
+  ``camera0.rgb_image``    ImageRgba8U of the robot camera.
+  ``camera0.depth_image``  ImageDepth32F, m.
+  ``camera0.X_WC``         RigidTransform of the camera in the world (calibrated).
+  ``panda.state``          [q (7), v (7)]: to mask the robot out of the depth image.
+  ``hand.state``           [w, dw/dt]: finger opening, m (the grasp node's grip).
+  ``camera0.label_image``  ImageLabel16I, only with ``objects="oracle"`` (an ablation).
+Output
+  ``observed_oog``         ``policy.scene.SceneObservation``: the scene's OOG
+                           with the plan's object ids.
+
+The output is computed when pulled (the sequencer pulls it when it decides),
+so the camera renders only then.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import ImageDepth32F, ImageLabel16I, ImageRgba8U
+
+from orion_drake.errors import OrionError
+from orion_drake.oog import ManipulationPlan
+from orion_drake.policy.ik import PandaKinematics
+from orion_drake.policy.scene import (
+    SceneObservation,
+    observed_oog,
+    oracle_objects,
+    propose_objects,
+    robot_pixels,
+)
+
+PERCEPTION_BACKENDS = ("default", "oracle")
+GRIP_CLOSED_WIDTH = 0.075
+"""A finger opening below this (m) counts as a closed grip."""
+
+
+class OrionPerception(LeafSystem):
+    def __init__(self, plan: ManipulationPlan, K: np.ndarray, kinematics: PandaKinematics,
+                 objects: str = "default", label_names: dict[int, str] | None = None,
+                 camera: str = "camera0", seed: int = 0):
+        super().__init__()
+        if objects not in PERCEPTION_BACKENDS:
+            raise OrionError(f"unknown perception '{objects}' (known: {', '.join(PERCEPTION_BACKENDS)})")
+        if objects == "oracle" and not label_names:
+            raise OrionError("oracle perception needs the label -> object name map")
+        self._plan = plan
+        self._K = np.asarray(K, float)
+        self._kin = kinematics
+        self._objects = objects
+        self._label_names = label_names or {}
+        self._seed = seed
+        self._rgb = self.DeclareAbstractInputPort(f"{camera}.rgb_image", AbstractValue.Make(ImageRgba8U()))
+        self._depth = self.DeclareAbstractInputPort(f"{camera}.depth_image",
+                                                    AbstractValue.Make(ImageDepth32F()))
+        self._X_WC = self.DeclareAbstractInputPort(f"{camera}.X_WC", AbstractValue.Make(RigidTransform()))
+        self._robot = self.DeclareVectorInputPort("panda.state", 14)
+        self._hand = self.DeclareVectorInputPort("hand.state", 2)
+        self._label = None
+        if objects == "oracle":
+            self._label = self.DeclareAbstractInputPort(f"{camera}.label_image",
+                                                        AbstractValue.Make(ImageLabel16I()))
+        self.DeclareAbstractOutputPort("observed_oog", lambda: AbstractValue.Make(object()),
+                                       self._calc)
+
+    def _calc(self, context, output):
+        t0 = time.perf_counter()
+        rgb = np.asarray(self._rgb.Eval(context).data)[..., :3].copy()
+        depth = np.asarray(self._depth.Eval(context).data)[..., 0].copy()
+        X_WC = self._X_WC.Eval(context)
+        q = self._robot.Eval(context)[:7]
+        t_render = time.perf_counter() - t0
+        if self._objects == "oracle":
+            label = np.asarray(self._label.Eval(context).data)[..., 0]
+            objects = oracle_objects(rgb, depth, label, self._K, X_WC, self._label_names)
+        else:
+            exclude = robot_pixels(np.nan_to_num(depth, posinf=0.0), self._K, X_WC,
+                                   self._kin.link_origins(q))
+            objects = propose_objects(rgb, depth, self._K, X_WC, exclude, self._seed)
+        closed = float(self._hand.Eval(context)[0]) < GRIP_CLOSED_WIDTH
+        scene: SceneObservation = observed_oog(self._plan, objects, closed,
+                                               use_names=self._objects == "oracle")
+        scene.timings_s = {"render": t_render, "perception": time.perf_counter() - t0 - t_render}
+        output.set_value(scene)

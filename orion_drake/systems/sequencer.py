@@ -1,0 +1,194 @@
+"""``OrionSequencer``: ORION's closed loop, one mode at a time.
+
+Modes (kept in abstract state, with the current joint plan):
+  ``reset``    move to the home configuration (the camera's unoccluded view);
+  ``perceive`` pull ``keyframe_match`` (which renders the camera and runs the
+               perception front-end and the OOG matcher): complete -> ``done``;
+               otherwise pull ``step_plan`` (warper, optimiser, IK) -> ``execute``;
+  ``execute``  follow the step's joint plan (phases pre_grasp, grasp, carry,
+               release, retreat; it ends at home) -> ``perceive``;
+  ``done``     hold still. ``status`` says why: ``complete``, ``step_limit``, or
+               the failure mode of a decision that could not be made.
+
+Inputs  ``panda.state`` [q, v] (7 + 7), ``keyframe_match``, ``step_plan``.
+Outputs ``panda.desired_state`` [q_d, v_d] (rad, rad/s), ``hand.position_command``
+        [w] (m), ``mode`` (SequencerState: mode, phase, status, decision log).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import time
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from orion_drake.policy.joint_plan import OPEN_WIDTH, JointPlan
+from orion_drake.policy.step_planning import StepFailure
+
+MODES = ("reset", "perceive", "execute", "done")
+
+
+@dc.dataclass(frozen=True)
+class SequencerState:
+    """Immutable: every update makes a new one."""
+
+    mode: str = "reset"
+    plan: JointPlan | None = None
+    t_start: float = 0.0
+    steps_done: int = 0
+    status: str | None = None
+    """Why the sequencer is done: complete, step_limit, or a failure mode."""
+    reason: str = ""
+    decisions: tuple = ()
+    """One dict per decision: time, match, timings (s), result."""
+    max_joint_step: float = 0.0
+    """Largest joint change between knots of any plan followed, rad."""
+
+
+class _Trajectories:
+    """Evaluates a JointPlan (built once per plan)."""
+
+    def __init__(self, plan: JointPlan):
+        self.q = plan.q_trajectory()
+        self.v = self.q.derivative(1)
+        self.w = plan.width_trajectory()
+        self.plan = plan
+
+
+class OrionSequencer(LeafSystem):
+    def __init__(self, q_home: np.ndarray, max_steps: int = 4, period: float = 0.05,
+                 reset_speed: float = 0.6):
+        super().__init__()
+        self._q_home = np.asarray(q_home, float)
+        self._max_steps = max_steps
+        self._reset_speed = reset_speed
+        self._robot = self.DeclareVectorInputPort("panda.state", 14)
+        self._match = self.DeclareAbstractInputPort("keyframe_match", AbstractValue.Make(object()))
+        self._plan = self.DeclareAbstractInputPort("step_plan", AbstractValue.Make(object()))
+        self._state_index = self.DeclareAbstractState(AbstractValue.Make(SequencerState()))
+        self._cache: dict[int, _Trajectories] = {}
+        deps = {self.abstract_state_ticket(self._state_index), self.time_ticket()}
+        self.DeclareVectorOutputPort("panda.desired_state", 14, self._calc_desired, deps)
+        self.DeclareVectorOutputPort("hand.position_command", 1, self._calc_hand, deps)
+        self.DeclareAbstractOutputPort("mode", lambda: AbstractValue.Make(SequencerState()),
+                                       self._calc_mode, deps)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+
+    # -- helpers -------------------------------------------------------------
+    def _reset_plan(self, q: np.ndarray) -> JointPlan:
+        duration = max(0.5, float(np.max(np.abs(self._q_home - q))) / self._reset_speed)
+        n = max(1, int(np.ceil(np.max(np.abs(self._q_home - q)) / 0.2)))
+        s = np.linspace(0.0, 1.0, n + 1)
+        return JointPlan(duration * s, q[None] + s[:, None] * (self._q_home - q)[None],
+                         np.full(n + 1, OPEN_WIDTH), ["reset"] * (n + 1))
+
+    def _trajectories(self, plan: JointPlan) -> _Trajectories:
+        key = id(plan)
+        if key not in self._cache:
+            self._cache.clear()
+            self._cache[key] = _Trajectories(plan)
+        return self._cache[key]
+
+    def _state(self, context) -> SequencerState:
+        return context.get_abstract_state(self._state_index).get_value()
+
+    def _set(self, state, new: SequencerState) -> None:
+        state.get_mutable_abstract_state(self._state_index).set_value(new)
+
+    # -- events --------------------------------------------------------------
+    def _initialize(self, context, state):
+        q = np.asarray(self._robot.Eval(context)[:7])
+        plan = self._reset_plan(q)
+        self._set(state, SequencerState("reset", plan, context.get_time(),
+                                         max_joint_step=plan.max_joint_step()))
+
+    def _update(self, context, state):
+        s = self._state(context)
+        t = context.get_time()
+        if s.mode in ("reset", "execute"):
+            if s.plan is not None and t - s.t_start < s.plan.duration:
+                return
+            steps = s.steps_done + (1 if s.mode == "execute" else 0)
+            self._set(state, dc.replace(s, mode="perceive", steps_done=steps))
+            return
+        if s.mode != "perceive":
+            return
+        if s.steps_done >= self._max_steps:
+            self._set(state, dc.replace(s, mode="done", status="step_limit",
+                                        reason=f"{s.steps_done} steps done, task not complete"))
+            return
+        t0 = time.perf_counter()
+        result = self._match.Eval(context)
+        t_match = time.perf_counter() - t0
+        match = result.match
+        record = {"time_s": round(t, 4), "match": match.reason, "complete": match.complete,
+                  "step": match.step, "timings_s": dict(result.timings_s),
+                  "decide_wall_s": t_match}
+        if match.complete:
+            self._set(state, dc.replace(s, mode="done", status="complete", reason=match.reason,
+                                        decisions=s.decisions + (record,)))
+            return
+        t1 = time.perf_counter()
+        step_plan = self._plan.Eval(context)
+        record["decide_wall_s"] = t_match + time.perf_counter() - t1
+        if isinstance(step_plan, StepFailure):
+            record["failure"] = step_plan.mode
+            record["reason"] = str(step_plan)
+            self._set(state, dc.replace(s, mode="done", status=step_plan.mode,
+                                        reason=str(step_plan), decisions=s.decisions + (record,)))
+            return
+        warped = step_plan.warped
+        record["timings_s"].update(warped.timings_s)
+        record["timings_s"].update(step_plan.timings_s)
+        record.update({
+            "target_fitness": round(warped.target_registration.fitness, 4),
+            "reference_fitness": None if warped.reference_registration is None
+            else round(warped.reference_registration.fitness, 4),
+            "eq1_residual_m2": step_plan.motion.residual,
+            "solver": step_plan.motion.solver,
+            "grasp_p_W": [round(float(v), 4) for v in step_plan.grasp.X_WG.translation()],
+            "plan_duration_s": round(step_plan.joint_plan.duration, 3),
+        })
+        plan = step_plan.joint_plan
+        self._set(state, dc.replace(
+            s, mode="execute", plan=plan, t_start=t, decisions=s.decisions + (record,),
+            max_joint_step=max(s.max_joint_step, plan.max_joint_step())))
+
+    # -- outputs -------------------------------------------------------------
+    def _hold(self, s: SequencerState):
+        if s.plan is None:
+            return self._q_home, OPEN_WIDTH
+        return s.plan.q[-1], float(s.plan.width[-1])
+
+    def _calc_desired(self, context, output: BasicVector):
+        s = self._state(context)
+        if s.mode in ("reset", "execute") and s.plan is not None:
+            tr = self._trajectories(s.plan)
+            tau = float(np.clip(context.get_time() - s.t_start, 0.0, s.plan.duration))
+            output.SetFromVector(np.concatenate([tr.q.value(tau).ravel(), tr.v.value(tau).ravel()]))
+            return
+        q, _ = self._hold(s)
+        output.SetFromVector(np.concatenate([q, np.zeros(7)]))
+
+    def _calc_hand(self, context, output: BasicVector):
+        s = self._state(context)
+        if s.mode in ("reset", "execute") and s.plan is not None:
+            tr = self._trajectories(s.plan)
+            tau = float(np.clip(context.get_time() - s.t_start, 0.0, s.plan.duration))
+            output.SetFromVector(tr.w.value(tau).ravel())
+            return
+        output.SetFromVector([self._hold(s)[1]])
+
+    def _calc_mode(self, context, output):
+        output.set_value(self._state(context))
+
+    def phase(self, context) -> str:
+        """The current phase label (``reset``, ``pre_grasp``, ..., ``done``)."""
+        s = self._state(context)
+        if s.mode != "execute" or s.plan is None:
+            return s.mode
+        k = int(np.searchsorted(s.plan.times, context.get_time() - s.t_start))
+        return s.plan.labels[min(k, len(s.plan.labels) - 1)]
