@@ -1,8 +1,13 @@
 """Run one episode of a task: ``python -m orion_drake.run --task mug_on_coaster``.
 
-Prints a one-line summary. ``--json FILE`` writes the result, ``--record
-FILE.html`` a standalone Meshcat recording of the rollout, ``--meshcat`` serves
-the rollout live on localhost. Bad input exits with status 2 and one message.
+With no other flag: the ORION policy learns from the task's synthetic demo
+video (synthesized and planned once, then cached; see ``plan_cache``), a robot
+scene is sampled (``--seed``), the closed loop runs, and the result (success or
+failure mode, timings) is printed and a standalone Meshcat HTML recording is
+written (``--record``, default ``orion_drake_<task>_<policy>_seed<N>.html``).
+``--demo DIR`` learns from any orion-demo/1 folder, ``--plan DIR`` from a plan
+folder. ``--json FILE`` writes the result, ``--meshcat`` serves the rollout
+live on localhost. Bad input exits with status 2 and one message.
 """
 
 from __future__ import annotations
@@ -15,7 +20,7 @@ from pathlib import Path
 
 from orion_drake.errors import OrionError, run_cli
 from orion_drake.files import write_atomically
-from orion_drake.rollout import POLICIES, run_episode
+from orion_drake.rollout import PERCEPTIONS, POLICIES, run_episode
 from orion_drake.tasks import TASKS
 
 
@@ -26,9 +31,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--task", default="mug_on_coaster", choices=sorted(TASKS),
                         help="task to run (default: %(default)s)")
-    parser.add_argument("--policy", default="scripted", choices=POLICIES,
-                        help="policy: 'scripted' reads the true object poses (the "
-                             "upper-bound baseline) (default: %(default)s)")
+    parser.add_argument("--policy", default="orion", choices=POLICIES,
+                        help="'orion' learns from one demo video and sees through the robot "
+                             "camera; 'scripted' reads the true object poses (the upper-bound "
+                             "baseline) (default: %(default)s)")
+    parser.add_argument("--demo", type=Path, metavar="DIR",
+                        help="demo video folder (orion-demo/1) to learn from; default: the "
+                             "task's synthetic kitchen demo, made once and cached")
+    parser.add_argument("--plan", type=Path, metavar="DIR",
+                        help="plan folder (from python -m orion_drake.plan) to use instead")
+    parser.add_argument("--perception", default="default", choices=PERCEPTIONS,
+                        help="'default': label-free; 'oracle': the simulator's label image "
+                             "(an ablation) (default: %(default)s)")
     parser.add_argument("--scenario", metavar="FILE",
                         help="scenario YAML to use instead of the task's own "
                              "(a path, or a name in diagrams/)")
@@ -37,7 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--json", type=Path, metavar="FILE",
                         help="write the result as JSON to FILE")
     parser.add_argument("--record", type=Path, metavar="FILE.html",
-                        help="write a standalone Meshcat recording of the rollout")
+                        help="where to write the standalone Meshcat recording of the rollout "
+                             "(default: orion_drake_<task>_<policy>_seed<N>.html)")
+    parser.add_argument("--no-record", action="store_true", help="write no recording")
     parser.add_argument("--meshcat", action="store_true",
                         help="serve the rollout live in Meshcat (localhost only); "
                              "keeps running until Ctrl-C")
@@ -49,6 +65,14 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
 
     def body():
+        if args.policy == "scripted" and (args.demo or args.plan or args.perception != "default"):
+            raise OrionError("--demo, --plan and --perception are for --policy orion")
+        if args.demo is not None and args.plan is not None:
+            raise OrionError("give --demo or --plan, not both")
+        if args.no_record:
+            args.record = None
+        elif args.record is None:
+            args.record = Path(f"orion_drake_{args.task}_{args.policy}_seed{args.seed}.html")
         for path, flag, suffix in ((args.json, "--json", None), (args.record, "--record", ".html")):
             if path is None:
                 continue
@@ -62,10 +86,15 @@ def main(argv: list[str] | None = None) -> int:
 
             meshcat = StartMeshcat()
             print(f"Meshcat: {meshcat.web_url()}", flush=True)
-        result = run_episode(args.task, args.policy, args.seed, meshcat=meshcat,
+        result = run_episode(args.task, args.policy, args.seed, plan=args.plan, demo=args.demo,
+                             perception=args.perception, meshcat=meshcat,
                              record=args.record, progress=not args.no_progress,
                              scenario=args.scenario)
         print(result.summary_line())
+        print("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in result.timings_s.items()))
+        print(f"safety: table penetration {result.max_table_penetration_m * 1000:.1f} mm, "
+              f"joint-limit violations {result.joint_limit_violations}, "
+              f"largest joint step {result.max_joint_step_rad:.3f} rad")
         if args.json is not None:
             write_atomically(args.json, json.dumps(result.to_json(), indent=2) + "\n")
         if args.record is not None:

@@ -40,3 +40,38 @@ def demos(tmp_path_factory):
         synthesize(DemoSpec(setting=setting, seed=0), root / setting, progress=False)
         out[setting] = root / setting
     return out
+
+
+@pytest.fixture(scope="session")
+def kitchen_plan(demos, tmp_path_factory):
+    """The plan of the kitchen demo, saved to a folder: (plan, folder)."""
+    from orion_drake.oog import save_plan
+    from orion_drake.planning.build_plan import build_plan
+
+    plan, _ = build_plan(demos["kitchen"])
+    path = tmp_path_factory.mktemp("plans") / "kitchen"
+    save_plan(plan, path)
+    return plan, path
+
+
+@pytest.fixture(scope="session")
+def robot_view(scenario, station):
+    """What the robot camera sees at home in layout seed 0: a dict of rgb,
+    depth, label, X_WC, K, the layout, and the station."""
+    from orion_drake.station import camera_intrinsics, station_plant
+    from orion_drake.tasks import get_task
+    from orion_drake.tasks.base import set_layout
+
+    plant = station_plant(station)
+    context = station.CreateDefaultContext()
+    layout = get_task("mug_on_coaster").sample_layout(0)
+    set_layout(plant, plant.GetMyMutableContextFromRoot(context), layout)
+    return {
+        "rgb": station.GetOutputPort("camera0.rgb_image").Eval(context),
+        "depth": station.GetOutputPort("camera0.depth_image").Eval(context),
+        "label": station.GetOutputPort("camera0.label_image").Eval(context),
+        "X_WC": station.GetOutputPort("camera0.X_WC").Eval(context),
+        "K": camera_intrinsics(scenario),
+        "layout": layout,
+        "q_home": np.asarray(scenario.panda.q_home),
+    }

@@ -147,7 +147,8 @@ def _hypotheses(source, target, config: RegistrationConfig, scale: float,
         T[:3, 3] = c_dst - R @ c_src
         initial.append((T, "yaw_sweep"))
 
-    icp = reg.TransformationEstimationPointToPlane()
+    # Point-to-point: point-to-plane slides freely over flat objects (a coaster).
+    icp = reg.TransformationEstimationPointToPoint(False)
     criteria = reg.ICPConvergenceCriteria(max_iteration=config.icp_iterations)
     out = []
     for T0, method in initial:

@@ -133,7 +133,7 @@ class ShapeDescriptor:
     """What identifies an object across scenes and instances."""
 
     height: float
-    """98th percentile of z above the table, m."""
+    """90th percentile of z above the table, m (robust to a few stray points)."""
     width: float
     """Largest horizontal extent (5th-95th percentile), m."""
     chroma: np.ndarray
@@ -147,19 +147,25 @@ def describe(points_W: np.ndarray, colors: np.ndarray) -> ShapeDescriptor:
     major = xy @ evecs[:, -1]
     width = float(np.percentile(major, 95) - np.percentile(major, 5))
     c = colors.mean(axis=0) + 1e-3
-    return ShapeDescriptor(float(np.percentile(z, 98)), max(width, 0.005), c[:2] / c.sum())
+    return ShapeDescriptor(float(np.percentile(z, 90)), max(width, 0.005), c[:2] / c.sum())
 
 
-def correspondence_cost(a: ShapeDescriptor, b: ShapeDescriptor) -> float:
-    """0 for identical objects; about 1 per factor e in height, 0.5 per factor e
-    in width, 1 per 0.1 of chromaticity."""
+def shape_cost(a: ShapeDescriptor, b: ShapeDescriptor) -> float:
+    """0 for the same shape; about 1 per factor e in height, 0.5 per factor e in width."""
     return (abs(np.log(max(a.height, 0.003) / max(b.height, 0.003)))
-            + 0.5 * abs(np.log(a.width / b.width))
-            + 10.0 * float(np.linalg.norm(a.chroma - b.chroma)))
+            + 0.5 * abs(np.log(a.width / b.width)))
 
 
-MAX_CORRESPONDENCE_COST = 2.0
-"""Above this a plan object has no counterpart in the scene."""
+def colour_cost(a: ShapeDescriptor, b: ShapeDescriptor) -> float:
+    """Chromaticity distance, capped so that colour breaks ties between objects
+    of the same shape but never vetoes a novel instance (another colour)."""
+    return 3.0 * min(float(np.linalg.norm(a.chroma - b.chroma)), 0.2)
+
+
+MAX_SHAPE_COST = 1.2
+"""Above this a plan object has no counterpart in the scene (the height of a
+mug and a coaster differ by a factor of 11: cost 2.4; a novel mug instance is
+within 0.3)."""
 
 
 def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
@@ -177,11 +183,14 @@ def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
         return {}, {}
     demo = [describe(o.points_W, o.colors) for o in plan_objects]
     seen = [describe(o.points_W, o.colors) for o in observed]
-    cost = np.array([[correspondence_cost(d, s) for s in seen] for d in demo])
+    shape = np.array([[shape_cost(d, s) for s in seen] for d in demo])
+    cost = shape + np.array([[colour_cost(d, s) for s in seen] for d in demo])
+    # Impossible pairs cost more than any possible assignment.
+    cost = np.where(shape <= MAX_SHAPE_COST, cost, 1e3)
     rows, cols = linear_sum_assignment(cost)
     out, costs = {}, {}
     for r, c in zip(rows, cols):
-        if cost[r, c] <= MAX_CORRESPONDENCE_COST:
+        if shape[r, c] <= MAX_SHAPE_COST:
             out[plan_objects[r].id] = int(c)
             costs[plan_objects[r].id] = float(cost[r, c])
     return out, costs

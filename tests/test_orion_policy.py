@@ -1,0 +1,294 @@
+"""The ORION policy's parts, each on its own, then the closed loop."""
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from orion_drake.oog import GraspNode, ObjectNode, Oog
+from orion_drake.policy.ik import PandaKinematics
+from orion_drake.policy.matching import match_keyframe
+from orion_drake.policy.registration import RegistrationError, register
+from orion_drake.policy.scene import ObservedObject, observed_oog, split_merged
+from orion_drake.policy.step_planning import StepFailure, StepPlan, WarpedStep
+from orion_drake.policy.trajectory_optimization import (
+    closed_form_motion,
+    eq1_residual,
+    optimize_motion,
+)
+from orion_drake.policy.warping import warp, warp_rotation, warp_translation
+from orion_drake.station import body_render_labels
+from orion_drake.systems.oog_matcher import OogMatcher
+from orion_drake.systems.orion_policy import MakeOrionPolicy
+from orion_drake.systems.perception import OrionPerception
+from orion_drake.systems.trajectory_optimizer import TrajectoryOptimizer
+from orion_drake.systems.trajectory_warper import TrajectoryWarper
+from orion_drake.tasks.base import MISSED_TRACKING, set_layout
+
+
+def _perceive(plan, view, objects="default", label_names=None):
+    system = OrionPerception(plan, view["K"], PandaKinematics(), objects, label_names)
+    context = system.CreateDefaultContext()
+    for name in ("rgb", "depth", "X_WC"):
+        system.GetInputPort(f"camera0.{name}_image" if name != "X_WC" else "camera0.X_WC") \
+            .FixValue(context, view[name])
+    system.GetInputPort("panda.state").FixValue(context, np.r_[view["q_home"], np.zeros(7)])
+    system.GetInputPort("hand.state").FixValue(context, [0.08, 0.0])
+    if objects == "oracle":
+        system.GetInputPort("camera0.label_image").FixValue(context, view["label"])
+    return system.GetOutputPort("observed_oog").Eval(context)
+
+
+def _centroid_xy(points):
+    return np.asarray(points)[:, :2].mean(axis=0)
+
+
+# --- perception ----------------------------------------------------------------
+
+@pytest.mark.parametrize("objects", ["default", "oracle"])
+def test_perception_finds_and_names_the_plan_objects(kitchen_plan, robot_view, station, objects):
+    plan, _ = kitchen_plan
+    labels = body_render_labels(station, ["mug", "coaster"]) if objects == "oracle" else None
+    scene = _perceive(plan, robot_view, objects, labels)
+    assert scene.unmatched == []
+    names = {o.id: o.name for o in plan.oogs[0].objects}
+    for node in scene.oog.objects:
+        truth = robot_view["layout"][names[node.id]].translation()[:2]
+        # The visible side's centroid: within 3 cm of the object's axis.
+        assert np.linalg.norm(_centroid_xy(node.points_W) - truth) < 0.03, node.id
+    assert scene.oog.object_contacts == []  # mug and coaster apart
+    # The robot's own base is masked out, not proposed as an object.
+    assert all(np.linalg.norm(_centroid_xy(o.points_W)) > 0.2 for o in scene.objects)
+
+
+def test_a_stack_is_split_by_colour():
+    rng = np.random.default_rng(0)
+    disc = np.c_[rng.uniform(-0.05, 0.05, (300, 2)), np.full(300, 0.008)]
+    mug = np.c_[rng.uniform(-0.03, 0.03, (300, 2)), rng.uniform(0.01, 0.09, 300)]
+    merged = ObservedObject(np.vstack([disc, mug]),
+                            np.vstack([np.tile([0.6, 0.45, 0.25], (300, 1)),
+                                       np.tile([0.1, 0.2, 0.6], (300, 1))]), None)
+    parts = split_merged([merged], 2)
+    assert len(parts) == 2
+    assert sorted(len(p.points_W) for p in parts) == [300, 300]
+    # One colour only: nothing to split on, nothing invented.
+    same = ObservedObject(merged.points_W, np.tile([0.5, 0.5, 0.5], (600, 1)), None)
+    assert len(split_merged([same], 2)) == 1
+
+
+def test_novel_instance_still_corresponds(kitchen_plan):
+    """A red, wider, shorter mug in the scene is still the plan's mug."""
+    plan, _ = kitchen_plan
+    mug = plan.oogs[0].object("o0")
+    coaster = plan.oogs[0].object("o1")
+    scale = np.array([1.12, 1.12, 0.9])
+    red = np.tile([0.75, 0.12, 0.10], (len(mug.points_W), 1))
+    objects = [ObservedObject(coaster.points_W + [0.4, 0.1, 0], coaster.colors, None),
+               ObservedObject(mug.points_W * scale + [0.5, -0.2, 0], red, None)]
+    scene = observed_oog(plan, objects)
+    assert scene.correspondence == {"o0": 1, "o1": 0}
+
+
+# --- matcher -------------------------------------------------------------------
+
+def _oog(contacts, ids=("o0", "o1")):
+    return Oog(-1, [ObjectNode(i, np.zeros((1, 3)), np.zeros((1, 3))) for i in ids],
+               GraspNode(None, False), [], contacts, [])
+
+
+def test_matcher_retrieves_the_step_and_completion(kitchen_plan):
+    plan, _ = kitchen_plan
+    assert plan.oogs[0].object_contacts == [] and plan.oogs[-1].object_contacts == [("o0", "o1")]
+    m = match_keyframe(plan, _oog([]))
+    assert (m.step, m.keyframe, m.target, m.reference, m.exact, m.complete) == \
+        (0, 0, "o0", "o1", True, False)
+    done = match_keyframe(plan, _oog([("o0", "o1")]))
+    assert done.complete and done.step is None
+    lost = match_keyframe(plan, _oog([], ids=("o1",)))
+    assert lost.step is None and not lost.complete
+
+    system = OogMatcher(plan)
+    context = system.CreateDefaultContext()
+    scene = observed_oog(plan, [])
+    scene = dc.replace(scene, oog=_oog([("o0", "o1")]))
+    system.GetInputPort("observed_oog").FixValue(context, scene)
+    assert system.GetOutputPort("keyframe_match").Eval(context).match.complete
+
+
+# --- registration and warping -----------------------------------------------------
+
+def _moved(points, yaw, p):
+    return RigidTransform(RotationMatrix.MakeZRotation(yaw), p).multiply(points.T).T
+
+
+def test_registration_recovers_a_known_transform(kitchen_plan):
+    plan, _ = kitchen_plan
+    mug = plan.oogs[0].object("o0").points_W
+    rng = np.random.default_rng(1)
+    target = _moved(mug, 1.1, [0.5, -0.2, 0.0]) + rng.normal(0, 0.001, mug.shape)
+    r = register(mug, target)
+    truth = RigidTransform(RotationMatrix.MakeZRotation(1.1), [0.5, -0.2, 0.0])
+    # Evaluate on the points (the mug is nearly symmetric about its axis).
+    err = np.linalg.norm(r.apply(mug) - truth.multiply(mug.T).T, axis=1)
+    assert np.median(err) < 0.004 and r.fitness > 0.8
+    again = register(mug, target)
+    np.testing.assert_array_equal(again.X.GetAsMatrix4(), r.X.GetAsMatrix4())
+
+
+def test_registration_fails_clearly_on_unrelated_clouds():
+    rng = np.random.default_rng(2)
+    line = np.c_[np.linspace(0, 0.3, 200), np.zeros(200), np.zeros(200)]
+    blob = rng.normal([0.5, 0.5, 0.5], 0.03, (200, 3))
+    with pytest.raises(RegistrationError, match="registration failed"):
+        register(line, blob)
+
+
+def _arc(T=40, K=12, seed=0):
+    """A lift-carry-lower keypoint trajectory of a rigid cluster."""
+    rng = np.random.default_rng(seed)
+    body = rng.uniform(-0.03, 0.03, (K, 3)) + [0, 0, 0.05]
+    s = np.linspace(0, 1, T)
+    path = np.c_[0.2 * s, 0.1 * s, 0.1 * np.sin(np.pi * s)]
+    return body[None] + path[:, None]
+
+
+def test_warping_hits_the_new_start_and_goal():
+    P = _arc()
+    S = _moved(P[0], 0.3, [0.4, -0.1, 0.0])
+    G = _moved(P[-1], 0.8, [0.1, 0.3, 0.0])
+    for W in (warp_translation(P, S, G), warp(P, S, G)):
+        np.testing.assert_allclose(W[0], S, atol=1e-9)
+        np.testing.assert_allclose(W[-1], G, atol=1e-9)
+    # Same start and goal as the demo: the demo itself.
+    np.testing.assert_allclose(warp(P, P[0], P[-1]), P, atol=1e-9)
+    # Rotation warping turns the path towards the new goal and keeps the lift.
+    R = warp_rotation(P, S, G)
+    d_demo = P[-1].mean(0) - P[0].mean(0)
+    d_new = G.mean(0) - S.mean(0)
+    d_out = R[-1].mean(0) - R[0].mean(0)
+    cos = d_out[:2] @ d_new[:2] / np.linalg.norm(d_out[:2]) / np.linalg.norm(d_new[:2])
+    assert cos > 0.999
+    lift = lambda X: X.mean(1)[:, 2].max() - X.mean(1)[0, 2]  # noqa: E731
+    assert abs(lift(R) - lift(P)) < 0.01 and np.linalg.norm(d_demo) > 0
+
+
+# --- eq. (1) ---------------------------------------------------------------------
+
+def test_drake_solution_matches_the_per_step_optimum():
+    P = _arc()
+    rng = np.random.default_rng(3)
+    noisy = P + rng.normal(0, 0.003, P.shape)  # not rigid: eq. (1) has a residual
+    w = np.where(rng.random(P.shape[:2]) < 0.2, 0.1, 1.0)
+    motion = optimize_motion(noisy, w)
+    optimum = eq1_residual(noisy, closed_form_motion(noisy, w), w)
+    assert motion.success and optimum > 0
+    assert motion.residual <= 1.01 * optimum
+    for X in motion.transforms:  # proper rotations
+        assert abs(np.linalg.det(X.rotation().matrix()) - 1) < 1e-9
+
+
+def test_torch_reference_optimiser_agrees():
+    pytest.importorskip("torch")
+    from orion_drake.policy.torch_reference import torch_optimize_motion
+
+    P = _arc(T=10)
+    noisy = P + np.random.default_rng(4).normal(0, 0.002, P.shape)
+    w = np.ones(P.shape[:2])
+    optimum = eq1_residual(noisy, closed_form_motion(noisy, w), w)
+    assert torch_optimize_motion(noisy, w).residual < 1.5 * optimum
+
+
+# --- warper + optimiser systems on the robot's view -----------------------------------
+
+def test_warper_and_optimizer_systems_make_a_safe_joint_plan(kitchen_plan, robot_view):
+    plan, _ = kitchen_plan
+    scene = _perceive(plan, robot_view)
+    matcher = OogMatcher(plan)
+    mc = matcher.CreateDefaultContext()
+    matcher.GetInputPort("observed_oog").FixValue(mc, scene)
+    match = matcher.GetOutputPort("keyframe_match").Eval(mc)
+
+    warper = TrajectoryWarper(plan)
+    wc = warper.CreateDefaultContext()
+    warper.GetInputPort("observed_oog").FixValue(wc, scene)
+    warper.GetInputPort("keyframe_match").FixValue(wc, match)
+    warped = warper.GetOutputPort("warped_step").Eval(wc)
+    assert isinstance(warped, WarpedStep), warped
+    layout = robot_view["layout"]
+    # The warped keypoints start on the mug and end over the coaster.
+    assert np.linalg.norm(_centroid_xy(warped.warped_W[0]) - layout["mug"].translation()[:2]) < 0.04
+    assert np.linalg.norm(_centroid_xy(warped.warped_W[-1])
+                          - layout["coaster"].translation()[:2]) < 0.04
+
+    optimizer = TrajectoryOptimizer(PandaKinematics(), robot_view["q_home"])
+    oc = optimizer.CreateDefaultContext()
+    optimizer.GetInputPort("warped_step").FixValue(oc, warped)
+    optimizer.GetInputPort("panda.state").FixValue(oc, np.r_[robot_view["q_home"], np.zeros(7)])
+    step = optimizer.GetOutputPort("step_plan").Eval(oc)
+    assert isinstance(step, StepPlan), step
+    jp = step.joint_plan
+    assert jp.max_joint_step() <= 0.5
+    assert set(jp.labels) >= {"pre_grasp", "grasp", "carry", "release", "retreat"}
+    grasp_knots = [k for k, lab in enumerate(jp.labels) if lab == "grasp"]
+    assert jp.width[grasp_knots[-1]] == 0.0 and jp.width[-1] == 0.08  # close, then open
+    p_grasp = step.grasp.X_WG.translation()
+    assert np.linalg.norm(p_grasp[:2] - layout["mug"].translation()[:2]) < 0.01
+    np.testing.assert_allclose(jp.q[-1], robot_view["q_home"], atol=1e-9)  # ends at home
+
+    # Missing objects come out as a failure with the paper's mode, not an exception.
+    warper.GetInputPort("observed_oog").FixValue(wc, scene)
+    lost = dc.replace(match, unmatched=["o1"])
+    warper.GetInputPort("keyframe_match").FixValue(wc, lost)
+    failure = warper.GetOutputPort("warped_step").Eval(wc)
+    assert isinstance(failure, StepFailure) and failure.mode == MISSED_TRACKING
+
+
+# --- the closed loop, wired by hand -----------------------------------------------------
+
+def test_orion_policy_in_a_hand_built_diagram(kitchen_plan, scenario):
+    """The user's view: a station and the policy in one DiagramBuilder."""
+    from orion_drake.station import MakeStation, camera_intrinsics, station_plant
+    from orion_drake.tasks import get_task
+
+    plan, _ = kitchen_plan
+    task = get_task("mug_on_coaster")
+    builder = DiagramBuilder()
+    station = builder.AddSystem(MakeStation(scenario))
+    policy = builder.AddSystem(MakeOrionPolicy(plan, camera_intrinsics(scenario),
+                                               np.asarray(scenario.panda.q_home)))
+    for name in ("camera0.rgb_image", "camera0.depth_image", "camera0.X_WC"):
+        builder.Connect(station.GetOutputPort(name), policy.GetInputPort(name))
+    builder.Connect(station.GetOutputPort("panda.state_estimated"), policy.GetInputPort("panda.state"))
+    builder.Connect(station.GetOutputPort("hand.state_measured"), policy.GetInputPort("hand.state"))
+    builder.Connect(policy.GetOutputPort("panda.desired_state"),
+                    station.GetInputPort("panda.desired_state"))
+    builder.Connect(policy.GetOutputPort("hand.position_command"),
+                    station.GetInputPort("hand.position_command"))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    plant = station_plant(station)
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    set_layout(plant, plant_context, task.sample_layout(1))
+    simulator.Initialize()
+    policy_context = policy.GetMyContextFromRoot(context)
+    t = 0.0
+    while t < 40.0:
+        t += 1.0
+        simulator.AdvanceTo(t)
+        if policy.GetOutputPort("mode").Eval(policy_context).mode == "done":
+            break
+    state = policy.GetOutputPort("mode").Eval(policy_context)
+    assert state.status == "complete", state.reason
+    assert state.steps_done == 1
+    simulator.AdvanceTo(t + 1.0)
+    station_context = station.GetMyContextFromRoot(context)
+    outcome = task.evaluate(plant, plant_context,
+                            station.GetOutputPort("query_object").Eval(station_context),
+                            station.GetOutputPort("contact_results").Eval(station_context))
+    assert outcome.success, outcome.reason
+    # The policy never read the simulator's ground truth: no such port is wired.
+    assert not policy.HasInputPort("plant_state")
