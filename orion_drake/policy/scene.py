@@ -74,11 +74,14 @@ def robot_pixels(depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform,
     order) or within ``base_radius`` of the base axis."""
     p_C, vu = depth_to_points(depth, K)
     p_W = X_WC.multiply(p_C.T).T
+    # Only what stands above the table can be the robot (or hide an object).
+    above = p_W[:, 2] > 0.002
+    p_W, vu = p_W[above], vu[above]
     near = np.hypot(p_W[:, 0] - link_points_W[0, 0], p_W[:, 1] - link_points_W[0, 1]) < base_radius
     for a, b in zip(link_points_W[:-1], link_points_W[1:]):
         ab = b - a
         s = np.clip(((p_W - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
-        near |= np.linalg.norm(p_W - (a + s[:, None] * ab), axis=1) < radius
+        near |= np.einsum("ij,ij->i", d := p_W - (a + s[:, None] * ab), d) < radius * radius
     mask = np.zeros(depth.shape, bool)
     mask[vu[near, 0], vu[near, 1]] = True
     return mask

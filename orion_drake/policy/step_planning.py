@@ -61,6 +61,8 @@ class PolicyConfig:
     """Tool speeds, m/s."""
     waypoint_spacing: float = 0.01
     """Carry waypoints at least this far apart (m) (or 0.1 rad)."""
+    free_space_step: float = 0.03
+    """IK every this many m on the approach and retreat (away from contact), m."""
     max_joint_step: float = 0.2
     """Largest joint change between consecutive knots, rad (the issue's limit is 0.5)."""
     place_lift: float = 0.002
@@ -227,7 +229,7 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
     try:
         b.wait(0.2, "pre_grasp")
         b.move_linear(_above(grasp.X_WG, config.approach_height), speed=config.approach_speed,
-                      label="pre_grasp")
+                      label="pre_grasp", step=config.free_space_step)
         phase = "grasp"
         b.move_linear(grasp.X_WG, speed=config.grasp_speed, label="grasp")
         if closed:
@@ -242,7 +244,8 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
             b.grip(OPEN_WIDTH, 0.6, "release")
             b.wait(0.2, "release")
         phase = "retreat"
-        b.move_linear(_above(b.X_WG, config.approach_height), speed=0.1, label="retreat")
+        b.move_linear(_above(b.X_WG, config.approach_height), speed=0.1, label="retreat",
+                      step=config.free_space_step)
         b.move_joints(q_home, label="retreat")
         b.wait(0.3, "retreat")
     except IkError as e:

@@ -114,7 +114,7 @@ def optimize_motion(P: np.ndarray, weights: np.ndarray | None = None) -> ObjectM
         # tau as the variable the cost separates: W |tau|^2 - 2 q^T N q.
         prog.AddQuadraticCost(2 * W * np.eye(3), np.zeros(3), p, is_convex=True)
         prog.AddQuadraticCost(-4.0 * N, np.zeros(4), q, is_convex=False)
-        prog.AddConstraint(q.dot(q) == 1.0)
+        prog.AddQuadraticConstraint(2.0 * np.eye(4), np.zeros(4), 1.0, 1.0, q)  # |q|^2 = 1
         X = warm[t]
         qw = X.rotation().ToQuaternion().wxyz()
         prog.SetInitialGuess(q, qw)
