@@ -25,6 +25,21 @@ def write_atomically(path: Path, text: str) -> None:
         raise
 
 
+def write_atomically_bytes(path: Path, data: bytes) -> Path:
+    """Writes ``data`` to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
 def write_png(path: Path, rgb: np.ndarray) -> None:
     """Writes an RGB image as PNG through a temporary file and a rename."""
     path = Path(path)

@@ -64,17 +64,20 @@ def demo_key(demo_dir: Path) -> str:
 
 
 def plan_for_demo(demo_dir: str | Path, progress: bool = True,
-                  timings: dict | None = None) -> tuple[ManipulationPlan, Path]:
-    """The plan of a demo folder (any orion-demo/1 folder), extracted if not cached."""
+                  timings: dict | None = None, tracker: str = "lk") -> tuple[ManipulationPlan, Path]:
+    """The plan of a demo folder (any orion-demo/1 folder), extracted if not
+    cached. ``tracker``: ``lk`` (ORION) or ``dense`` (the Dense-Correspondence
+    baseline)."""
     from orion_drake.planning.build_plan import PlanConfig, build_plan
 
     demo_dir = Path(demo_dir)
     demo = open_demo(demo_dir)  # Validates first: a bad demo fails here, named.
-    path = cache_dir() / "plans" / f"{demo_dir.name}-{demo_key(demo_dir)}"
+    suffix = "" if tracker == "lk" else f"-{tracker}"
+    path = cache_dir() / "plans" / f"{demo_dir.name}-{demo_key(demo_dir)}{suffix}"
     if (path / "plan.json").is_file():
         return load_plan(path), path
     t0 = time.perf_counter()
-    plan, _ = build_plan(demo, PlanConfig(progress=progress))
+    plan, _ = build_plan(demo, PlanConfig(progress=progress, tracker=tracker))
     save_plan(plan, path, overwrite=True)
     if timings is not None:
         timings["plan_extraction"] = time.perf_counter() - t0

@@ -42,7 +42,10 @@ from orion_drake.tasks.base import (
     set_layout,
 )
 
-POLICIES = ("orion", "scripted")
+POLICIES = ("orion", "scripted", "hand-motion", "dense-correspondence")
+"""``orion``; ``scripted`` (true poses: the upper bound); the paper's baselines
+``hand-motion`` (replays the warped demo hand path) and ``dense-correspondence``
+(the plan's keypoints tracked by dense optical flow)."""
 PERCEPTIONS = ("default", "oracle")
 LIFT_THRESHOLD = 0.03
 """Height (m) the target must rise above its start for a grasp to count."""
@@ -171,6 +174,7 @@ def run_episode(
     settle_time: float = 1.0,
     time_limit: float | None = None,
     scenario: str | Path | None = None,
+    axes: tuple[str, ...] = (),
 ) -> EpisodeResult:
     """Runs one episode and judges it with the task's success predicate.
 
@@ -182,7 +186,9 @@ def run_episode(
     ``record``: write the rollout as a standalone Meshcat HTML file;
     ``render_cameras``: render the cameras at their fps during the rollout;
     ``time_limit``: simulated seconds before the episode is cut (orion);
-    ``scenario``: a scenario file to use instead of the task's own.
+    ``scenario``: a scenario file to use instead of the task's own;
+    ``axes``: generalisation axes varied in this trial (``variation.AXES``;
+    ``layout`` is always the seed's).
     """
     if policy not in POLICIES:
         raise OrionError(f"unknown policy '{policy}' (known: {', '.join(POLICIES)})")
@@ -196,13 +202,25 @@ def run_episode(
     if missing:
         raise OrionError(f"scenario: objects: task '{task_name}' needs {missing}, "
                          f"the scenario has {scenario.objects}")
-    if policy == "orion":
-        plan = _resolve_plan(task_name, plan, demo, progress, timings)
+    if policy != "scripted":
+        plan, plan_dir = _resolve_plan(task_name, plan, demo, progress, timings,
+                                       tracker="dense" if policy == "dense-correspondence" else "lk")
+        if policy == "hand-motion":
+            from orion_drake.policy.step_planning import PolicyConfig
+
+            policy_config = dc.replace(policy_config or PolicyConfig(), action_source="hand",
+                                       hand_paths=_hand_paths(plan, plan_dir))
     if record is not None and meshcat is None:
         meshcat = StartMeshcat()
-    station = MakeStation(scenario, meshcat=meshcat)
-    plant = station_plant(station)
     layout = task.sample_layout(seed)
+    variation = None
+    if set(axes) - {"layout"}:
+        from orion_drake.variation import sample_variation
+
+        variation = sample_variation(task, seed, tuple(axes), layout)
+        layout = dict(layout, **{d.name: d.X_WO for d in variation.distractors})
+    station = MakeStation(scenario, meshcat=meshcat, variation=variation)
+    plant = station_plant(station)
     station_context = station.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(station_context)
     set_layout(plant, plant_context, layout)
@@ -288,6 +306,8 @@ def run_episode(
     failure = None
     details = dict(outcome.details, max_lift_m=float(monitor.max_lift),
                    trajectory_digest=monitor.digest())
+    if variation is not None:
+        details["variation"] = variation.to_json()
     decisions: list = []
     max_step = 0.0
     if sequencer is not None:
@@ -333,18 +353,38 @@ def run_episode(
     )
 
 
-def _resolve_plan(task_name, plan, demo, progress, timings) -> ManipulationPlan:
+def _resolve_plan(task_name, plan, demo, progress, timings,
+                  tracker: str = "lk") -> tuple[ManipulationPlan, Path | None]:
+    """The plan (and its folder, when it has one) from a plan, a plan folder,
+    a demo folder, or the task's cached demo."""
     from orion_drake.plan_cache import cached_demo, plan_for_demo
 
     if plan is not None and demo is not None:
         raise OrionError("give a plan or a demo, not both")
     if isinstance(plan, ManipulationPlan):
-        return plan
+        return plan, None
     if plan is not None:
-        return load_plan(plan)
+        return load_plan(plan), Path(plan)
     demo_dir = Path(demo) if demo is not None else cached_demo(task_name, progress=progress,
                                                                timings=timings)
     t0 = time.perf_counter()
-    result, _ = plan_for_demo(demo_dir, progress=progress, timings=timings)
+    result, path = plan_for_demo(demo_dir, progress=progress, timings=timings, tracker=tracker)
     timings.setdefault("plan_loading", time.perf_counter() - t0)
-    return result
+    return result, path
+
+
+def _hand_paths(plan: ManipulationPlan, plan_dir: Path | None) -> dict:
+    """The demo hand's paths for the hand-motion baseline, kept next to the plan."""
+    from orion_drake.policy.hand_motion import (
+        HAND_PATHS_FILE,
+        demo_hand_paths,
+        load_hand_paths,
+        save_hand_paths,
+    )
+
+    if plan_dir is not None and (plan_dir / HAND_PATHS_FILE).is_file():
+        return load_hand_paths(plan_dir)
+    paths = demo_hand_paths(plan)
+    if plan_dir is not None:
+        save_hand_paths(paths, plan_dir)
+    return paths

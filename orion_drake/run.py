@@ -33,6 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="task to run (default: %(default)s)")
     parser.add_argument("--policy", default="orion", choices=POLICIES,
                         help="'orion' learns from one demo video and sees through the robot "
+                             "camera; 'hand-motion' and 'dense-correspondence' are the paper's "
+                             "baselines; "
                              "camera; 'scripted' reads the true object poses (the upper-bound "
                              "baseline) (default: %(default)s)")
     parser.add_argument("--demo", type=Path, metavar="DIR",

@@ -68,12 +68,14 @@ def StartMeshcat() -> Meshcat:
     return Meshcat(MeshcatParams(host="localhost"))
 
 
-def _add_models(scenario: Scenario, plant: MultibodyPlant) -> Parser:
+def _add_models(scenario: Scenario, plant: MultibodyPlant, skip: tuple[str, ...] = ()) -> Parser:
     parser = Parser(plant)
     add_models_package(parser.package_map())
+    directives = [d for d in scenario.directives
+                  if not (d.add_model is not None and d.add_model.name in skip)]
     try:
         ProcessModelDirectives(
-            ModelDirectives(directives=scenario.directives), plant, parser
+            ModelDirectives(directives=directives), plant, parser
         )
     except Exception as e:
         raise ScenarioError("directives: " + " ".join(str(e).split())) from None
@@ -134,16 +136,24 @@ def _desired_state_gain(plant: MultibodyPlant, panda) -> np.ndarray:
     return gain
 
 
-def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
+def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None,
+                variation=None) -> Diagram:
     """Builds the station diagram described by ``scenario``.
 
     ``meshcat``: when given, the plant is drawn there (localhost only; see
     ``StartMeshcat``) and a rollout can be recorded with ``meshcat.StartRecording``.
+    ``variation``: a ``variation.StationVariation`` (camera pose, table colour,
+    lights, distractor objects, another mug instance) for one trial.
     """
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     plant.set_name("plant")
-    _add_models(scenario, plant)
+    mug = getattr(variation, "mug", None)
+    _add_models(scenario, plant, skip=("mug",) if mug is not None else ())
+    if variation is not None:
+        from orion_drake.variation_models import add_variation_models
+
+        add_variation_models(plant, variation)
     panda = plant.GetModelInstanceByName(scenario.panda.model)
 
     cfg = scenario.panda
@@ -208,6 +218,10 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
             params = RenderEngineVtkParams()
             params.default_clear_color = [camera.background.r(), camera.background.g(),
                                           camera.background.b()]
+            if variation is not None and variation.table_rgb is not None:
+                from orion_drake.variation_models import variation_lights
+
+                params.lights = variation_lights(variation)
             scene_graph.AddRenderer(camera.renderer_name, MakeRenderEngineVtk(params))
             renderers.add(camera.renderer_name)
         color, depth = camera.MakeCameras()
@@ -217,6 +231,8 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
                 f"'{camera.X_PB.base_frame}'"
             )
         X_WB = camera.X_PB.GetDeterministicValue()
+        if variation is not None and variation.X_WC is not None and key == next(iter(scenario.cameras)):
+            X_WB = variation.X_WC @ camera.X_BC.GetDeterministicValue().inverse()
         sensor = builder.AddNamedSystem(
             f"rgbd_sensor_{camera.name}",
             RgbdSensor(parent_id=scene_graph.world_frame_id(), X_PB=X_WB,

@@ -38,7 +38,7 @@ from orion_drake.policy.trajectory_optimization import (
     keypoint_weights,
     optimize_motion,
 )
-from orion_drake.policy.warping import warp
+from orion_drake.policy.warping import warp, warp_translation
 from orion_drake.tasks.base import MISSED_GRASPING, MISSED_TRACKING, UNSATISFIED_CONTACTS
 
 
@@ -68,6 +68,11 @@ class PolicyConfig:
     place_lift: float = 0.002
     """The final carry pose raised by this much (m), so the target is set down
     rather than pressed into its support."""
+    action_source: str = "keypoints"
+    """``keypoints`` (ORION) or ``hand`` (the Hand-motion-imitation baseline:
+    the gripper follows the demo hand's warped path; needs ``hand_paths``)."""
+    hand_paths: dict | None = None
+    """Step index -> (T, 3) demo hand path in the plan's W (``policy.hand_motion``)."""
     seed: int = 0
 
 
@@ -97,6 +102,8 @@ class WarpedStep:
     demo_target_W: np.ndarray
     """The demo target cloud registered into W."""
     timings_s: dict[str, float] = dc.field(default_factory=dict)
+    hand_path_W: np.ndarray | None = None
+    """(T, 3) the warped demo hand path (hand-motion baseline only), m."""
 
 
 @dc.dataclass
@@ -172,9 +179,17 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
     contact = None
     if grasp_node.contact_W is not None and grasp_node.object_id == step.target:
         contact = reg_t.apply(np.asarray(grasp_node.contact_W)[None])[0]
+    hand_path = None
+    if config.action_source == "hand":
+        if not config.hand_paths or match.step not in config.hand_paths:
+            raise OrionError(f"the hand-motion baseline has no hand path for step {match.step}")
+        H = np.asarray(config.hand_paths[match.step], float)[:, None, :]
+        H_start = reg_t.apply(H[0])
+        H_goal = reg_r.apply(H[-1]) if reg_r is not None else reg_t.apply(H[-1])
+        hand_path = warp_translation(H, H_start, H_goal)[:, 0, :]
     timings["warping"] = time.perf_counter() - t1
     return WarpedStep(step, warped, weights, reg_t, reg_r, contact,
-                      scene.cloud(step.target), reg_t.apply(demo_target), timings)
+                      scene.cloud(step.target), reg_t.apply(demo_target), timings, hand_path)
 
 
 def _above(X: RigidTransform, dz: float) -> RigidTransform:
@@ -203,7 +218,13 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
     config = config or PolicyConfig()
     timings = {}
     t0 = time.perf_counter()
-    motion = optimize_motion(warped.warped_W, warped.weights)
+    if warped.hand_path_W is not None:
+        # Hand-motion imitation: the gripper moves by the hand's displacement.
+        p = warped.hand_path_W
+        transforms = [RigidTransform(p[t] - p[0]) for t in range(len(p))]
+        motion = ObjectMotion(transforms, 0.0, "hand_path", 0.0, True)
+    else:
+        motion = optimize_motion(warped.warped_W, warped.weights)
     timings["optimization"] = time.perf_counter() - t0
     if not motion.success:
         raise StepFailure(f"eq. (1) did not solve ({motion.solver})", UNSATISFIED_CONTACTS)

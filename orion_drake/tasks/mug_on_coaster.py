@@ -74,6 +74,18 @@ class MugOnCoaster(Task):
             for name, c, yaw in zip(self.objects, centres, yaws)
         }
 
+    def footprint_radius(self, name: str) -> float:
+        """Radius (m) of a circle about the object's origin holding its footprint."""
+        return {"mug": MUG_HANDLE_REACH, "coaster": COASTER_RADIUS}[name]
+
+    def instance_variants(self, rng: np.random.Generator):
+        """Another mug for the robot scene (the instance axis)."""
+        from orion_drake.variation import MugInstance
+
+        name, rgb = MUG_VARIANT_COLOURS[rng.integers(len(MUG_VARIANT_COLOURS))]
+        return MugInstance(name, rgb, float(rng.uniform(0.028, 0.036)),
+                           float(rng.uniform(0.080, 0.100)))
+
     def demo_objects(self, rng: np.random.Generator | None = None) -> dict[str, DemoObject]:
         """The objects as the synthetic demonstrator draws them: the robot's
         instances, or with ``rng`` another mug instance (colour and size)."""

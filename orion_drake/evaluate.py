@@ -1,0 +1,359 @@
+"""The evaluation harness: many seeded trials of a policy, with the
+generalisation axes varied, summarised with confidence intervals.
+
+    python -m orion_drake.evaluate --task mug_on_coaster --trials 50 --out RESULTS_DIR
+        [--axes layout,camera,background,instance]
+        [--policy orion|scripted|hand-motion|dense-correspondence]
+        [--perception default|oracle] [--demo-settings kitchen,office,outdoor]
+        [--workers N] [--first-seed N] [--ray ADDRESS] [--no-progress]
+
+Trial i of a task has seed first_seed + i; its robot scene (layout, camera,
+background, object instance) comes from that seed alone, and its demo video is
+the task's synthetic demo in setting ``demo_settings[seed % len]`` (never the
+robot's lab scene). Trials are independent: ``--workers N`` runs them in a
+local process pool, ``--ray ADDRESS`` on a Ray cluster (optional extra); the
+results are the same either way.
+
+RESULTS_DIR gets
+  ``config.json``    the configuration (a re-run must match it);
+  ``trials.jsonl``   one JSON line per finished trial (task, seed, demo setting,
+                     axes values, success, failure mode, timings, safety);
+  ``summary.json``   {"policy", "tasks": {task: {"trials", "successes", "rate",
+                     "ci95": [lo, hi], "failure_modes": {mode: count}}}, "average_rate"};
+  ``summary.md``     the same as a table; ``success.png`` (success stacked with
+                     failure modes per task) and ``axes.png`` (success per axis value).
+An interrupted run resumes: finished trials are read back, not redone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from collections import Counter
+from pathlib import Path
+
+from orion_drake.errors import OrionError, run_cli
+from orion_drake.files import write_atomically
+
+EVAL_POLICIES = ("orion", "scripted", "hand-motion", "dense-correspondence")
+FAILURE_MODES = ("missed_tracking", "missed_grasping", "unsatisfied_contacts")
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score 95 % interval of a success rate."""
+    if trials == 0:
+        return (0.0, 1.0)
+    p = successes / trials
+    denom = 1 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denom
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _task_names(text: str) -> list[str]:
+    from orion_drake.tasks import TASKS
+
+    if text == "all":
+        return sorted(TASKS)
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    unknown = [t for t in names if t not in TASKS]
+    if unknown:
+        raise OrionError(f"--task: unknown task {unknown[0]!r} (known: {', '.join(sorted(TASKS))}, all)")
+    return names
+
+
+def _prepare_plans(tasks, settings, policy, progress) -> dict:
+    """Plan folder per (task, setting), made once in this process."""
+    from orion_drake.plan_cache import cached_demo, plan_for_demo
+
+    plans = {}
+    if policy == "scripted":
+        return plans
+    tracker = "dense" if policy == "dense-correspondence" else "lk"
+    for task in tasks:
+        for setting in settings:
+            demo = cached_demo(task, setting, 0, progress=progress)
+            plan, path = plan_for_demo(demo, progress=progress, tracker=tracker)
+            if policy == "hand-motion":
+                from orion_drake.rollout import _hand_paths
+
+                _hand_paths(plan, path)  # measured once here, read by every trial
+            plans[(task, setting)] = str(path)
+    return plans
+
+
+def run_trial(job: dict) -> dict:
+    """One trial (a plain function of plain data, for process pools and Ray)."""
+    from orion_drake.rollout import run_episode
+
+    policy = job["policy"]
+    r = run_episode(job["task"], policy, job["seed"],
+                    plan=job.get("plan"), perception=job["perception"], axes=tuple(job["axes"]),
+                    progress=False)
+    return {
+        "task": job["task"], "seed": job["seed"], "policy": policy,
+        "perception": job["perception"], "demo_setting": job.get("demo_setting"),
+        "axes": r.details.get("variation", {"axes": list(job["axes"])}),
+        "success": r.success, "failure_mode": r.failure_mode, "reason": r.reason,
+        "timings_s": {k: round(v, 4) for k, v in r.timings_s.items()},
+        "sim_time_s": round(r.sim_time_s, 3),
+        "max_table_penetration_m": round(r.max_table_penetration_m, 5),
+        "joint_limit_violations": r.joint_limit_violations,
+        "max_joint_step_rad": round(r.max_joint_step_rad, 5),
+        "trajectory_digest": r.details.get("trajectory_digest"),
+    }
+
+
+def _read_finished(path: Path) -> list[dict]:
+    """Trials already in trials.jsonl; a torn last line (a crash) is dropped."""
+    if not path.is_file():
+        return []
+    rows, good = [], 0
+    raw = path.read_bytes()
+    for line in raw.split(b"\n"):
+        if not line.strip():
+            good += len(line) + 1
+            continue
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            break
+        good += len(line) + 1
+    if good < len(raw):
+        with open(path, "r+b") as f:
+            f.truncate(min(good, len(raw)))
+    return rows
+
+
+def summarize(rows: list[dict], policy: str) -> dict:
+    tasks = {}
+    for task in sorted({r["task"] for r in rows}):
+        mine = [r for r in rows if r["task"] == task]
+        k = sum(r["success"] for r in mine)
+        lo, hi = wilson_interval(k, len(mine))
+        modes = Counter(r["failure_mode"] for r in mine if not r["success"])
+        tasks[task] = {"trials": len(mine), "successes": k, "rate": round(k / len(mine), 4),
+                       "ci95": [round(lo, 4), round(hi, 4)],
+                       "failure_modes": {m: modes.get(m, 0) for m in FAILURE_MODES}}
+    average = sum(t["rate"] for t in tasks.values()) / len(tasks) if tasks else 0.0
+    return {"policy": policy, "tasks": tasks, "average_rate": round(average, 4)}
+
+
+def summary_table(summary: dict) -> str:
+    lines = [f"policy: {summary['policy']}", "",
+             "| task | trials | success | rate | 95% CI | missed tracking | missed grasping | unsatisfied contacts |",
+             "|---|---|---|---|---|---|---|---|"]
+    for task, t in summary["tasks"].items():
+        fm = t["failure_modes"]
+        lines.append(f"| {task} | {t['trials']} | {t['successes']} | {t['rate']:.1%} | "
+                     f"{t['ci95'][0]:.1%}-{t['ci95'][1]:.1%} | {fm['missed_tracking']} | "
+                     f"{fm['missed_grasping']} | {fm['unsatisfied_contacts']} |")
+    lines += ["", f"average success over tasks: {summary['average_rate']:.1%}"]
+    return "\n".join(lines) + "\n"
+
+
+def _figures(rows: list[dict], summary: dict, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from orion_drake.files import write_png  # noqa: F401  (PNG only, atomically below)
+
+    tasks = list(summary["tasks"])
+    fig, ax = plt.subplots(figsize=(max(4, 1.2 * len(tasks) + 2), 3.6))
+    x = np.arange(len(tasks))
+    bottom = np.zeros(len(tasks))
+    colours = {"success": "#3a7d44", "missed_tracking": "#e0a030", "missed_grasping": "#c0504d",
+               "unsatisfied_contacts": "#7f6fb0"}
+    for key in ("success",) + FAILURE_MODES:
+        vals = np.array([(summary["tasks"][t]["successes"] if key == "success"
+                          else summary["tasks"][t]["failure_modes"][key]) / summary["tasks"][t]["trials"]
+                         for t in tasks])
+        ax.bar(x, vals, bottom=bottom, color=colours[key], label=key.replace("_", " "))
+        bottom += vals
+    for i, t in enumerate(tasks):
+        lo, hi = summary["tasks"][t]["ci95"]
+        rate = summary["tasks"][t]["rate"]
+        ax.errorbar(i, rate, yerr=[[rate - lo], [hi - rate]], color="black", capsize=4)
+    ax.set_xticks(x, [t.replace("_", "\n") for t in tasks], fontsize=8)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("fraction of trials")
+    ax.set_title(f"{summary['policy']}: success and failure modes (95% Wilson CI)")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    _save(fig, out / "success.png")
+
+    # Success per axis value.
+    groups = {
+        "demo setting": lambda r: r.get("demo_setting") or "-",
+        "distractors": lambda r: str(len(r["axes"].get("distractors", [])))
+        if "table_rgb" in r["axes"] else "none",
+        "camera bearing": lambda r: _bearing_bin(r["axes"].get("camera_p_WC")),
+        "instance": lambda r: (r["axes"].get("mug") or {}).get("colour", "nominal"),
+    }
+    fig, axes = plt.subplots(1, len(groups), figsize=(3.2 * len(groups), 3.0), sharey=True)
+    for ax, (name, key) in zip(axes, groups.items()):
+        values = sorted({key(r) for r in rows})
+        rates = [np.mean([r["success"] for r in rows if key(r) == v]) for v in values]
+        counts = [sum(1 for r in rows if key(r) == v) for v in values]
+        ax.bar(range(len(values)), rates, color="#3a7d44")
+        ax.set_xticks(range(len(values)), [f"{v}\n(n={c})" for v, c in zip(values, counts)], fontsize=7)
+        ax.set_title(name, fontsize=9)
+        ax.set_ylim(0, 1)
+    axes[0].set_ylabel("success rate")
+    fig.tight_layout()
+    _save(fig, out / "axes.png")
+    plt.close("all")
+
+
+def _bearing_bin(p) -> str:
+    if p is None:
+        return "nominal"
+    import numpy as np
+
+    bearing = np.degrees(np.arctan2(p[1] - 0.0, p[0] - 0.45))
+    return f"{int(np.floor(bearing / 10) * 10)}..{int(np.floor(bearing / 10) * 10 + 10)} deg"
+
+
+def _save(fig, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    os.replace(tmp, path)
+
+
+def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
+             axes: tuple[str, ...] = ("layout",), perception: str = "default",
+             demo_settings: tuple[str, ...] = ("kitchen", "office", "outdoor"),
+             workers: int = 1, first_seed: int = 0, ray_address: str | None = None,
+             progress: bool = True, figures: bool = True) -> dict:
+    """Runs (or resumes) an evaluation into ``out``; returns the summary."""
+    from tqdm import tqdm
+
+    if policy not in EVAL_POLICIES:
+        raise OrionError(f"--policy: unknown policy {policy!r} (known: {', '.join(EVAL_POLICIES)})")
+    if trials < 1:
+        raise OrionError("--trials must be at least 1")
+    if workers < 1:
+        raise OrionError("--workers must be at least 1")
+    if out.exists() and not out.is_dir():
+        raise OrionError(f"--out: {out} is not a directory")
+    config = {"tasks": tasks, "policy": policy, "axes": list(axes), "perception": perception,
+              "demo_settings": list(demo_settings), "first_seed": first_seed}
+    out.mkdir(parents=True, exist_ok=True)
+    config_path = out / "config.json"
+    if config_path.is_file():
+        old = json.loads(config_path.read_text())
+        if old != config:
+            raise OrionError(f"{out}: holds results of another configuration ({config_path}); "
+                             "use another --out")
+    else:
+        write_atomically(config_path, json.dumps(config, indent=1) + "\n")
+    trials_path = out / "trials.jsonl"
+    finished = _read_finished(trials_path)
+    done = {(r["task"], r["seed"]) for r in finished}
+    plans = _prepare_plans(tasks, demo_settings, policy, progress)
+    jobs = []
+    for task in tasks:
+        for seed in range(first_seed, first_seed + trials):
+            if (task, seed) in done:
+                continue
+            setting = demo_settings[seed % len(demo_settings)] if policy != "scripted" else None
+            jobs.append({"task": task, "seed": seed, "policy": policy, "perception": perception,
+                         "axes": list(axes), "demo_setting": setting,
+                         "plan": plans.get((task, setting))})
+    bar = tqdm(total=len(jobs), desc="trials", unit="trial", disable=not progress)
+    with open(trials_path, "a") as sink:
+        for row in _execute(jobs, workers, ray_address):
+            sink.write(json.dumps(row) + "\n")
+            sink.flush()
+            os.fsync(sink.fileno())
+            finished.append(row)
+            bar.update(1)
+    bar.close()
+    wanted = {(t, s) for t in tasks for s in range(first_seed, first_seed + trials)}
+    rows = sorted((r for r in finished if (r["task"], r["seed"]) in wanted),
+                  key=lambda r: (r["task"], r["seed"]))
+    summary = summarize(rows, policy)
+    write_atomically(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    write_atomically(out / "summary.md", summary_table(summary))
+    if figures:
+        _figures(rows, summary, out)
+    return summary
+
+
+def _execute(jobs: list[dict], workers: int, ray_address: str | None):
+    """Trial results in job order."""
+    if ray_address is not None:
+        try:
+            import ray
+        except ImportError:
+            raise OrionError("--ray needs Ray: pip install 'orion_drake[ray]'") from None
+        ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)
+        remote = ray.remote(run_trial)
+        refs = [remote.remote(job) for job in jobs]
+        for ref in refs:
+            yield ray.get(ref)
+        return
+    if workers == 1 or len(jobs) <= 1:
+        for job in jobs:
+            yield run_trial(job)
+        return
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(workers, maxtasksperchild=8) as pool:
+        yield from pool.imap(run_trial, jobs)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m orion_drake.evaluate",
+                                description="Evaluate a policy over seeded trials and generalisation axes.")
+    p.add_argument("--task", default="mug_on_coaster", help="a task, a comma list, or 'all'")
+    p.add_argument("--trials", type=int, default=50, help="trials per task (default: %(default)s)")
+    p.add_argument("--axes", default="layout",
+                   help="axes varied per trial: any of layout,camera,background,instance, or "
+                        "'all' (default: %(default)s)")
+    p.add_argument("--policy", default="orion", choices=EVAL_POLICIES)
+    p.add_argument("--perception", default="default", choices=("default", "oracle"))
+    p.add_argument("--demo-settings", default="kitchen,office,outdoor",
+                   help="demo video settings, used in turn by seed (default: %(default)s)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes")
+    p.add_argument("--first-seed", type=int, default=0)
+    p.add_argument("--ray", metavar="ADDRESS", help="run the trials on a Ray cluster")
+    p.add_argument("--out", type=Path, required=True, metavar="RESULTS_DIR")
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+
+    def body():
+        from orion_drake.synth.settings import SETTINGS
+        from orion_drake.variation import parse_axes
+
+        tasks = _task_names(args.task)
+        axes = parse_axes(args.axes)
+        settings = tuple(s.strip() for s in args.demo_settings.split(",") if s.strip())
+        bad = [s for s in settings if s not in SETTINGS]
+        if bad or not settings:
+            raise OrionError(f"--demo-settings: unknown setting {bad[0]!r} (known: "
+                             f"{', '.join(SETTINGS)})" if bad else "--demo-settings: none given")
+        summary = evaluate(tasks, args.trials, args.out, policy=args.policy, axes=axes,
+                           perception=args.perception, demo_settings=settings,
+                           workers=args.workers, first_seed=args.first_seed,
+                           ray_address=args.ray, progress=not args.no_progress,
+                           figures=not args.no_figures)
+        print(summary_table(summary), end="")
+        print(f"results: {args.out}")
+
+    return run_cli(body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

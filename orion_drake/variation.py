@@ -1,0 +1,175 @@
+"""The generalisation axes of a robot trial (ORION's evaluation protocol),
+sampled per trial from a seed and recorded with the result.
+
+- ``layout``: the task objects' poses (the task's own seeded sampler);
+- ``camera``: the robot camera's pose, around the nominal one (bearing,
+  height, distance, aim point);
+- ``background``: the table's colour, the lights (intensity, direction, tint)
+  and 0-3 distractor objects (boxes and cylinders of other sizes and colours);
+- ``instance``: another instance of the target (the mug's colour, radius and
+  height).
+
+An axis that is not varied keeps the nominal station. ``StationVariation``
+is applied by ``station.MakeStation(scenario, variation=...)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+from orion_drake.errors import OrionError
+from orion_drake.geometry import look_at
+
+AXES = ("layout", "camera", "background", "instance")
+
+
+def parse_axes(text: str | None) -> tuple[str, ...]:
+    """``"layout,camera"`` -> ("layout", "camera"); None or "all" -> all four."""
+    if text is None or text == "all":
+        return AXES
+    axes = tuple(a.strip() for a in text.split(",") if a.strip())
+    unknown = [a for a in axes if a not in AXES]
+    if unknown:
+        raise OrionError(f"--axes: unknown axis {unknown[0]!r} (known: {', '.join(AXES)})")
+    return axes
+
+
+@dc.dataclass
+class Distractor:
+    name: str
+    shape: str
+    """``box`` (size: x, y, z) or ``cylinder`` (size: radius, length), m."""
+    size: tuple[float, ...]
+    rgba: tuple[float, float, float, float]
+    X_WO: RigidTransform
+    """Pose of its bottom centre on the table."""
+
+    @property
+    def footprint_radius(self) -> float:
+        return float(np.hypot(self.size[0], self.size[1]) / 2 if self.shape == "box" else self.size[0])
+
+    @property
+    def height(self) -> float:
+        return float(self.size[2] if self.shape == "box" else self.size[1])
+
+
+@dc.dataclass
+class MugInstance:
+    colour_name: str
+    rgb: tuple[float, float, float]
+    radius: float
+    height: float
+
+
+@dc.dataclass
+class StationVariation:
+    """What differs from the nominal station in one trial."""
+
+    axes: tuple[str, ...] = ()
+    X_WC: RigidTransform | None = None
+    """Robot camera pose (camera axis)."""
+    table_rgb: tuple[float, float, float] | None = None
+    light_intensity: float = 1.0
+    light_direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    light_rgb: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    distractors: list[Distractor] = dc.field(default_factory=list)
+    mug: MugInstance | None = None
+
+    def to_json(self) -> dict:
+        out: dict = {"axes": list(self.axes)}
+        if self.X_WC is not None:
+            p = self.X_WC.translation()
+            out["camera_p_WC"] = [round(float(v), 4) for v in p]
+        if self.table_rgb is not None:
+            out["table_rgb"] = [round(v, 3) for v in self.table_rgb]
+            out["light"] = {"intensity": round(self.light_intensity, 3),
+                            "direction": [round(v, 3) for v in self.light_direction],
+                            "rgb": [round(v, 3) for v in self.light_rgb]}
+            out["distractors"] = [{"name": d.name, "shape": d.shape,
+                                   "size": [round(v, 4) for v in d.size],
+                                   "p_WO": [round(float(v), 4) for v in d.X_WO.translation()]}
+                                  for d in self.distractors]
+        if self.mug is not None:
+            out["mug"] = {"colour": self.mug.colour_name, "radius": round(self.mug.radius, 4),
+                          "height": round(self.mug.height, 4)}
+        return out
+
+
+NOMINAL_CAMERA = (np.array([1.2, 0.2, 0.65]), np.array([0.45, 0.0, 0.1]))
+"""The scenario's camera position and aim point in W, m."""
+
+_TABLE_COLOURS = ((0.62, 0.47, 0.32), (0.80, 0.80, 0.78), (0.30, 0.32, 0.36),
+                  (0.55, 0.62, 0.50), (0.72, 0.60, 0.48), (0.45, 0.30, 0.22))
+_DISTRACTOR_COLOURS = ((0.85, 0.20, 0.20), (0.20, 0.65, 0.30), (0.90, 0.80, 0.20),
+                       (0.55, 0.25, 0.65), (0.95, 0.55, 0.15), (0.90, 0.90, 0.90))
+
+
+def sample_camera(rng: np.random.Generator) -> RigidTransform:
+    """A robot camera pose around the nominal one: bearing +-25 deg about the
+    workspace centre, height and distance +-15 %, aim point +-5 cm."""
+    p, aim = NOMINAL_CAMERA
+    offset = p - aim
+    bearing = np.arctan2(offset[1], offset[0]) + rng.uniform(np.radians(-25), np.radians(25))
+    horizontal = np.hypot(offset[0], offset[1]) * rng.uniform(0.85, 1.1)
+    height = offset[2] * rng.uniform(0.85, 1.15)
+    aim = aim + np.r_[rng.uniform(-0.05, 0.05, 2), 0.0]
+    position = aim + [horizontal * np.cos(bearing), horizontal * np.sin(bearing), height]
+    return look_at(position, aim)
+
+
+def sample_variation(task, seed: int, axes: tuple[str, ...],
+                     layout: dict[str, RigidTransform]) -> StationVariation:
+    """The trial's variation, from its own stream of the seed (the layout
+    keeps the task's sampler, so an axis added does not move the objects)."""
+    rng = np.random.default_rng([seed, 7919])
+    v = StationVariation(axes=tuple(axes))
+    if "camera" in axes:
+        v.X_WC = sample_camera(rng)
+    if "background" in axes:
+        v.table_rgb = tuple(float(c) for c in
+                            np.clip(np.array(_TABLE_COLOURS[rng.integers(len(_TABLE_COLOURS))])
+                                    * rng.uniform(0.85, 1.15), 0, 1))
+        v.light_intensity = float(rng.uniform(0.7, 1.3))
+        d = np.r_[rng.uniform(-0.6, 0.6, 2), -1.0]
+        v.light_direction = tuple(float(x) for x in d / np.linalg.norm(d))
+        v.light_rgb = tuple(float(x) for x in rng.uniform(0.85, 1.0, 3))
+        v.distractors = _sample_distractors(rng, task, layout, int(rng.integers(0, 4)))
+    if "instance" in axes and hasattr(task, "instance_variants"):
+        v.mug = task.instance_variants(rng)
+    return v
+
+
+def _sample_distractors(rng, task, layout, count: int) -> list[Distractor]:
+    out: list[Distractor] = []
+    occupied = [(X.translation()[:2], task.footprint_radius(name)) for name, X in layout.items()]
+    centres = [p for p, _ in occupied]
+    for k in range(count):
+        for _ in range(200):
+            if rng.random() < 0.5:
+                size = (float(rng.uniform(0.04, 0.09)), float(rng.uniform(0.04, 0.09)),
+                        float(rng.uniform(0.03, 0.14)))
+                shape = "box"
+            else:
+                size = (float(rng.uniform(0.02, 0.045)), float(rng.uniform(0.04, 0.16)))
+                shape = "cylinder"
+            r = float(rng.uniform(0.40, 0.68))
+            bearing = float(rng.uniform(np.radians(-50), np.radians(50)))
+            c = np.array([r * np.cos(bearing), r * np.sin(bearing)])
+            d = Distractor(f"distractor{k}", shape, size,
+                           (*_DISTRACTOR_COLOURS[rng.integers(len(_DISTRACTOR_COLOURS))], 1.0),
+                           RigidTransform(RotationMatrix.MakeZRotation(rng.uniform(-np.pi, np.pi)),
+                                          [c[0], c[1], 0.0]))
+            clear = all(np.linalg.norm(c - p) > radius + d.footprint_radius + 0.06
+                        for p, radius in occupied)
+            # Nor in the way of the carry between the task objects.
+            for a, b in zip(centres[:-1], centres[1:]):
+                t = np.clip(np.dot(c - a, b - a) / max(np.dot(b - a, b - a), 1e-9), 0, 1)
+                clear &= np.linalg.norm(c - (a + t * (b - a))) > d.footprint_radius + 0.10
+            if clear:
+                out.append(d)
+                occupied.append((c, d.footprint_radius))
+                break
+    return out

@@ -1,0 +1,88 @@
+"""The evaluation harness: trials, summary, resume, figures."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from orion_drake.evaluate import summarize, wilson_interval
+from orion_drake.tasks import TASKS
+
+
+def test_wilson_interval_known_values():
+    lo, hi = wilson_interval(5, 10)
+    assert abs(lo - 0.2366) < 1e-3 and abs(hi - 0.7634) < 1e-3
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and abs(hi - 0.2775) < 1e-3
+    lo, hi = wilson_interval(50, 50)
+    assert hi == 1.0 and abs(lo - 0.9287) < 1e-3
+
+
+def test_summary_counts_failure_modes():
+    rows = [{"task": "t", "success": True, "failure_mode": None},
+            {"task": "t", "success": False, "failure_mode": "missed_grasping"},
+            {"task": "u", "success": False, "failure_mode": "missed_tracking"}]
+    s = summarize(rows, "orion")
+    assert s["tasks"]["t"]["successes"] == 1 and s["tasks"]["t"]["rate"] == 0.5
+    assert s["tasks"]["t"]["failure_modes"]["missed_grasping"] == 1
+    assert s["tasks"]["u"]["failure_modes"]["missed_tracking"] == 1
+    assert s["average_rate"] == 0.25
+
+
+def _evaluate(out, cache, *extra):
+    return subprocess.run(
+        [sys.executable, "-m", "orion_drake.evaluate", "--task", "all", "--trials", "1",
+         "--axes", "all", "--demo-settings", "kitchen", "--out", str(out), "--no-progress", *extra],
+        capture_output=True, text=True, env={**__import__("os").environ,
+                                             "ORION_DRAKE_CACHE": str(cache)})
+
+
+def test_one_trial_of_every_task_then_resume(demos, tmp_path):
+    cache = tmp_path / "cache"
+    shutil.copytree(demos["kitchen"], cache / "demos" / "mug_on_coaster_kitchen_seed0")
+    out = tmp_path / "results"
+    proc = _evaluate(out, cache)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = (out / "trials.jsonl").read_text().splitlines()
+    assert len(lines) == len(TASKS)
+    row = json.loads(lines[0])
+    assert {"task", "seed", "axes", "success", "failure_mode", "timings_s",
+            "demo_setting"} <= set(row)
+    assert row["demo_setting"] == "kitchen"
+    assert {"camera_p_WC", "table_rgb", "distractors", "mug"} <= set(row["axes"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["policy"] == "orion" and set(summary["tasks"]) == set(TASKS)
+    t = summary["tasks"]["mug_on_coaster"]
+    assert t["trials"] == 1 and t["successes"] == int(row["success"])
+    lo, hi = t["ci95"]
+    assert 0.0 <= lo <= t["rate"] <= hi <= 1.0
+    for name in ("success.png", "axes.png", "summary.md"):
+        assert (out / name).stat().st_size > 1000
+    assert "mug_on_coaster" in proc.stdout
+
+    # A torn last line (a crash mid-write) is dropped; finished trials are not redone.
+    with open(out / "trials.jsonl", "a") as f:
+        f.write('{"task": "mug_on')
+    again = _evaluate(out, cache)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert (out / "trials.jsonl").read_text().splitlines() == lines
+    assert json.loads((out / "summary.json").read_text()) == summary
+
+    # Another configuration into the same folder is refused, named.
+    other = _evaluate(out, cache, "--policy", "scripted")
+    assert other.returncode == 2 and "another configuration" in other.stderr
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--task", "juggle"], "juggle"),
+    (["--axes", "layout,colour"], "colour"),
+    (["--trials", "0"], "--trials"),
+    (["--demo-settings", "moon"], "moon"),
+])
+def test_bad_arguments_exit_2(tmp_path, args, needle):
+    proc = subprocess.run([sys.executable, "-m", "orion_drake.evaluate", "--out",
+                           str(tmp_path / "r"), "--no-progress", *args],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and needle in proc.stderr and "Traceback" not in proc.stderr
