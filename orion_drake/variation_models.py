@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.geometry import (
+    AddCompliantHydroelasticProperties,
+    AddContactMaterial,
     Box,
     Cylinder,
     GeometryInstance,
@@ -14,8 +16,6 @@ from pydrake.geometry import (
     PerceptionProperties,
     ProximityProperties,
     Rgba,
-    AddCompliantHydroelasticProperties,
-    AddContactMaterial,
 )
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant

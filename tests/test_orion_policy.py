@@ -171,7 +171,7 @@ def test_warping_hits_the_new_start_and_goal():
     d_out = R[-1].mean(0) - R[0].mean(0)
     cos = d_out[:2] @ d_new[:2] / np.linalg.norm(d_out[:2]) / np.linalg.norm(d_new[:2])
     assert cos > 0.999
-    lift = lambda X: X.mean(1)[:, 2].max() - X.mean(1)[0, 2]  # noqa: E731
+    lift = lambda X: X.mean(1)[:, 2].max() - X.mean(1)[0, 2]
     assert abs(lift(R) - lift(P)) < 0.01 and np.linalg.norm(d_demo) > 0
 
 

@@ -11,8 +11,10 @@ cloud (with the registered demo cloud, seen from another side, filling in):
   ``top - min_depth`` so the finger pads hold the object below its rim;
 - the closing direction: of the yaws whose jaw slab holds the object within
   the opening (a mug's handle does not fit: the fingers close across the
-  body), the one whose palm axis is nearest to the radial direction from the
-  robot base (comfortable for the wrist).
+  body) and whose fingers come down through space the camera sees to be free
+  (a handle hidden behind the mug is where the camera cannot see), the one
+  whose palm axis is nearest to the radial direction from the robot base
+  (comfortable for the wrist).
 
 Frames: W world (table z = 0), G the tool frame (z_G down to the object,
 fingers closing along y_G).
@@ -54,6 +56,25 @@ class Grasp:
     centre_method: str
 
 
+HIDDEN_TOLERANCE = 0.15
+"""A finger path with more than this fraction out of the camera's sight is
+avoided when another is possible."""
+
+
+def _finger_samples(c: np.ndarray, x: np.ndarray, y: np.ndarray, z: float, top: float) -> np.ndarray:
+    """Points (W) of the two finger volumes at the grasp: 4.0-5.2 cm either side
+    of the centre along the closing direction, +-1 cm along the palm axis, from
+    the tool height to the object's top."""
+    out = []
+    for side in (-1.0, 1.0):
+        for a in np.linspace(0.041, 0.051, 3):
+            for b in np.linspace(-0.01, 0.01, 3):
+                for h in np.linspace(z, max(z, top), 4):
+                    xy = c + side * a * y + b * x
+                    out.append([xy[0], xy[1], h])
+    return np.array(out)
+
+
 def _circle_fit(xy: np.ndarray, rng: np.random.Generator, threshold: float = 0.003,
                 iterations: int = 300) -> tuple[np.ndarray, float, float] | None:
     """RANSAC circle (centre, radius, inlier fraction) of 2D points."""
@@ -86,10 +107,13 @@ def _circle_fit(xy: np.ndarray, rng: np.random.Generator, threshold: float = 0.0
 
 def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.ndarray,
                extra_points_W: np.ndarray | None = None,
-               config: GraspConfig | None = None, seed: int = 0) -> Grasp:
+               config: GraspConfig | None = None, seed: int = 0,
+               seen_free=None) -> Grasp:
     """The grasp on an object seen as ``points_W`` (N, 3); ``contact_W``: the
     mapped hand contact point (or None); ``extra_points_W``: the registered
-    demo cloud; ``p_WBase``: the robot base position (for the wrist's yaw)."""
+    demo cloud; ``p_WBase``: the robot base position (for the wrist's yaw);
+    ``seen_free(points_W) -> (N,) bool``: whether the camera sees each point as
+    free space (None: all space counts as free)."""
     config = config or GraspConfig()
     pts = np.asarray(points_W, float)
     if len(pts) < 10:
@@ -140,10 +164,14 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
         s_u = np.abs(rel_u @ y)[np.abs(rel_u @ x) < config.finger_half_width]
         if np.count_nonzero((s_u > limit / 2 + 0.002) & (s_u < MAX_OPENING / 2 + 0.02)) > 3:
             continue
-        # Prefer the palm axis along the radial direction (either sign).
+        hidden = 0.0
+        if seen_free is not None:
+            hidden = 1.0 - float(np.mean(seen_free(_finger_samples(c, x, y, z, top))))
+        # Prefer fingers in seen free space, then the palm axis along the
+        # radial direction (either sign).
         off = abs(np.angle(np.exp(1j * (yaw - radial_yaw))))
         off = min(off, np.pi - off)
-        key = (off, width)
+        key = (hidden > HIDDEN_TOLERANCE, off, width)
         if best is None or key < best[0]:
             best = (key, yaw, c, width)
     if best is None:

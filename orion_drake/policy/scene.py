@@ -61,6 +61,26 @@ class SceneObservation:
     costs: dict[str, float] = dc.field(default_factory=dict)
     """Correspondence cost of each matched plan object (0 = identical)."""
     timings_s: dict[str, float] = dc.field(default_factory=dict)
+    depth: np.ndarray | None = None
+    """The depth image (m) the scene was seen in, with ``K`` and ``X_WC``."""
+    K: np.ndarray | None = None
+    X_WC: RigidTransform | None = None
+
+    def seen_free(self, points_W: np.ndarray, margin: float = 0.005) -> np.ndarray:
+        """(N,) whether the camera sees each point as free space: its pixel's
+        depth lies beyond it (outside the image or without depth: not seen)."""
+        if self.depth is None:
+            return np.ones(len(points_W), bool)
+        p_C = self.X_WC.inverse().multiply(np.asarray(points_W, float).T).T
+        H, W = self.depth.shape
+        z = p_C[:, 2]
+        u = np.round(self.K[0, 0] * p_C[:, 0] / np.maximum(z, 1e-6) + self.K[0, 2]).astype(int)
+        v = np.round(self.K[1, 1] * p_C[:, 1] / np.maximum(z, 1e-6) + self.K[1, 2]).astype(int)
+        inside = (z > 0) & (u >= 0) & (u < W) & (v >= 0) & (v < H)
+        out = np.zeros(len(points_W), bool)
+        d = self.depth[v[inside], u[inside]]
+        out[inside] = np.isfinite(d) & (d > 0) & (d > z[inside] + margin)
+        return out
 
     def cloud(self, object_id: str) -> np.ndarray:
         return self.objects[self.correspondence[object_id]].points_W
@@ -146,7 +166,7 @@ class ShapeDescriptor:
 def describe(points_W: np.ndarray, colors: np.ndarray) -> ShapeDescriptor:
     z = points_W[:, 2]
     xy = points_W[:, :2] - points_W[:, :2].mean(axis=0)
-    evals, evecs = np.linalg.eigh(np.cov(xy.T) if len(xy) > 2 else np.eye(2))
+    _, evecs = np.linalg.eigh(np.cov(xy.T) if len(xy) > 2 else np.eye(2))
     major = xy @ evecs[:, -1]
     width = float(np.percentile(major, 95) - np.percentile(major, 5))
     c = colors.mean(axis=0) + 1e-3

@@ -23,7 +23,12 @@ from orion_drake.geometry import kabsch
 from orion_drake.oog import ManipulationPlan, Step
 from orion_drake.policy.grasping import Grasp, GraspConfig, GraspError, plan_grasp
 from orion_drake.policy.ik import IkError, PandaKinematics
-from orion_drake.policy.joint_plan import CLOSED_WIDTH, OPEN_WIDTH, JointPlan, JointPlanBuilder
+from orion_drake.policy.joint_plan import (
+    CLOSED_WIDTH,
+    OPEN_WIDTH,
+    JointPlan,
+    JointPlanBuilder,
+)
 from orion_drake.policy.matching import KeyframeMatch
 from orion_drake.policy.registration import (
     Registration,
@@ -39,7 +44,11 @@ from orion_drake.policy.trajectory_optimization import (
     optimize_motion,
 )
 from orion_drake.policy.warping import warp, warp_translation
-from orion_drake.tasks.base import MISSED_GRASPING, MISSED_TRACKING, UNSATISFIED_CONTACTS
+from orion_drake.tasks.base import (
+    MISSED_GRASPING,
+    MISSED_TRACKING,
+    UNSATISFIED_CONTACTS,
+)
 
 
 @dc.dataclass
@@ -104,6 +113,8 @@ class WarpedStep:
     timings_s: dict[str, float] = dc.field(default_factory=dict)
     hand_path_W: np.ndarray | None = None
     """(T, 3) the warped demo hand path (hand-motion baseline only), m."""
+    seen_free: object = None
+    """``SceneObservation.seen_free``: the camera's free-space test, for the grasp."""
 
 
 @dc.dataclass
@@ -189,7 +200,8 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
         hand_path = warp_translation(H, H_start, H_goal)[:, 0, :]
     timings["warping"] = time.perf_counter() - t1
     return WarpedStep(step, warped, weights, reg_t, reg_r, contact,
-                      scene.cloud(step.target), reg_t.apply(demo_target), timings, hand_path)
+                      scene.cloud(step.target), reg_t.apply(demo_target), timings, hand_path,
+                      scene.seen_free if scene.depth is not None else None)
 
 
 def _above(X: RigidTransform, dz: float) -> RigidTransform:
@@ -234,7 +246,7 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
     closed = warped.step.grip == "closed"
     try:
         grasp = plan_grasp(warped.target_points_W, warped.contact_W, p_WBase,
-                           warped.demo_target_W, config.grasp, config.seed)
+                           warped.demo_target_W, config.grasp, config.seed, warped.seen_free)
     except GraspError as e:
         raise StepFailure(str(e), MISSED_GRASPING) from None
     # The grasp is made on the object where it stands now: the motion's first

@@ -86,5 +86,6 @@ class OrionPerception(LeafSystem):
         closed = float(self._hand.Eval(context)[0]) < GRIP_CLOSED_WIDTH
         scene: SceneObservation = observed_oog(self._plan, objects, closed,
                                                use_names=self._objects == "oracle")
+        scene.depth, scene.K, scene.X_WC = depth, self._K, X_WC
         scene.timings_s = {"render": t_render, "perception": time.perf_counter() - t0 - t_render}
         output.set_value(scene)
