@@ -86,3 +86,22 @@ def test_bad_arguments_exit_2(tmp_path, args, needle):
                            str(tmp_path / "r"), "--no-progress", *args],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and needle in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.slow
+def test_workers_give_the_same_results(demos, tmp_path):
+    cache = tmp_path / "cache"
+    shutil.copytree(demos["kitchen"], cache / "demos" / "mug_on_coaster_kitchen_seed0")
+    rows = []
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        proc = subprocess.run(
+            [sys.executable, "-m", "orion_drake.evaluate", "--trials", "2", "--axes", "all",
+             "--demo-settings", "kitchen", "--workers", str(workers), "--out", str(out),
+             "--no-progress", "--no-figures"],
+            capture_output=True, text=True, env={**__import__("os").environ,
+                                                 "ORION_DRAKE_CACHE": str(cache)})
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        rows.append([{k: v for k, v in json.loads(line).items() if k != "timings_s"}
+                     for line in (out / "trials.jsonl").read_text().splitlines()])
+    assert rows[0] == rows[1]

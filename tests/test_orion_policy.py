@@ -292,3 +292,35 @@ def test_orion_policy_in_a_hand_built_diagram(kitchen_plan, scenario):
     assert outcome.success, outcome.reason
     # The policy never read the simulator's ground truth: no such port is wired.
     assert not policy.HasInputPort("plant_state")
+
+
+# --- longer runs (pytest -m slow) ---------------------------------------------------------
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(3, 11))
+def test_orion_succeeds_on_more_layouts(kitchen_plan, seed):
+    from orion_drake.rollout import run_episode
+
+    _, plan_dir = kitchen_plan
+    r = run_episode(policy="orion", seed=seed, plan=plan_dir, progress=False)
+    assert r.success, r.reason
+    assert r.max_table_penetration_m <= 0.005 and r.joint_limit_violations == 0
+    assert r.max_joint_step_rad <= 0.5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("policy, perception", [("orion", "oracle"), ("hand-motion", "default"),
+                                                ("dense-correspondence", "default")])
+def test_ablation_and_baselines_run(kitchen_plan, demos, policy, perception, tmp_path, monkeypatch):
+    from orion_drake.rollout import run_episode
+
+    monkeypatch.setenv("ORION_DRAKE_CACHE", str(tmp_path))
+    _, plan_dir = kitchen_plan
+    kwargs = {"demo": demos["kitchen"]} if policy == "dense-correspondence" else {"plan": plan_dir}
+    r = run_episode(policy=policy, seed=0, perception=perception, progress=False,
+                    axes=("layout", "camera"), **kwargs)
+    assert r.success or r.failure_mode in ("missed_tracking", "missed_grasping",
+                                           "unsatisfied_contacts")
+    if policy == "orion":
+        assert r.success, r.reason
+    assert r.max_table_penetration_m <= 0.005 and r.joint_limit_violations == 0
