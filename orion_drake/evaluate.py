@@ -194,7 +194,7 @@ def _figures(rows: list[dict], summary: dict, out: Path) -> None:
         "distractors": lambda r: str(len(r["axes"].get("distractors", [])))
         if "table_rgb" in r["axes"] else "none",
         "camera bearing": lambda r: _bearing_bin(r["axes"].get("camera_p_WC")),
-        "instance": lambda r: (r["axes"].get("mug") or {}).get("colour", "nominal"),
+        "instance": lambda r: (r["axes"].get("instance") or {}).get("description", "nominal"),
     }
     fig, axes = plt.subplots(1, len(groups), figsize=(3.2 * len(groups), 3.0), sharey=True)
     for ax, (name, key) in zip(axes, groups.items()):

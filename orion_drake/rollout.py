@@ -234,9 +234,11 @@ def run_episode(
         # Plan from the simulator's true poses (the scripted policy's privilege).
         t0 = time.perf_counter()
         kinematics = PandaKinematics(X_WBase)
+        offset, height = task.scripted_place()
         joint_plan = plan_pick_and_place(
             kinematics, q_home, body_pose(plant, plant_context, task.target),
-            body_pose(plant, plant_context, task.reference),
+            body_pose(plant, plant_context, task.reference), task.scripted_grasp_height(),
+            offset, height,
         )
         timings["planning"] = time.perf_counter() - t0
         q_source = builder.AddNamedSystem(

@@ -143,13 +143,13 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None,
     ``meshcat``: when given, the plant is drawn there (localhost only; see
     ``StartMeshcat``) and a rollout can be recorded with ``meshcat.StartRecording``.
     ``variation``: a ``variation.StationVariation`` (camera pose, table colour,
-    lights, distractor objects, another mug instance) for one trial.
+    lights, distractor objects, another instance of the target) for one trial.
     """
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     plant.set_name("plant")
-    mug = getattr(variation, "mug", None)
-    _add_models(scenario, plant, skip=("mug",) if mug is not None else ())
+    instance = getattr(variation, "instance", None)
+    _add_models(scenario, plant, skip=(instance.name,) if instance is not None else ())
     if variation is not None:
         from orion_drake.variation_models import add_variation_models
 

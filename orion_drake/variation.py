@@ -6,8 +6,8 @@ sampled per trial from a seed and recorded with the result.
   height, distance, aim point);
 - ``background``: the table's colour, the lights (intensity, direction, tint)
   and 0-3 distractor objects (boxes and cylinders of other sizes and colours);
-- ``instance``: another instance of the target (the mug's colour, radius and
-  height).
+- ``instance``: another instance of the target (the task's variants: the
+  mug's or the can's colour, radius and height).
 
 An axis that is not varied keeps the nominal station. ``StationVariation``
 is applied by ``station.MakeStation(scenario, variation=...)``.
@@ -57,14 +57,6 @@ class Distractor:
 
 
 @dc.dataclass
-class MugInstance:
-    colour_name: str
-    rgb: tuple[float, float, float]
-    radius: float
-    height: float
-
-
-@dc.dataclass
 class StationVariation:
     """What differs from the nominal station in one trial."""
 
@@ -76,7 +68,8 @@ class StationVariation:
     light_direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
     light_rgb: tuple[float, float, float] = (1.0, 1.0, 1.0)
     distractors: list[Distractor] = dc.field(default_factory=list)
-    mug: MugInstance | None = None
+    instance: object | None = None
+    """A ``tasks.base.ObjectInstance`` replacing the target (instance axis)."""
 
     def to_json(self) -> dict:
         out: dict = {"axes": list(self.axes)}
@@ -92,9 +85,11 @@ class StationVariation:
                                    "size": [round(v, 4) for v in d.size],
                                    "p_WO": [round(float(v), 4) for v in d.X_WO.translation()]}
                                   for d in self.distractors]
-        if self.mug is not None:
-            out["mug"] = {"colour": self.mug.colour_name, "radius": round(self.mug.radius, 4),
-                          "height": round(self.mug.height, 4)}
+        if self.instance is not None:
+            d = self.instance.demo_object
+            out["instance"] = {"object": self.instance.name,
+                               "description": self.instance.description,
+                               "radius": round(d.grasp_radius, 4), "height": round(d.height, 4)}
         return out
 
 
@@ -137,8 +132,8 @@ def sample_variation(task, seed: int, axes: tuple[str, ...],
         v.light_direction = tuple(float(x) for x in d / np.linalg.norm(d))
         v.light_rgb = tuple(float(x) for x in rng.uniform(0.85, 1.0, 3))
         v.distractors = _sample_distractors(rng, task, layout, int(rng.integers(0, 4)))
-    if "instance" in axes and hasattr(task, "instance_variants"):
-        v.mug = task.instance_variants(rng)
+    if "instance" in axes:
+        v.instance = task.instance_variants(rng)
     return v
 
 

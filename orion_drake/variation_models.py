@@ -65,28 +65,23 @@ def add_variation_models(plant: MultibodyPlant, variation) -> None:
         X = RigidTransform([0.0, 0.0, h / 2])
         _collision(plant, body, d.name, shape, X, 0.6)
         _visual(plant, body, d.name, shape, X, d.rgba)
-    if variation.mug is not None:
-        _add_mug(plant, variation.mug)
+    if variation.instance is not None:
+        _add_instance(plant, variation.instance)
 
 
-def _add_mug(plant: MultibodyPlant, mug) -> None:
-    """Another mug instance, built like models/mug/mug.sdf (frame at the bottom
-    centre, handle towards +x), as the model instance and body "mug"."""
-    from orion_drake.tasks.mug_on_coaster import mug_demo_object
-
-    instance = plant.AddModelInstance("mug")
-    mass = 0.30 * (mug.radius / 0.032) ** 2 * (mug.height / 0.09)
-    unit = UnitInertia.SolidCylinder(mug.radius, mug.height, [0, 0, 1]).ShiftFromCenterOfMass(
-        [0.0, 0.0, -mug.height / 2])
-    body = plant.AddRigidBody("mug", instance, SpatialInertia(mass, [0.0, 0.0, mug.height / 2], unit))
-    for k, (shape, X, rgba) in enumerate(mug_demo_object(mug.colour_name, mug.rgb, mug.radius,
-                                                         mug.height).shapes):
-        _visual(plant, body, f"mug_visual{k}", shape, X, rgba)
-    _collision(plant, body, "body", Cylinder(mug.radius, mug.height),
-               RigidTransform([0.0, 0.0, mug.height / 2]), 0.9, 2.0e6)
-    reach = mug.radius + 0.026
-    _collision(plant, body, "handle", Box(reach - mug.radius - 0.002, 0.012, 0.6 * mug.height),
-               RigidTransform([(reach + mug.radius) / 2, 0.0, 0.53 * mug.height]), 0.9, 2.0e6)
+def _add_instance(plant: MultibodyPlant, instance) -> None:
+    """Another instance of a task object, from its shapes (frame at the bottom
+    centre), as the model instance and body ``instance.name``; every shape is
+    both visual and compliant-hydroelastic collision geometry."""
+    d = instance.demo_object
+    model = plant.AddModelInstance(instance.name)
+    unit = UnitInertia.SolidCylinder(max(d.grasp_radius, d.footprint_radius * 0.7), d.height,
+                                     [0, 0, 1]).ShiftFromCenterOfMass([0.0, 0.0, -d.height / 2])
+    body = plant.AddRigidBody(instance.name, model,
+                              SpatialInertia(instance.mass, [0.0, 0.0, d.height / 2], unit))
+    for k, (shape, X, rgba) in enumerate(d.shapes):
+        _visual(plant, body, f"{instance.name}_visual{k}", shape, X, rgba)
+        _collision(plant, body, f"{instance.name}_collision{k}", shape, X, 0.9, 2.0e6)
 
 
 def variation_lights(variation) -> list[LightParameter]:

@@ -51,7 +51,7 @@ def test_one_trial_of_every_task_then_resume(demos, tmp_path):
     assert {"task", "seed", "axes", "success", "failure_mode", "timings_s",
             "demo_setting"} <= set(row)
     assert row["demo_setting"] == "kitchen"
-    assert {"camera_p_WC", "table_rgb", "distractors", "mug"} <= set(row["axes"])
+    assert {"camera_p_WC", "table_rgb", "distractors", "instance"} <= set(row["axes"])
     summary = json.loads((out / "summary.json").read_text())
     assert summary["policy"] == "orion" and set(summary["tasks"]) == set(TASKS)
     t = summary["tasks"]["mug_on_coaster"]

@@ -74,9 +74,15 @@ def test_a_stack_is_split_by_colour():
     parts = split_merged([merged], 2)
     assert len(parts) == 2
     assert sorted(len(p.points_W) for p in parts) == [300, 300]
-    # One colour only: nothing to split on, nothing invented.
+    # One colour: split by support (what stands on what).
     same = ObservedObject(merged.points_W, np.tile([0.5, 0.5, 0.5], (600, 1)), None)
-    assert len(split_merged([same], 2)) == 1
+    upper, support = sorted(split_merged([same], 2), key=lambda o: -o.points_W[:, 2].max())
+    assert upper.points_W[:, 2].min() > 0.008 and np.all(support.points_W[:, 2] <= 0.012)
+    assert len(upper.points_W) > 250 and len(support.points_W) >= 300
+    # One solid block: nothing to split on, nothing invented.
+    block = ObservedObject(rng.uniform([-0.03, -0.03, 0.0], [0.03, 0.03, 0.08], (600, 3)),
+                           np.tile([0.5, 0.5, 0.5], (600, 1)), None)
+    assert len(split_merged([block], 2)) == 1
 
 
 def test_novel_instance_still_corresponds(kitchen_plan):

@@ -199,7 +199,9 @@ def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
         out = {}
         for node in plan_objects:
             for i, obj in enumerate(observed):
-                if obj.name is not None and obj.name == node.name:
+                # A body "peas_can" is the plan's "can" (its description's noun).
+                if obj.name is not None and node.name is not None and \
+                        node.name in (obj.name, obj.name.split("_")[-1]):
                     out[node.id] = i
         return out, {k: 0.0 for k in out}
     if not plan_objects or not observed:
@@ -245,32 +247,67 @@ MIN_SPLIT_POINTS = 40
 MIN_CHROMA_SEPARATION = 0.05
 
 
-def split_merged(objects: list[ObservedObject], expected: int) -> list[ObservedObject]:
-    """Objects in contact (a mug standing on a coaster) come out of the
-    proposer as one cluster. While fewer objects are seen than the plan has,
-    the cluster with the most varied colour is split in two by colour (a
-    2-means of chromaticity), if the two parts are distinct and large enough."""
+def _colour_split(obj: ObservedObject) -> list[np.ndarray] | None:
+    """Two masks of the points by a 2-means of chromaticity (None: one colour)."""
+    chroma = _chroma(obj.colors)
+    labels = _two_means(chroma)
+    parts = [labels == k for k in (0, 1)]
+    if min(int(p.sum()) for p in parts) < MIN_SPLIT_POINTS:
+        return None
+    separation = float(np.linalg.norm(chroma[parts[0]].mean(0) - chroma[parts[1]].mean(0)))
+    return parts if separation >= MIN_CHROMA_SEPARATION else None
+
+
+def _support_split(obj: ObservedObject) -> list[np.ndarray] | None:
+    """Two masks of the points: an object standing on a support (a can on a
+    plate). The upper object's footprint is that of the points above half the
+    cluster's height; the support's top is where the points outside that
+    footprint end; the upper object is what stands above it inside the footprint."""
+    p = obj.points_W
+    top = float(np.percentile(p[:, 2], 99))
+    high = p[p[:, 2] > 0.5 * top]
+    if len(high) < MIN_SPLIT_POINTS:
+        return None
+    d, _ = cKDTree(high[:, :2]).query(p[:, :2], k=1)
+    outside = d > 0.01
+    if outside.sum() < MIN_SPLIT_POINTS:
+        return None
+    support_top = float(np.percentile(p[outside, 2], 95))
+    upper = (d <= 0.01) & (p[:, 2] > support_top + 0.003)
+    parts = [upper, ~upper]
+    if min(int(m.sum()) for m in parts) < MIN_SPLIT_POINTS or support_top > 0.5 * top:
+        return None
+    return parts
+
+
+def split_merged(objects: list[ObservedObject], expected: int,
+                 plan_objects: list[ObjectNode] | None = None) -> list[ObservedObject]:
+    """Objects in contact (a mug standing on a coaster, a can on a plate) come
+    out of the proposer as one cluster. While fewer objects are seen than the
+    plan has, a cluster is split in two, by colour (a 2-means of chromaticity)
+    or by support (what stands on what); of the candidate splits, the one whose
+    parts best match the plan's objects (``plan_objects``) wins."""
     objects = list(objects)
-    tried = set()
     while len(objects) < expected:
-        candidates = [(float(np.trace(np.cov(_chroma(o.colors).T))), i) for i, o in enumerate(objects)
-                      if i not in tried and len(o.points_W) >= 2 * MIN_SPLIT_POINTS]
-        if not candidates:
+        best = None
+        for i, obj in enumerate(objects):
+            if len(obj.points_W) < 2 * MIN_SPLIT_POINTS:
+                continue
+            for parts in (_colour_split(obj), _support_split(obj)):
+                if parts is None:
+                    continue
+                new = [ObservedObject(obj.points_W[m], obj.colors[m], obj.mask, obj.name)
+                       for m in parts]
+                candidate = objects[:i] + new + objects[i + 1:]
+                score = 0.0
+                if plan_objects:
+                    _, costs = correspond(plan_objects, candidate)
+                    score = -len(costs) * 100.0 + sum(costs.values())
+                if best is None or score < best[0]:
+                    best = (score, candidate)
+        if best is None:
             break
-        _, i = max(candidates)
-        obj = objects[i]
-        chroma = _chroma(obj.colors)
-        labels = _two_means(chroma)
-        parts = [labels == k for k in (0, 1)]
-        sizes = [int(p.sum()) for p in parts]
-        separation = (float(np.linalg.norm(chroma[parts[0]].mean(0) - chroma[parts[1]].mean(0)))
-                      if min(sizes) > 0 else 0.0)
-        if min(sizes) < MIN_SPLIT_POINTS or separation < MIN_CHROMA_SEPARATION:
-            tried.add(i)
-            continue
-        new = [ObservedObject(obj.points_W[p], obj.colors[p], obj.mask, obj.name) for p in parts]
-        objects = objects[:i] + new + objects[i + 1:]
-        tried = {j + (1 if j > i else 0) for j in tried}
+        objects = best[1]
     return objects
 
 
@@ -286,7 +323,7 @@ def observed_oog(plan: ManipulationPlan, objects: list[ObservedObject],
     """The scene's OOG with the plan's object ids."""
     plan_objects = plan.oogs[0].objects
     if not use_names:
-        objects = split_merged(objects, len(plan_objects))
+        objects = split_merged(objects, len(plan_objects), plan_objects)
     correspondence, costs = correspond(plan_objects, objects, use_names)
     nodes = [ObjectNode(pid, objects[i].points_W, objects[i].colors,
                         next(o.name for o in plan_objects if o.id == pid))

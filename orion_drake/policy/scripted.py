@@ -1,8 +1,9 @@
 """The scripted pick-and-place policy: the upper-bound baseline.
 
 It reads the simulator's true object poses (never available to ORION), grasps the
-mug top-down across its body with the closing direction perpendicular to the
-handle, carries it over the coaster and sets it down upright.
+target top-down across its body with the closing direction perpendicular to a
+handle (+x of the object), carries it over the reference and sets it down upright
+where the task says (``Task.scripted_grasp_height``, ``Task.scripted_place``).
 """
 
 from __future__ import annotations
@@ -17,16 +18,12 @@ from orion_drake.policy.joint_plan import (
     JointPlan,
     JointPlanBuilder,
 )
-from orion_drake.tasks.mug_on_coaster import COASTER_THICKNESS, MUG_HEIGHT
-
-GRASP_HEIGHT = MUG_HEIGHT - 0.03
-"""Height of the tool point above the mug's bottom when grasping, m."""
 APPROACH_HEIGHT = 0.12
 """Height of the pre-grasp / pre-place poses above the grasp / place poses, m."""
 CARRY_HEIGHT = 0.10
 """Height the mug is lifted before it is carried, m."""
 PLACE_DROP = 0.004
-"""Gap left between the mug and the coaster when the fingers open, m."""
+"""Gap left between the target and its support when the fingers open, m."""
 
 
 def top_down_grasp(X_WM: RigidTransform, height: float, yaw_reference: float) -> RigidTransform:
@@ -50,20 +47,26 @@ def plan_pick_and_place(
     q_start: np.ndarray,
     X_WM: RigidTransform,
     X_WK: RigidTransform,
+    grasp_height: float,
+    place_offset: np.ndarray | None = None,
+    place_height: float = 0.0,
 ) -> JointPlan:
-    """Joint plan that puts the mug at ``X_WM`` upright on the coaster at ``X_WK``."""
+    """Joint plan that puts the target at ``X_WM`` upright on the reference at
+    ``X_WK``: grasped with the tool ``grasp_height`` above its bottom, set with
+    its bottom ``place_height`` above the reference's bottom at ``place_offset``
+    (x, y in the reference's frame), m."""
     p_M = X_WM.translation()
-    grasp = top_down_grasp(X_WM, GRASP_HEIGHT, np.arctan2(p_M[1], p_M[0]))
+    grasp = top_down_grasp(X_WM, grasp_height, np.arctan2(p_M[1], p_M[0]))
     up = np.array([0.0, 0.0, 1.0])
 
     # Place: the same grasp relative to the radial direction of the base, so the
     # wrist turns with the shoulder and stays well inside its joint range.
-    p_K = X_WK.translation()
+    p_K = X_WK.multiply(np.r_[np.zeros(2) if place_offset is None else place_offset, 0.0])
     turn = np.arctan2(p_K[1], p_K[0]) - np.arctan2(p_M[1], p_M[0])
     R_place = RotationMatrix.MakeZRotation(turn) @ grasp.rotation()
     place = RigidTransform(
         R_place,
-        [p_K[0], p_K[1], X_WK.translation()[2] + COASTER_THICKNESS + GRASP_HEIGHT + PLACE_DROP],
+        [p_K[0], p_K[1], X_WK.translation()[2] + place_height + grasp_height + PLACE_DROP],
     )
 
     def above(X: RigidTransform, dz: float) -> RigidTransform:

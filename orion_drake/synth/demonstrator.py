@@ -572,9 +572,10 @@ def plan_demo(spec: DemoSpec) -> DemoPlan:
     X_WR = layout[reference_name]
     offset = rng.uniform(-0.008, 0.008, size=2)
     turn = rng.uniform(np.radians(-20), np.radians(20))
+    p_place = X_WR.multiply(np.r_[reference.place_offset, 0.0])
     X_WT_goal = RigidTransform(
         RotationMatrix.MakeZRotation(turn) @ layout[target_name].rotation(),
-        X_WR.translation() + [offset[0], offset[1], reference.top_height])
+        p_place + [offset[0], offset[1], reference.top_height])
 
     points = []
     for name, X in list(layout.items()) + [(target_name, X_WT_goal)]:

@@ -36,9 +36,28 @@ class Task:
     """Model instance (and body) names of the task's free objects."""
     target: str = ""
     """The object the hand moves (the first step's target)."""
+    reference: str = ""
+    """The object the target is set on (the first step's reference)."""
 
     def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
         """Seeded initial poses X_WO of the task objects, resting on the table."""
+        raise NotImplementedError
+
+    def footprint_radius(self, name: str) -> float:
+        """Radius (m) of a circle about the object's origin holding its footprint."""
+        raise NotImplementedError
+
+    def instance_variants(self, rng: np.random.Generator) -> ObjectInstance | None:
+        """Another instance of the target for the robot scene (None: none)."""
+        return None
+
+    def scripted_grasp_height(self) -> float:
+        """Tool height above the target's bottom for the scripted top-down grasp, m."""
+        raise NotImplementedError
+
+    def scripted_place(self) -> tuple[np.ndarray, float]:
+        """(x, y) offset in the reference's frame and height of the target's
+        bottom above the reference's bottom where the scripted policy sets it, m."""
         raise NotImplementedError
 
     def evaluate(
@@ -117,3 +136,19 @@ class DemoObject:
     """Radius of a circle around the origin that holds its footprint, m."""
     handle_yaw: float | None = None
     """Direction of a handle in O (rad about z), which the hand avoids."""
+    place_offset: tuple[float, float] = (0.0, 0.0)
+    """Where on this object (x, y in O, m) another is set when it is the reference."""
+
+
+@dc.dataclass
+class ObjectInstance:
+    """Another instance of a task object for the robot scene (instance axis)."""
+
+    name: str
+    """The task object it replaces (model instance and body name)."""
+    description: str
+    """Words, e.g. "red mug"."""
+    demo_object: DemoObject
+    """Its shapes (visual and collision) and size."""
+    mass: float
+    """kg."""

@@ -14,6 +14,7 @@ from pydrake.geometry import Box, Cylinder
 
 from orion_drake.tasks.base import (
     DemoObject,
+    ObjectInstance,
     Task,
     TaskOutcome,
     bodies_in_contact,
@@ -78,13 +79,18 @@ class MugOnCoaster(Task):
         """Radius (m) of a circle about the object's origin holding its footprint."""
         return {"mug": MUG_HANDLE_REACH, "coaster": COASTER_RADIUS}[name]
 
-    def instance_variants(self, rng: np.random.Generator):
+    def instance_variants(self, rng: np.random.Generator) -> ObjectInstance:
         """Another mug for the robot scene (the instance axis)."""
-        from orion_drake.variation import MugInstance
-
         name, rgb = MUG_VARIANT_COLOURS[rng.integers(len(MUG_VARIANT_COLOURS))]
-        return MugInstance(name, rgb, float(rng.uniform(0.028, 0.036)),
-                           float(rng.uniform(0.080, 0.100)))
+        radius, height = float(rng.uniform(0.028, 0.036)), float(rng.uniform(0.080, 0.100))
+        mass = 0.30 * (radius / MUG_RADIUS) ** 2 * (height / MUG_HEIGHT)
+        return ObjectInstance("mug", f"{name} mug", mug_demo_object(name, rgb, radius, height), mass)
+
+    def scripted_grasp_height(self) -> float:
+        return MUG_HEIGHT - 0.03
+
+    def scripted_place(self) -> tuple[np.ndarray, float]:
+        return np.zeros(2), COASTER_THICKNESS
 
     def demo_objects(self, rng: np.random.Generator | None = None) -> dict[str, DemoObject]:
         """The objects as the synthetic demonstrator draws them: the robot's
