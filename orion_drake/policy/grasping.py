@@ -6,7 +6,8 @@ through the target's registration. The grasp is then fitted to the observed
 cloud (with the registered demo cloud, seen from another side, filling in):
 
 - the object's vertical axis from a RANSAC circle fit of its horizontal
-  section (cylinders: mugs, cans, pots), else the centre of its footprint;
+  section (cylinders: mugs, cans, pots), else the centre of the smallest
+  rectangle around that section (boxes);
 - the height: the mapped contact height, kept between ``top - max_depth`` and
   ``top - min_depth`` so the finger pads hold the object below its rim;
 - the closing direction: of the yaws whose jaw slab holds the object within
@@ -56,6 +57,10 @@ class Grasp:
     centre_method: str
 
 
+CYLINDER_INLIERS = 0.6
+"""Fraction of the section within 3 mm of the fitted circle for a cylinder
+(mugs 0.75-0.85 with the handle off the circle, cans 1.0; a box's two seen
+faces fit a circle at about 0.45)."""
 HIDDEN_TOLERANCE = 0.15
 """A finger path with more than this fraction out of the camera's sight is
 avoided when another is possible."""
@@ -126,15 +131,20 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
 
     band = union[(union[:, 2] > 0.3 * top) & (union[:, 2] < 0.9 * top)]
     fit = _circle_fit(band[:, :2], np.random.default_rng(seed))
-    if fit is not None and fit[2] > 0.4:
+    if fit is not None and fit[2] > CYLINDER_INLIERS:
         centre, method = fit[0], "circle"
+    elif np.count_nonzero(own := (pts[:, 2] > 0.3 * top) & (pts[:, 2] < 0.9 * top)) >= 10:
+        # A box: the centre of the smallest rectangle around its seen section.
+        import cv2
+
+        (cx, cy), _, _ = cv2.minAreaRect(pts[own, :2].astype(np.float32))
+        centre, method = np.array([cx, cy], float), "rectangle"
     elif contact_W is not None:
         centre, method = None, "contact"
     else:
         centre, method = union[:, :2].mean(axis=0), "footprint"
 
     upper = pts[pts[:, 2] > z - 0.005]
-    upper_union = union[union[:, 2] > z - 0.005]
     radial = centre - p_WBase[:2] if centre is not None else contact_W[:2] - p_WBase[:2]
     radial_yaw = float(np.arctan2(radial[1], radial[0]))
     best = None
@@ -156,11 +166,15 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
         if slab.sum() < 5:
             continue
         s = rel[slab] @ y
+        if method == "rectangle":  # Centre the jaws on the box's extent.
+            c = c + 0.5 * (s.max() + s.min()) * y
+            s = s - 0.5 * (s.max() + s.min())
         width = float(2 * np.max(np.abs(s)))
         if width > limit:
             continue
-        # Nothing (seen from either side) where the fingers come down.
-        rel_u = upper_union[:, :2] - c
+        # Nothing seen where the fingers come down (what the camera cannot
+        # see is judged by the free-space test below).
+        rel_u = upper[:, :2] - c
         s_u = np.abs(rel_u @ y)[np.abs(rel_u @ x) < config.finger_half_width]
         if np.count_nonzero((s_u > limit / 2 + 0.002) & (s_u < MAX_OPENING / 2 + 0.02)) > 3:
             continue

@@ -16,7 +16,7 @@ import dataclasses as dc
 import time
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 
 from orion_drake.errors import OrionError
 from orion_drake.geometry import kabsch
@@ -59,9 +59,10 @@ class PolicyConfig:
     grasp: GraspConfig = dc.field(default_factory=GraspConfig)
     rotation_warping: bool = True
     """Algorithm 4 before Algorithm 3 (False: translation warping only)."""
-    symmetric_tolerance: float = 0.03
-    """Reference registrations within this overlap of the best count as equally
-    good (a symmetric reference); of those the one that turns the target least wins."""
+    symmetric_tolerance: float = 0.01
+    """Registrations within this overlap of the best count as equally good (a
+    symmetric object); of those the pair (target, reference) that turns the
+    target least wins."""
     approach_height: float = 0.12
     """Pre-grasp and retreat height above the grasp / release pose, m."""
     approach_speed: float = 0.25
@@ -74,6 +75,14 @@ class PolicyConfig:
     """IK every this many m on the approach and retreat (away from contact), m."""
     max_joint_step: float = 0.2
     """Largest joint change between consecutive knots, rad (the issue's limit is 0.5)."""
+    max_noise_tilt_deg: float = 40.0
+    """When the demo's object never tilts by more than this (deg), its tilt is
+    tracking noise (a small box hidden in the hand): the carried object is kept
+    upright (yaw and translation only). A real tilt (pouring, 45 deg and more)
+    is kept."""
+    rest_on_reference: bool = True
+    """When the plan's final keyframe has the target touching the reference,
+    set it down resting on the reference (see ``_rest_on``)."""
     place_lift: float = 0.002
     """The final carry pose raised by this much (m), so the target is set down
     rather than pressed into its support."""
@@ -166,24 +175,32 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
             reg_r = register(demo_ref, scene.cloud(step.reference), config.registration)
         except (RegistrationError, KeyError) as e:
             raise StepFailure(f"reference {step.reference}: {e}", MISSED_TRACKING) from None
-        # A symmetric reference fits equally well at many yaws: take the one
-        # that turns the target least (the demo's own turn, yaw_D, kept).
+        # Symmetric objects (a coaster, a plate, a box turned by half a turn)
+        # fit equally well at several yaws: of the near-best hypotheses of the
+        # target and of the reference, take the pair that turns the target
+        # least (the demo's own turn, yaw_D, kept).
         yaw_D = yaw_of(kabsch(P[0], P[-1]))
-        good = [h for h in reg_r.hypotheses
-                if h.fitness >= reg_r.fitness - config.symmetric_tolerance]
 
-        def turn(h):
-            a = yaw_of(h.X) + yaw_D - yaw_of(reg_t.X)
-            return abs(np.angle(np.exp(1j * a)))
+        def near_best(r):
+            return [h for h in r.hypotheses if h.fitness >= r.fitness - config.symmetric_tolerance]
 
-        chosen = min(good, key=turn)
-        reg_r = dc.replace(reg_r, X=chosen.X, fitness=chosen.fitness, rmse=chosen.rmse,
-                           method=chosen.method)
+        def turn(pair):
+            h_t, h_r = pair
+            return abs(np.angle(np.exp(1j * (yaw_of(h_r.X) + yaw_D - yaw_of(h_t.X)))))
+
+        h_t, h_r = min(((a, b) for a in near_best(reg_t) for b in near_best(reg_r)), key=turn)
+        reg_t = dc.replace(reg_t, X=h_t.X, fitness=h_t.fitness, rmse=h_t.rmse, method=h_t.method)
+        reg_r = dc.replace(reg_r, X=h_r.X, fitness=h_r.fitness, rmse=h_r.rmse, method=h_r.method)
     timings["registration"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
     S = reg_t.apply(P[0])
     G = reg_r.apply(P[-1]) if reg_r is not None else reg_t.apply(P[-1])
+    ids = {step.target, step.reference}
+    rests = reg_r is not None and any(set(c) == ids for c in plan.oogs[k1].object_contacts)
+    if rests and config.rest_on_reference:
+        G = _rest_on(S, G, scene.cloud(step.target), scene.cloud(step.reference),
+                     config.max_noise_tilt_deg)
     warped = warp(P, S, G, rotation=config.rotation_warping)
     weights = keypoint_weights(point_node.visible, P.shape[:2])
     grasp_node = plan.oogs[k0].grasp
@@ -202,6 +219,49 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
     return WarpedStep(step, warped, weights, reg_t, reg_r, contact,
                       scene.cloud(step.target), reg_t.apply(demo_target), timings, hand_path,
                       scene.seen_free if scene.depth is not None else None)
+
+
+def _rest_on(S: np.ndarray, G: np.ndarray, target_W: np.ndarray, reference_W: np.ndarray,
+             max_tilt_deg: float) -> np.ndarray:
+    """The goal keypoints corrected so that the target, which rests on the
+    table now, rests on the reference at the goal (the plan's final contact):
+    a tilt below ``max_tilt_deg`` is tracking noise and removed (the turn about
+    z kept), and the goal is raised or lowered so that the target's bottom
+    meets the reference's top under it."""
+    c_S, c_G = S.mean(axis=0), G.mean(axis=0)
+    R = kabsch(S, G).rotation().matrix()
+    if _tilt_deg(R) < max_tilt_deg:
+        yaw = float(np.arctan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1]))
+        G = (S - c_S) @ RotationMatrix.MakeZRotation(yaw).matrix().T + c_G
+    # The target's footprint at the goal, and the reference's top under it.
+    moved = target_W[:, :2] - c_S[:2] + c_G[:2]
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(moved).query(reference_W[:, :2], k=1)
+    under = reference_W[d < 0.01]
+    if len(under) < 10:
+        return G
+    top = float(np.percentile(under[:, 2], 90))
+    bottom_now = 0.0  # The target stands on the table (z = 0) now.
+    return G + [0.0, 0.0, (top - bottom_now) - (c_G[2] - c_S[2])]
+
+
+def _tilt_deg(R: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(R[2, 2], -1.0, 1.0))))
+
+
+def _upright_if_noise(transforms: list[RigidTransform], max_tilt_deg: float) -> list[RigidTransform]:
+    """The transforms with their tilt removed (rotation about z kept, the
+    keypoint centroid's motion kept) when no step tilts by more than
+    ``max_tilt_deg``; unchanged otherwise."""
+    if max(_tilt_deg(X.rotation().matrix()) for X in transforms) > max_tilt_deg:
+        return transforms
+    out = []
+    for X in transforms:
+        R = X.rotation().matrix()
+        yaw = float(np.arctan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1]))
+        out.append(RigidTransform(RotationMatrix.MakeZRotation(yaw), X.translation()))
+    return out
 
 
 def _above(X: RigidTransform, dz: float) -> RigidTransform:
@@ -237,6 +297,8 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
         motion = ObjectMotion(transforms, 0.0, "hand_path", 0.0, True)
     else:
         motion = optimize_motion(warped.warped_W, warped.weights)
+        motion = dc.replace(motion, transforms=_upright_if_noise(motion.transforms,
+                                                                  config.max_noise_tilt_deg))
     timings["optimization"] = time.perf_counter() - t0
     if not motion.success:
         raise StepFailure(f"eq. (1) did not solve ({motion.solver})", UNSATISFIED_CONTACTS)
@@ -254,6 +316,11 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
     X_start = motion.transforms[0]
     rel = [X_start.inverse() @ X for X in motion.transforms]
     waypoints = carry_waypoints(rel, grasp.X_WG, config.waypoint_spacing)
+    # Nothing is carried through its support: no waypoint below the lower of
+    # the grasp and the release heights (tracking noise in the demo can dip).
+    floor = min(waypoints[0].translation()[2], waypoints[-1].translation()[2])
+    waypoints = [RigidTransform(X.rotation(), [*X.translation()[:2], max(X.translation()[2], floor)])
+                 for X in waypoints]
     if config.place_lift:
         waypoints[-1] = _above(waypoints[-1], config.place_lift)
 

@@ -73,7 +73,7 @@ class PeasOnPlate(Task):
     min_separation = CAN_RADIUS + PLATE_RADIUS + 0.05
 
     def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
-        rng = np.random.default_rng([seed, 11])
+        rng = np.random.default_rng([seed, len(self.name)])
         for _ in range(1000):
             centres = []
             for _obj in self.objects:
