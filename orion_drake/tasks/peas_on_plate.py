@@ -9,6 +9,8 @@ Objects (``models/can``, ``models/plate``; the numbers below match the SDF):
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 from pydrake.geometry import Box, Cylinder
 from pydrake.math import RigidTransform, RotationMatrix
@@ -73,7 +75,8 @@ class PeasOnPlate(Task):
     min_separation = CAN_RADIUS + PLATE_RADIUS + 0.05
 
     def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
-        rng = np.random.default_rng([seed, len(self.name)])
+        # Each task its own stream (a subclass shares this sampler).
+        rng = np.random.default_rng([seed, zlib.crc32(self.name.encode())])
         for _ in range(1000):
             centres = []
             for _obj in self.objects:

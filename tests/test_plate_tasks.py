@@ -1,4 +1,5 @@
-"""The peas_on_plate task: predicate, layout, and the scripted upper bound in physics."""
+"""The plate tasks (peas_on_plate, cheese_on_plate): predicates, layouts, and the
+scripted upper bound in physics."""
 
 import numpy as np
 import pytest
@@ -48,3 +49,24 @@ def test_scripted_policy_puts_the_can_in_the_large_area():
     assert r.success, r.reason
     assert r.details["max_lift_m"] > 0.05
     assert r.details["p_plate_m"][0] > LARGE_AREA_X
+
+
+def test_cheese_predicate():
+    from orion_drake.tasks.cheese_on_plate import cheese_on_plate_outcome
+
+    assert cheese_on_plate_outcome(*_on_plate(0.03, 0.0), held=False).success
+    assert "small area" in cheese_on_plate_outcome(*_on_plate(-0.07, 0.0), held=False).reason
+    assert "tilted" in cheese_on_plate_outcome(*_on_plate(0.03, 0.0, (0, 0.5, 0)), held=False).reason
+    assert "held" in cheese_on_plate_outcome(*_on_plate(0.03, 0.0), held=True).reason
+
+
+def test_scripted_policy_puts_the_cheese_box_in_the_large_area():
+    r = run_episode("cheese_on_plate", "scripted", 1, progress=False)
+    assert r.success, r.reason
+    assert r.details["max_lift_m"] > 0.05
+
+
+def test_tasks_have_distinct_layouts():
+    a = get_task("peas_on_plate").sample_layout(0)["plate"].translation()
+    b = get_task("cheese_on_plate").sample_layout(0)["plate"].translation()
+    assert not np.allclose(a, b)
