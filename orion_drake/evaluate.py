@@ -162,7 +162,6 @@ def _figures(rows: list[dict], summary: dict, out: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from orion_drake.files import write_png  # noqa: F401  (PNG only, atomically below)
 
     tasks = list(summary["tasks"])
     fig, ax = plt.subplots(figsize=(max(4, 1.2 * len(tasks) + 2), 3.6))

@@ -330,3 +330,48 @@ def test_ablation_and_baselines_run(kitchen_plan, demos, policy, perception, tmp
     if policy == "orion":
         assert r.success, r.reason
     assert r.max_table_penetration_m <= 0.005 and r.joint_limit_violations == 0
+
+
+# --- the sequencer on its own ---------------------------------------------------------------
+
+def _run_sequencer(match, step_plan, q0, until=3.0):
+    from orion_drake.systems.oog_matcher import MatchResult
+    from orion_drake.systems.sequencer import OrionSequencer
+
+    q_home = np.array([0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
+    seq = OrionSequencer(q_home, max_steps=2)
+    context = seq.CreateDefaultContext()
+    seq.GetInputPort("panda.state").FixValue(context, np.r_[q0, np.zeros(7)])
+    seq.GetInputPort("keyframe_match").FixValue(context, MatchResult(match, [], {}))
+    seq.GetInputPort("step_plan").FixValue(context, step_plan)
+    simulator = Simulator(seq, context)
+    simulator.Initialize()
+    first = seq.GetOutputPort("panda.desired_state").Eval(context)[:7].copy()
+    simulator.AdvanceTo(until)
+    return seq, context, q_home, first
+
+
+def test_sequencer_resets_home_then_stops_when_complete():
+    from orion_drake.policy.matching import KeyframeMatch
+
+    q0 = np.array([0.3, -0.5, 0.2, -2.0, 0.1, 1.4, 0.5])
+    done = KeyframeMatch(True, None, 1, None, None, True, "final contacts hold")
+    seq, context, q_home, first = _run_sequencer(done, None, q0)
+    np.testing.assert_allclose(first, q0, atol=1e-9)      # starts where the arm is
+    state = seq.GetOutputPort("mode").Eval(context)
+    assert state.mode == "done" and state.status == "complete" and state.steps_done == 0
+    np.testing.assert_allclose(seq.GetOutputPort("panda.desired_state").Eval(context)[:7],
+                               q_home, atol=1e-9)         # reset to home first
+    assert len(state.decisions) == 1 and state.decisions[0]["complete"]
+
+
+def test_sequencer_reports_a_failed_decision():
+    from orion_drake.policy.matching import KeyframeMatch
+
+    step = KeyframeMatch(False, 0, 0, "o0", "o1", True, "step 0")
+    failure = StepFailure("target o0: registration failed", MISSED_TRACKING)
+    seq, context, _, _ = _run_sequencer(step, failure, np.zeros(7))
+    state = seq.GetOutputPort("mode").Eval(context)
+    assert state.mode == "done" and state.status == MISSED_TRACKING
+    assert "registration failed" in state.reason
+    assert seq.GetOutputPort("hand.position_command").Eval(context)[0] == 0.08

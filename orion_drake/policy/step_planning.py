@@ -101,6 +101,9 @@ class StepFailure(OrionError):
         super().__init__(message)
         self.mode = mode
 
+    def __reduce__(self):  # Copyable (Drake copies values on abstract ports).
+        return (StepFailure, (str(self), self.mode))
+
 
 @dc.dataclass
 class WarpedStep:
