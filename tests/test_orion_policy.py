@@ -370,7 +370,7 @@ def test_sequencer_reports_a_failed_decision():
 
     step = KeyframeMatch(False, 0, 0, "o0", "o1", True, "step 0")
     failure = StepFailure("target o0: registration failed", MISSED_TRACKING)
-    seq, context, _, _ = _run_sequencer(step, failure, np.zeros(7))
+    seq, context, _, _ = _run_sequencer(step, failure, np.zeros(7), until=6.0)
     state = seq.GetOutputPort("mode").Eval(context)
     assert state.mode == "done" and state.status == MISSED_TRACKING
     assert "registration failed" in state.reason
