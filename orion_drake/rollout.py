@@ -2,8 +2,9 @@
 policy in closed loop, judge the outcome from ground truth.
 
 Policies: ``orion`` (the ORION policy diagram, fed by the robot camera; its
-plan comes from a demo video) and ``scripted`` (reads the true object poses:
-the upper-bound baseline). Every episode is also checked for safety: the
+plan comes from a demo video), ``scripted`` (reads the true object poses:
+the upper-bound baseline), and the paper's baselines ``hand-motion`` and
+``dense-correspondence`` (the same diagram, other action source or tracker). Every episode is also checked for safety: the
 robot's lowest point against the table, joint limits, and joint steps.
 """
 
@@ -178,8 +179,8 @@ def run_episode(
 ) -> EpisodeResult:
     """Runs one episode and judges it with the task's success predicate.
 
-    ``policy``: ``orion`` or ``scripted``. For ``orion``: ``plan`` (a plan or
-    plan folder) or ``demo`` (a demo folder, planned and cached); by default
+    ``policy``: one of ``POLICIES``. For all but ``scripted``: ``plan`` (a plan
+    or plan folder) or ``demo`` (a demo folder, planned and cached); by default
     the task's cached synthetic kitchen demo. ``perception``: ``default``
     (label-free) or ``oracle`` (label image: an ablation).
     ``meshcat``: a Meshcat to draw in (``record`` makes one if not given);

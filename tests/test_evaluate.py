@@ -47,7 +47,9 @@ def test_one_trial_of_every_task_then_resume(demos, tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     lines = (out / "trials.jsonl").read_text().splitlines()
     assert len(lines) == len(TASKS)
-    row = json.loads(lines[0])
+    rows = [json.loads(line) for line in lines]
+    assert sorted(r["task"] for r in rows) == sorted(TASKS)
+    row = next(r for r in rows if r["task"] == "mug_on_coaster")
     assert {"task", "seed", "axes", "success", "failure_mode", "timings_s",
             "demo_setting"} <= set(row)
     assert row["demo_setting"] == "kitchen"
@@ -58,8 +60,9 @@ def test_one_trial_of_every_task_then_resume(demos, tmp_path):
     assert t["trials"] == 1 and t["successes"] == int(row["success"])
     lo, hi = t["ci95"]
     assert 0.0 <= lo <= t["rate"] <= hi <= 1.0
-    for name in ("success.png", "axes.png", "summary.md"):
-        assert (out / name).stat().st_size > 1000
+    for name in ("success.png", "axes.png"):
+        assert (out / name).stat().st_size > 5000
+    assert "| mug_on_coaster | 1 |" in (out / "summary.md").read_text()
     assert "mug_on_coaster" in proc.stdout
 
     # A torn last line (a crash mid-write) is dropped; finished trials are not redone.
