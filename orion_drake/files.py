@@ -12,17 +12,8 @@ import numpy as np
 
 
 def write_atomically(path: Path, text: str) -> None:
-    """Writes ``text`` to ``path`` through a temporary file and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Writes ``text`` (UTF-8) to ``path`` through a temporary file and a rename."""
+    write_atomically_bytes(path, text.encode())
 
 
 def write_atomically_bytes(path: Path, data: bytes) -> Path:

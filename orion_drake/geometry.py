@@ -8,6 +8,7 @@ forward, +x right, +y down. Units: metres, radians, pixels.
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 
 
@@ -69,6 +70,21 @@ def table_frame(normal_C: np.ndarray, point_C: np.ndarray) -> RigidTransform:
     x /= np.linalg.norm(x)
     y = np.cross(n, x)
     return RigidTransform(RotationMatrix(np.column_stack([x, y, n])), np.asarray(point_C, float))
+
+
+def slerp_quaternion(q0: Quaternion, q1: Quaternion, s: float) -> Quaternion:
+    """Spherical interpolation from q0 (s = 0) to q1 (s = 1), the short way."""
+    a = q0.wxyz()
+    b = q1.wxyz()
+    if np.dot(a, b) < 0:
+        b = -b
+    dot = float(np.clip(np.dot(a, b), -1.0, 1.0))
+    if dot > 0.9995:
+        out = a + s * (b - a)
+    else:
+        theta = np.arccos(dot)
+        out = (np.sin((1 - s) * theta) * a + np.sin(s * theta) * b) / np.sin(theta)
+    return Quaternion(out / np.linalg.norm(out))
 
 
 def kabsch(P: np.ndarray, Q: np.ndarray, weights: np.ndarray | None = None) -> RigidTransform:

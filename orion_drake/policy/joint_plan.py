@@ -11,10 +11,10 @@ from __future__ import annotations
 import dataclasses as dc
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial
 
+from orion_drake.geometry import slerp_quaternion
 from orion_drake.policy.ik import PandaKinematics
 
 OPEN_WIDTH = 0.08
@@ -114,7 +114,7 @@ class JointPlanBuilder:
         duration = max(distance / speed, angle / angular_speed, 0.3)
         for k in range(1, n + 1):
             s = k / n
-            R = RotationMatrix(_slerp(q0, q1, s))
+            R = RotationMatrix(slerp_quaternion(q0, q1, s))
             X = RigidTransform(R, p0 + s * (p1 - p0))
             q = self.kin.solve(X, q_seed=self.q)
             self._append(duration / n, q, self._w[-1], label)
@@ -122,17 +122,3 @@ class JointPlanBuilder:
     def build(self) -> JointPlan:
         return JointPlan(np.array(self._t), np.array(self._q), np.array(self._w),
                          list(self._labels))
-
-
-def _slerp(q0: Quaternion, q1: Quaternion, s: float) -> Quaternion:
-    a = q0.wxyz()
-    b = q1.wxyz()
-    if np.dot(a, b) < 0:
-        b = -b
-    dot = float(np.clip(np.dot(a, b), -1.0, 1.0))
-    if dot > 0.9995:
-        out = a + s * (b - a)
-    else:
-        theta = np.arccos(dot)
-        out = (np.sin((1 - s) * theta) * a + np.sin(s * theta) * b) / np.sin(theta)
-    return Quaternion(out / np.linalg.norm(out))

@@ -234,8 +234,7 @@ def _rest_on(S: np.ndarray, G: np.ndarray, target_W: np.ndarray, reference_W: np
     c_S, c_G = S.mean(axis=0), G.mean(axis=0)
     R = kabsch(S, G).rotation().matrix()
     if _tilt_deg(R) < max_tilt_deg:
-        yaw = float(np.arctan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1]))
-        G = (S - c_S) @ RotationMatrix.MakeZRotation(yaw).matrix().T + c_G
+        G = (S - c_S) @ RotationMatrix.MakeZRotation(_yaw_part(R)).matrix().T + c_G
     # The target's footprint at the goal, and the reference's top under it.
     moved = target_W[:, :2] - c_S[:2] + c_G[:2]
     from scipy.spatial import cKDTree
@@ -247,6 +246,11 @@ def _rest_on(S: np.ndarray, G: np.ndarray, target_W: np.ndarray, reference_W: np
     top = float(np.percentile(under[:, 2], 90))
     bottom_now = 0.0  # The target stands on the table (z = 0) now.
     return G + [0.0, 0.0, (top - bottom_now) - (c_G[2] - c_S[2])]
+
+
+def _yaw_part(R: np.ndarray) -> float:
+    """The rotation about z nearest to R (its tilt removed), rad."""
+    return float(np.arctan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1]))
 
 
 def _tilt_deg(R: np.ndarray) -> float:
@@ -261,9 +265,8 @@ def _upright_if_noise(transforms: list[RigidTransform], max_tilt_deg: float) -> 
         return transforms
     out = []
     for X in transforms:
-        R = X.rotation().matrix()
-        yaw = float(np.arctan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1]))
-        out.append(RigidTransform(RotationMatrix.MakeZRotation(yaw), X.translation()))
+        out.append(RigidTransform(RotationMatrix.MakeZRotation(_yaw_part(X.rotation().matrix())),
+                                  X.translation()))
     return out
 
 

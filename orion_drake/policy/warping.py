@@ -22,10 +22,9 @@ demo's). All in m.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RotationMatrix
 
-from orion_drake.geometry import kabsch
+from orion_drake.geometry import kabsch, slerp_quaternion
 
 
 def motion_progress(P: np.ndarray) -> np.ndarray:
@@ -66,17 +65,8 @@ def _rodrigues(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def slerp(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
     """Spherical interpolation between rotation matrices."""
-    a = RotationMatrix(R0).ToQuaternion().wxyz()
-    b = RotationMatrix(R1).ToQuaternion().wxyz()
-    if np.dot(a, b) < 0:
-        b = -b
-    dot = float(np.clip(np.dot(a, b), -1.0, 1.0))
-    if dot > 0.9995:
-        q = a + s * (b - a)
-    else:
-        th = np.arccos(dot)
-        q = (np.sin((1 - s) * th) * a + np.sin(s * th) * b) / np.sin(th)
-    return RotationMatrix(Quaternion(q / np.linalg.norm(q))).matrix()
+    q = slerp_quaternion(RotationMatrix(R0).ToQuaternion(), RotationMatrix(R1).ToQuaternion(), s)
+    return RotationMatrix(q).matrix()
 
 
 MIN_TRAVEL = 0.01

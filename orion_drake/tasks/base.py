@@ -6,7 +6,7 @@ import dataclasses as dc
 
 import numpy as np
 from pydrake.geometry import QueryObject
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Context
 
@@ -66,6 +66,34 @@ class Task:
     ) -> TaskOutcome:
         """The ground-truth success predicate at the current state."""
         raise NotImplementedError
+
+
+def sample_polar_layout(rng: np.random.Generator, names, radius_range, bearing_range,
+                        min_separation: float) -> dict[str, RigidTransform]:
+    """Upright poses on the table for two objects ``names``: centres at polar
+    (radius, bearing) about the robot base drawn until they are at least
+    ``min_separation`` (m) apart, then a yaw each."""
+    for _ in range(1000):
+        centres = []
+        for _name in names:
+            r = rng.uniform(*radius_range)
+            bearing = rng.uniform(*bearing_range)
+            centres.append(np.array([r * np.cos(bearing), r * np.sin(bearing)]))
+        if np.linalg.norm(centres[0] - centres[1]) >= min_separation:
+            break
+    else:  # pragma: no cover - the region is large enough
+        raise RuntimeError("could not sample a non-overlapping layout")
+    yaws = rng.uniform(-np.pi, np.pi, size=len(names))
+    return {name: RigidTransform(RotationMatrix.MakeZRotation(yaw), [c[0], c[1], 0.0])
+            for name, c, yaw in zip(names, centres, yaws)}
+
+
+def fingers_hold(plant: MultibodyPlant, query_object: QueryObject, contact_results,
+                 name: str) -> bool:
+    """Whether the Panda's fingers touch the body ``name``."""
+    return bodies_in_contact(
+        plant, query_object, contact_results, [plant.GetBodyByName(name)],
+        [plant.GetBodyByName("panda_leftfinger"), plant.GetBodyByName("panda_rightfinger")])
 
 
 def set_layout(plant: MultibodyPlant, plant_context: Context,

@@ -16,8 +16,8 @@ from orion_drake.tasks.base import (
     DemoObject,
     ObjectInstance,
     TaskOutcome,
-    bodies_in_contact,
     body_pose,
+    fingers_hold,
 )
 from orion_drake.tasks.peas_on_plate import (
     LARGE_AREA_CENTRE,
@@ -89,10 +89,8 @@ class CheeseOnPlate(PeasOnPlate):
     def evaluate(self, plant, plant_context, query_object, contact_results) -> TaskOutcome:
         X_WB = body_pose(plant, plant_context, "cheese_box")
         X_WP = body_pose(plant, plant_context, "plate")
-        held = bodies_in_contact(
-            plant, query_object, contact_results, [plant.GetBodyByName("cheese_box")],
-            [plant.GetBodyByName("panda_leftfinger"), plant.GetBodyByName("panda_rightfinger")])
-        return cheese_on_plate_outcome(X_WB, X_WP, held)
+        return cheese_on_plate_outcome(
+            X_WB, X_WP, fingers_hold(plant, query_object, contact_results, "cheese_box"))
 
 
 def cheese_on_plate_outcome(X_WB: RigidTransform, X_WP: RigidTransform, held: bool) -> TaskOutcome:

@@ -8,7 +8,7 @@ Objects (``models/mug``, ``models/coaster``; the numbers below match the SDF):
 from __future__ import annotations
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 
 from pydrake.geometry import Box, Cylinder
 
@@ -17,8 +17,9 @@ from orion_drake.tasks.base import (
     ObjectInstance,
     Task,
     TaskOutcome,
-    bodies_in_contact,
     body_pose,
+    fingers_hold,
+    sample_polar_layout,
 )
 
 MUG_RADIUS = 0.032
@@ -58,22 +59,8 @@ class MugOnCoaster(Task):
     """Smallest distance between the mug's and the coaster's centres, m."""
 
     def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
-        rng = np.random.default_rng(seed)
-        for _ in range(1000):
-            centres = []
-            for _obj in self.objects:
-                r = rng.uniform(*self.radius_range)
-                bearing = rng.uniform(*self.bearing_range)
-                centres.append(np.array([r * np.cos(bearing), r * np.sin(bearing)]))
-            if np.linalg.norm(centres[0] - centres[1]) >= self.min_separation:
-                break
-        else:  # pragma: no cover - the region is large enough
-            raise RuntimeError("could not sample a non-overlapping layout")
-        yaws = rng.uniform(-np.pi, np.pi, size=len(self.objects))
-        return {
-            name: RigidTransform(RotationMatrix.MakeZRotation(yaw), [c[0], c[1], 0.0])
-            for name, c, yaw in zip(self.objects, centres, yaws)
-        }
+        return sample_polar_layout(np.random.default_rng(seed), self.objects, self.radius_range,
+                                   self.bearing_range, self.min_separation)
 
     def footprint_radius(self, name: str) -> float:
         """Radius (m) of a circle about the object's origin holding its footprint."""
@@ -118,12 +105,7 @@ class MugOnCoaster(Task):
         return mug_on_coaster_outcome(
             X_WM,
             X_WK,
-            held=bodies_in_contact(
-                plant, query_object, contact_results,
-                [plant.GetBodyByName("mug")],
-                [plant.GetBodyByName("panda_leftfinger"),
-                 plant.GetBodyByName("panda_rightfinger")],
-            ),
+            held=fingers_hold(plant, query_object, contact_results, "mug"),
         )
 
 

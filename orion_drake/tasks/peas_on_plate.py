@@ -13,15 +13,16 @@ import zlib
 
 import numpy as np
 from pydrake.geometry import Box, Cylinder
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 
 from orion_drake.tasks.base import (
     DemoObject,
     ObjectInstance,
     Task,
     TaskOutcome,
-    bodies_in_contact,
     body_pose,
+    fingers_hold,
+    sample_polar_layout,
 )
 
 CAN_RADIUS = 0.033
@@ -77,19 +78,8 @@ class PeasOnPlate(Task):
     def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
         # Each task its own stream (a subclass shares this sampler).
         rng = np.random.default_rng([seed, zlib.crc32(self.name.encode())])
-        for _ in range(1000):
-            centres = []
-            for _obj in self.objects:
-                r = rng.uniform(*self.radius_range)
-                bearing = rng.uniform(*self.bearing_range)
-                centres.append(np.array([r * np.cos(bearing), r * np.sin(bearing)]))
-            if np.linalg.norm(centres[0] - centres[1]) >= self.min_separation:
-                break
-        else:  # pragma: no cover
-            raise RuntimeError("could not sample a non-overlapping layout")
-        yaws = rng.uniform(-np.pi, np.pi, size=len(self.objects))
-        return {name: RigidTransform(RotationMatrix.MakeZRotation(yaw), [c[0], c[1], 0.0])
-                for name, c, yaw in zip(self.objects, centres, yaws)}
+        return sample_polar_layout(rng, self.objects, self.radius_range, self.bearing_range,
+                                   self.min_separation)
 
     def footprint_radius(self, name: str) -> float:
         return {"peas_can": CAN_RADIUS, "plate": PLATE_RADIUS}[name]
@@ -122,10 +112,8 @@ class PeasOnPlate(Task):
     def evaluate(self, plant, plant_context, query_object, contact_results) -> TaskOutcome:
         X_WC = body_pose(plant, plant_context, "peas_can")
         X_WP = body_pose(plant, plant_context, "plate")
-        held = bodies_in_contact(
-            plant, query_object, contact_results, [plant.GetBodyByName("peas_can")],
-            [plant.GetBodyByName("panda_leftfinger"), plant.GetBodyByName("panda_rightfinger")])
-        return peas_on_plate_outcome(X_WC, X_WP, held)
+        return peas_on_plate_outcome(
+            X_WC, X_WP, fingers_hold(plant, query_object, contact_results, "peas_can"))
 
 
 def peas_on_plate_outcome(X_WC: RigidTransform, X_WP: RigidTransform, held: bool) -> TaskOutcome:
