@@ -34,8 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--policy", default="orion", choices=POLICIES,
                         help="'orion' learns from one demo video and sees through the robot "
                              "camera; 'hand-motion' and 'dense-correspondence' are the paper's "
-                             "baselines; "
-                             "camera; 'scripted' reads the true object poses (the upper-bound "
+                             "baselines; 'scripted' reads the true object poses (the upper-bound "
                              "baseline) (default: %(default)s)")
     parser.add_argument("--demo", type=Path, metavar="DIR",
                         help="demo video folder (orion-demo/1) to learn from; default: the "
