@@ -24,7 +24,7 @@ from orion_drake.errors import OrionError
 from orion_drake.files import write_atomically
 from orion_drake.oog import ManipulationPlan, load_plan
 from orion_drake.policy.ik import CLEARANCE_POINTS, PandaKinematics
-from orion_drake.policy.scripted import plan_pick_and_place
+from orion_drake.policy.scripted import plan_pick_and_place_steps
 from orion_drake.scenario import load_scenario
 from orion_drake.station import (
     ARM_JOINTS,
@@ -118,13 +118,13 @@ def _image_value(name: str):
 
 
 class _Monitor:
-    """Samples the plant during a rollout: the target's lift, the robot's
+    """Samples the plant during a rollout: the targets' lifts, the robot's
     lowest point (fingertips and hand corners) against the table top z = 0,
     joint-limit violations, and the arm's joint positions (for determinism)."""
 
-    def __init__(self, plant, target: str):
+    def __init__(self, plant, targets: list[str]):
         self.plant = plant
-        self.target = target
+        self.targets = list(dict.fromkeys(targets))
         panda = plant.GetModelInstanceByName("panda")
         self.joints = [plant.GetJointByName(n, panda) for n in ARM_JOINTS]
         self.lower = np.array([j.position_lower_limits()[0] for j in self.joints])
@@ -132,16 +132,22 @@ class _Monitor:
         self.bodies = [(plant.GetBodyByName(b, panda), np.asarray(pts, float).T)
                        for b, pts in CLEARANCE_POINTS.items()]
         self.z_start = None
-        self.max_lift = 0.0
+        self.lifts = np.zeros(len(self.targets))
         self.min_z = np.inf
         self.violations = 0
         self.q = []
 
+    @property
+    def max_lift(self) -> float:
+        """The least of the targets' highest lifts above their start, m (a
+        target never lifted makes it small)."""
+        return float(self.lifts.min())
+
     def sample(self, context) -> None:
-        z = body_pose(self.plant, context, self.target).translation()[2]
+        z = np.array([body_pose(self.plant, context, t).translation()[2] for t in self.targets])
         if self.z_start is None:
             self.z_start = z
-        self.max_lift = max(self.max_lift, z - self.z_start)
+        self.lifts = np.maximum(self.lifts, z - self.z_start)
         for body, pts in self.bodies:
             p_W = self.plant.EvalBodyPoseInWorld(context, body).multiply(pts)
             self.min_z = min(self.min_z, float(p_W[2].min()))
@@ -235,12 +241,11 @@ def run_episode(
         # Plan from the simulator's true poses (the scripted policy's privilege).
         t0 = time.perf_counter()
         kinematics = PandaKinematics(X_WBase)
-        offset, height = task.scripted_place()
-        joint_plan = plan_pick_and_place(
-            kinematics, q_home, body_pose(plant, plant_context, task.target),
-            body_pose(plant, plant_context, task.reference), task.scripted_grasp_height(),
-            offset, height,
-        )
+        joint_plan = plan_pick_and_place_steps(kinematics, q_home, [
+            (body_pose(plant, plant_context, st.target),
+             body_pose(plant, plant_context, st.reference), st.grasp_height,
+             np.asarray(st.place_offset), st.place_height, st.tilt, st.release,
+             st.target_point) for st in task.steps()])
         timings["planning"] = time.perf_counter() - t0
         q_source = builder.AddNamedSystem(
             "arm_trajectory", TrajectorySource(joint_plan.q_trajectory(), output_derivative_order=1)
@@ -280,7 +285,7 @@ def run_episode(
         meshcat.StartRecording(set_visualizations_while_recording=False)
 
     t0 = time.perf_counter()
-    monitor = _Monitor(plant, task.target)
+    monitor = _Monitor(plant, [st.target for st in task.steps()])
     monitor.sample(plant_context)
     step = 0.05
     done_at = None

@@ -140,7 +140,8 @@ def sample_variation(task, seed: int, axes: tuple[str, ...],
 def _sample_distractors(rng, task, layout, count: int) -> list[Distractor]:
     out: list[Distractor] = []
     occupied = [(X.translation()[:2], task.footprint_radius(name)) for name, X in layout.items()]
-    centres = [p for p, _ in occupied]
+    carries = [(layout[st.target].translation()[:2], layout[st.reference].translation()[:2])
+               for st in task.steps() if st.target in layout and st.reference in layout]
     for k in range(count):
         for _ in range(200):
             if rng.random() < 0.5:
@@ -159,8 +160,8 @@ def _sample_distractors(rng, task, layout, count: int) -> list[Distractor]:
                                           [c[0], c[1], 0.0]))
             clear = all(np.linalg.norm(c - p) > radius + d.footprint_radius + 0.06
                         for p, radius in occupied)
-            # Nor in the way of the carry between the task objects.
-            for a, b in zip(centres[:-1], centres[1:]):
+            # Nor in the way of a carry from a target to its reference.
+            for a, b in carries:
                 t = np.clip(np.dot(c - a, b - a) / max(np.dot(b - a, b - a), 1e-9), 0, 1)
                 clear &= np.linalg.norm(c - (a + t * (b - a))) > d.footprint_radius + 0.10
             if clear:

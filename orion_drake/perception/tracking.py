@@ -228,6 +228,7 @@ class _TrackerBase:
         released = np.zeros(n_obj, bool)
         still_frames = np.zeros(n_obj, int)
         held_frames = np.zeros(n_obj, int)
+        last_seen = np.zeros(n_obj, int)
         rest_points = None  # Where each object last came to rest.
         for t, rgb, depth in iterator:
             gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
@@ -279,6 +280,11 @@ class _TrackerBase:
                     # A grasp holds the object a while before lifting it; an
                     # arm brushing past does not.
                     gripped = held_frames[k] >= self.grasp_frames or not at_rest
+                    # A hand picks up what it came to: an object hidden long
+                    # before the hand arrived (behind another object) is not
+                    # what it lifts.
+                    if at_rest and t - last_seen[k] > held_frames[k] + self.grasp_frames:
+                        gripped = False
                     if (hand is not None and hand_prev is not None and up_C is not None and may_move
                             and gripped and np.array_equal(X[k, t], X_prev) and seen[idx].sum() < 4):
                         # The object is hidden in the hand: it moves with the hand.
@@ -291,6 +297,8 @@ class _TrackerBase:
                             Xk = X[k, t]
                             p_C[t, idx] = (Xk[:3, :3] @ p0[idx].T).T + Xk[:3, 3]
                             new[idx] = project(p_C[t, idx], K)
+                    if seen[idx].sum() >= 4:
+                        last_seen[k] = t
                     if np.array_equal(X[k, t], X_prev):
                         still_frames[k] += 1
                         travel = np.linalg.norm(p_C[t, idx] - rest_points[idx], axis=1).mean()

@@ -11,7 +11,8 @@ Stages (each a module with its own interface):
                  keyframe, in the table frame W; per step the target and the
                  reference
 Task-relevant objects are those that move and those they touch at a keyframe;
-the others (distractors) are left out of the plan.
+of them the plan keeps the steps' targets and references. The others
+(distractors, fragments) are left out of the plan.
 """
 
 from __future__ import annotations
@@ -62,6 +63,13 @@ class PlanConfig:
     """Two clouds closer than this (m) are in contact (any image resolution)."""
     hand_contact_distance: float = 0.02
     """The hand touches an object closer than this, m."""
+    max_over_gap: float = 0.25
+    """A target that makes no contact takes as reference the object it ends
+    over, up to this far above it, m."""
+    rest_gap: float = 0.03
+    """An object whose bottom is at most this far (m) above another's top,
+    their footprints overlapping, rests on it (a contact): tracking a small
+    object hidden in the hand can leave it hovering a little."""
     moving_distance: float = 0.02
     """An object moves if its keypoints travel this far (m) from where they started."""
     moving_pixels: float = 15.0
@@ -331,7 +339,9 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
         for i, a in enumerate(objs):
             for b in objs[i + 1:]:
                 if use_depth:
-                    touching = _min_distance(cloud_at(a, frame), cloud_at(b, frame)) < config.contact_distance
+                    A, B = cloud_at(a, frame), cloud_at(b, frame)
+                    touching = _min_distance(A, B) < config.contact_distance or \
+                        _rests_on(A, B, X_WC, config.rest_gap) or _rests_on(B, A, X_WC, config.rest_gap)
                 else:
                     grow = cv2.dilate(mask_at(a, frame).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
                     touching = bool((grow & mask_at(b, frame)).any())
@@ -361,6 +371,13 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
         after = {b for pair in contacts[f1] if target in pair for b in pair if b != target}
         changed = sorted(after - before) or sorted(before - after)
         reference = changed[0] if changed else None
+        if reference is None and use_depth:
+            # No contact made or broken (pouring, or a target let go above its
+            # support): the object it ends over, if any.
+            gaps = {b: _gap_above(cloud_at(target, f1), cloud_at(b, f1), X_WC)
+                    for b in all_objs if b != target}
+            gaps = {b: g for b, g in gaps.items() if g is not None and g < config.max_over_gap}
+            reference = min(gaps, key=gaps.get) if gaps else None
         raw_steps.append((l, target, reference))
     if not raw_steps:
         raise OrionError(f"{demo.path}: no object moves between keyframes {keyframes}")
@@ -371,9 +388,9 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
         for k in (target, reference):
             if k is not None and k not in order:
                 order.append(k)
-    for k in relevant:
-        if k not in order:
-            order.append(k)
+    # Other objects that touched a moving one at a keyframe (a fragment of
+    # the table, a neighbour brushed against) take no part in any step: the
+    # OOGs keep the steps' objects only.
     ids = {k: f"o{i}" for i, k in enumerate(order)}
     mean_colours = {k: (clouds0[k][1].mean(axis=0) if len(clouds0[k][1])
                         else rgb0[masks0[k]].mean(axis=0) / 255.0) for k in order}
@@ -433,6 +450,33 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
     timings["oogs"] = time.perf_counter() - t3
     artifacts = PlanArtifacts(demo, tracks, masks0, signal, order, timings)
     return plan, artifacts
+
+
+def _gap_above(top_C: np.ndarray, below_C: np.ndarray, X_WC: np.ndarray) -> float | None:
+    """How far (m) the cloud ``top_C`` stands above ``below_C`` (camera frame;
+    X_WC the table frame): the upper one's bottom less the top of the lower
+    one's points under its footprint; None when it is not over it."""
+    if len(top_C) < 10 or len(below_C) < 10:
+        return None
+    from scipy.spatial import cKDTree
+
+    T = top_C @ X_WC[:3, :3].T + X_WC[:3, 3]
+    B = below_C @ X_WC[:3, :3].T + X_WC[:3, 3]
+    d, _ = cKDTree(T[:, :2]).query(B[:, :2], k=1, distance_upper_bound=0.01)
+    under = B[np.isfinite(d)]
+    if len(under) < 10:
+        return None
+    bottom = float(np.percentile(T[:, 2], 5))
+    if bottom <= float(np.median(under[:, 2])):
+        return None
+    return bottom - float(np.percentile(under[:, 2], 90))
+
+
+def _rests_on(top_C: np.ndarray, below_C: np.ndarray, X_WC: np.ndarray, gap: float) -> bool:
+    """Whether ``top_C`` stands on ``below_C``: over it, its bottom within
+    [-gap/2, gap] m of the top under it."""
+    g = _gap_above(top_C, below_C, X_WC)
+    return g is not None and -gap / 2 < g < gap
 
 
 def _moving_near(displacement, positions, index, order, f, keyframes, l, threshold) -> set[int]:

@@ -85,6 +85,15 @@ class JointPlanBuilder:
             self._w.append(w0 + s * (width - w0))
             self._labels.append(label)
 
+    def checkpoint(self) -> int:
+        """A mark of the plan so far, for ``rewind``."""
+        return len(self._t)
+
+    def rewind(self, mark: int) -> None:
+        """Drops everything added after ``checkpoint`` returned ``mark``."""
+        for seq in (self._t, self._q, self._w, self._labels):
+            del seq[mark:]
+
     def wait(self, duration: float, label: str = "wait") -> None:
         self._append(duration, self.q, self._w[-1], label)
 

@@ -50,7 +50,10 @@ def match_keyframe(plan: ManipulationPlan, scene: Oog) -> KeyframeMatch:
     observed = _relations(scene, ids)
     final = _relations(plan.oogs[-1], ids)
     initial = _relations(plan.oogs[0], ids)
-    if observed == final and final != initial:
+    # Complete only with every object of the final relations in view (an
+    # object not found cannot be judged done).
+    final_ids = {i for pair in plan.oogs[-1].object_contacts for i in pair}
+    if observed == final and final != initial and final_ids <= ids:
         return KeyframeMatch(True, None, len(plan.oogs) - 1, None, None, True,
                              f"the final keyframe's contacts hold: {sorted(final)}")
     frame_index = {g.frame: k for k, g in enumerate(plan.oogs)}

@@ -127,6 +127,9 @@ class WarpedStep:
     """(T, 3) the warped demo hand path (hand-motion baseline only), m."""
     seen_free: object = None
     """``SceneObservation.seen_free``: the camera's free-space test, for the grasp."""
+    release: bool = True
+    """Whether the hand lets go at the step's end (False: the demo ends with the
+    target still held, e.g. pouring; the robot keeps holding it)."""
 
 
 @dc.dataclass
@@ -219,18 +222,23 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
         H_goal = reg_r.apply(H[-1]) if reg_r is not None else reg_t.apply(H[-1])
         hand_path = warp_translation(H, H_start, H_goal)[:, 0, :]
     timings["warping"] = time.perf_counter() - t1
+    end = plan.oogs[k1].grasp
+    release = not (k1 == len(plan.oogs) - 1 and end.closed and end.object_id == step.target)
     return WarpedStep(step, warped, weights, reg_t, reg_r, contact,
                       scene.cloud(step.target), reg_t.apply(demo_target), timings, hand_path,
-                      scene.seen_free if scene.depth is not None else None)
+                      scene.seen_free if scene.depth is not None else None, release)
 
 
 def _rest_on(S: np.ndarray, G: np.ndarray, target_W: np.ndarray, reference_W: np.ndarray,
-             max_tilt_deg: float) -> np.ndarray:
+             max_tilt_deg: float, support_tolerance: float = 0.02) -> np.ndarray:
     """The goal keypoints corrected so that the target, which rests on the
     table now, rests on the reference at the goal (the plan's final contact):
     a tilt below ``max_tilt_deg`` is tracking noise and removed (the turn about
     z kept), and the goal is raised or lowered so that the target's bottom
-    meets the reference's top under it."""
+    meets the reference's highest surface under it that is not above the
+    registered goal bottom by more than ``support_tolerance`` (m; registration
+    errors are a few mm): a vase's rim around a pot set on its inner floor is
+    no support."""
     c_S, c_G = S.mean(axis=0), G.mean(axis=0)
     R = kabsch(S, G).rotation().matrix()
     if _tilt_deg(R) < max_tilt_deg:
@@ -240,12 +248,13 @@ def _rest_on(S: np.ndarray, G: np.ndarray, target_W: np.ndarray, reference_W: np
     from scipy.spatial import cKDTree
 
     d, _ = cKDTree(moved).query(reference_W[:, :2], k=1)
-    under = reference_W[d < 0.01]
+    bottom_now = 0.0  # The target stands on the table (z = 0) now.
+    bottom_goal = bottom_now + (c_G[2] - c_S[2])
+    under = reference_W[(d < 0.01) & (reference_W[:, 2] < bottom_goal + support_tolerance)]
     if len(under) < 10:
         return G
     top = float(np.percentile(under[:, 2], 90))
-    bottom_now = 0.0  # The target stands on the table (z = 0) now.
-    return G + [0.0, 0.0, (top - bottom_now) - (c_G[2] - c_S[2])]
+    return G + [0.0, 0.0, top - bottom_goal]
 
 
 def _yaw_part(R: np.ndarray) -> float:
@@ -345,6 +354,10 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
         for X in waypoints[1:]:
             b.move_linear(X, speed=config.carry_speed, label="carry")
         b.wait(0.3, "carry")
+        if closed and not warped.release:
+            b.wait(1.0, "hold")  # The demonstration ends holding: so does the robot.
+            timings["ik"] = time.perf_counter() - t1
+            return StepPlan(b.build(), waypoints, grasp, motion, warped, timings)
         phase = "release"
         if closed:
             b.grip(OPEN_WIDTH, 0.6, "release")

@@ -51,7 +51,7 @@ from orion_drake.synth.hand import HumanHand
 from orion_drake.synth.settings import SETTINGS, Setting, get_setting
 from orion_drake.synth.textures import write_texture
 from orion_drake.tasks import get_task
-from orion_drake.tasks.base import DemoObject
+from orion_drake.tasks.base import DemoObject, DemoStep
 from orion_drake.video import CameraInfo, DemoWriter
 
 WIDTH, HEIGHT, FPS = 640, 480, 30
@@ -61,6 +61,8 @@ RENDERER = "synth_vtk"
 TABLE_SIZE = (1.2, 0.9)
 WORKSPACE = ((-0.12, 0.12), (-0.20, 0.20))
 """x and y ranges of object centres on the demo table, m."""
+WORKSPACE_MANY = ((-0.17, 0.17), (-0.28, 0.28))
+"""The same for tasks with more than two objects, m."""
 PERSON_DIRECTION = np.array([-1.0, 0.0, 0.0])
 """Where the person stands, seen from the workspace."""
 
@@ -166,6 +168,7 @@ class HandTimeline:
 
     @property
     def duration(self) -> float:
+        """The time its last segment ends, s (from the demo's start)."""
         last = self.segments[-1]
         return last.t0 + last.duration
 
@@ -193,8 +196,11 @@ def grasp_pose(X_WO: RigidTransform, obj: DemoObject, approach: np.ndarray,
 
 def plan_hand_motion(rng: np.random.Generator, X_WT: RigidTransform, target: DemoObject,
                      X_WT_goal: RigidTransform, approach: np.ndarray, palm_thickness: float,
-                     X_start: RigidTransform, X_exit: RigidTransform) -> HandTimeline:
-    """Timeline of a pick-and-place by hand: target from X_WT to X_WT_goal."""
+                     X_start: RigidTransform, X_exit: RigidTransform,
+                     t0: float = 0.0, release: bool = True) -> HandTimeline:
+    """Timeline of a pick-and-place by hand from time ``t0`` (s): target from
+    X_WT to X_WT_goal, the hand coming from X_start and going to X_exit
+    (``release`` False: pouring; it holds the target at the goal to the end)."""
     up = np.array([0.0, 0.0, 1.0])
     X_grasp = grasp_pose(X_WT, target, approach, palm_thickness)
     X_HO = X_grasp.InvertAndCompose(X_WT)
@@ -219,7 +225,7 @@ def plan_hand_motion(rng: np.random.Generator, X_WT: RigidTransform, target: Dem
         return a1, float(rng.uniform(-0.15, 0.15))
 
     segments = []
-    t = 0.0
+    t = t0
 
     def add(name, duration, X0, X1, via=None, c0=0.0, c1=0.0, tremor=True, speed_change=True):
         nonlocal t
@@ -238,6 +244,9 @@ def plan_hand_motion(rng: np.random.Generator, X_WT: RigidTransform, target: Dem
     add("transport", d(1.9), X_grasp, X_place, np.array([X_lift.translation(), top, X_above.translation()]),
         c0=1.0, c1=1.0, tremor=False)
     add("settle", d(0.15), X_place, X_place, c0=1.0, c1=1.0, tremor=False, speed_change=False)
+    if not release:
+        add("pour", d(1.2), X_place, X_place, c0=1.0, c1=1.0, tremor=False, speed_change=False)
+        return HandTimeline(segments, grasp_time, float("inf"), X_HO)
     release_time = t
     add("open", d(0.30), X_place, X_place, c0=1.0, c1=0.0, tremor=False, speed_change=False)
     add("back", d(0.35), X_place, X_back, tremor=False)
@@ -452,8 +461,9 @@ def _in_view(X_WC, p_W, margin=0.0) -> bool:
 def _sample_layout(rng, task, objects, steps) -> tuple[dict[str, RigidTransform], np.ndarray]:
     """Object poses on the demo table and the approach direction of the hand."""
     names = list(objects)
+    area = WORKSPACE if len(names) <= 2 else WORKSPACE_MANY
     for _ in range(2000):
-        centres = {n: np.array([rng.uniform(*WORKSPACE[0]), rng.uniform(*WORKSPACE[1])]) for n in names}
+        centres = {n: np.array([rng.uniform(*area[0]), rng.uniform(*area[1])]) for n in names}
         ok = all(np.linalg.norm(centres[a] - centres[b]) >= objects[a].footprint_radius
                  + objects[b].footprint_radius + 0.06
                  for i, a in enumerate(names) for b in names[i + 1:])
@@ -517,6 +527,8 @@ class DemoPlan:
     grip_closed: list[bool]
     fingertips_W: np.ndarray
     steps: list[dict]
+    grasp_radii: list[float]
+    """Per frame, the grasp radius of the object the hand reaches for (m)."""
     scene_rng: np.random.Generator
     """Seeded generator for the scene's textures and props."""
 
@@ -531,9 +543,10 @@ class DemoPlan:
                           X_WC=self.X_WC.GetAsMatrix4())
 
     def meta_json(self) -> dict:
-        t, r = self.objects[self.target], self.objects[self.reference]
+        moves = [f"the {self.objects[s['target']].description} on the "
+                 f"{self.objects[s['reference']].description}" for s in self.steps]
         return {"objects": [o.description for o in self.objects.values()],
-                "description": f"A person puts the {t.description} on the {r.description}."}
+                "description": f"A person puts {', then '.join(moves)}."}
 
     def gt_json(self, prop_poses: dict[str, RigidTransform]) -> dict:
         def rows(poses):
@@ -555,82 +568,139 @@ class DemoPlan:
 
 
 def plan_demo(spec: DemoSpec) -> DemoPlan:
-    """Samples the scene and the person's motion of ``spec`` (deterministic)."""
+    """Samples the scene and the person's motion of ``spec`` (deterministic):
+    the task's steps one after another, the hand going straight from one
+    step's release to the next step's grasp."""
     task = get_task(spec.task)
     setting = get_setting(spec.setting)
     setting_index = list(SETTINGS).index(setting.name)
     rng = np.random.default_rng([spec.seed, setting_index, 7919])
     objects = task.demo_objects(rng if spec.novel_instance else None)
-    steps = task.demo_steps()
-    if len(steps) != 1:
-        raise OrionError(f"task {spec.task}: the demonstrator does one pick-and-place step")
-    target_name, reference_name = steps[0]
-    target, reference = objects[target_name], objects[reference_name]
+    demo_steps = [st if isinstance(st, DemoStep) else DemoStep(*st) for st in task.demo_steps()]
+    steps = [(st.target, st.reference, st.place_offset) for st in demo_steps]
+    if not steps:
+        raise OrionError(f"task {spec.task}: no demonstration steps")
+    if any(st.pour is not None for st in demo_steps[:-1]):
+        raise OrionError(f"task {spec.task}: only the last demonstration step may pour")
+    for target_name, reference_name, _ in steps:
+        for name in (target_name, reference_name):
+            if name not in objects:
+                raise OrionError(f"task {spec.task}: step object '{name}' has no demo object")
     hand = HumanHand(scale=float(rng.uniform(0.95, 1.05)))
 
     layout, approach = _sample_layout(rng, task, objects, steps)
-    X_WR = layout[reference_name]
-    offset = rng.uniform(-0.008, 0.008, size=2)
-    turn = rng.uniform(np.radians(-20), np.radians(20))
-    p_place = X_WR.multiply(np.r_[reference.place_offset, 0.0])
-    X_WT_goal = RigidTransform(
-        RotationMatrix.MakeZRotation(turn) @ layout[target_name].rotation(),
-        p_place + [offset[0], offset[1], reference.top_height])
+    # Where each step sets its target (on the reference where it stands then).
+    current = dict(layout)
+    goals = []
+    for (target_name, reference_name, offset_override), demo_step in zip(steps, demo_steps):
+        reference = objects[reference_name]
+        X_WR = current[reference_name]
+        jitter = rng.uniform(-0.008, 0.008, size=2)
+        turn = rng.uniform(np.radians(-20), np.radians(20))
+        offset = reference.place_offset if offset_override is None else offset_override
+        p_place = X_WR.multiply(np.r_[offset, 0.0])
+        R_goal = RotationMatrix.MakeZRotation(turn) @ current[target_name].rotation()
+        X_goal = RigidTransform(R_goal, p_place + [jitter[0], jitter[1], reference.top_height])
+        if demo_step.pour is not None:
+            # Pouring: the target's point (its opening) over the place point,
+            # the target turned about its y axis.
+            point, tilt, height = demo_step.pour
+            R_pour = R_goal @ RotationMatrix.MakeYRotation(tilt)
+            p_point = p_place + [jitter[0], jitter[1], reference.top_height + height]
+            X_goal = RigidTransform(R_pour, p_point - R_pour.multiply(np.asarray(point, float)))
+        goals.append(X_goal)
+        current[target_name] = X_goal
 
     points = []
-    for name, X in list(layout.items()) + [(target_name, X_WT_goal)]:
+    for name, X in list(layout.items()) + [(st[0], X) for st, X in zip(steps, goals)]:
         for ang in np.linspace(0, 2 * np.pi, 8, endpoint=False):
             r = objects[name].footprint_radius
             points.append(X.translation() + [r * np.cos(ang), r * np.sin(ang), 0.0])
             points.append(X.translation() + [r * np.cos(ang), r * np.sin(ang), objects[name].height])
     X_WC = _sample_camera(rng, setting, points)
 
-    X_grasp = grasp_pose(layout[target_name], target, approach, hand.palm_size[2])
+    palm = hand.palm_size[2]
     away = PERSON_DIRECTION + 0.8 * approach + np.array([0, 0, 0.5])
     away /= np.linalg.norm(away)
-    p_start = _off_view_point(X_WC, X_grasp.translation(), away)
-    p_exit = _off_view_point(X_WC, X_WT_goal.translation() + [0, 0, 0.1], away)
-    timeline = plan_hand_motion(rng, layout[target_name], target, X_WT_goal, approach,
-                                hand.palm_size[2], RigidTransform(X_grasp.rotation(), p_start),
-                                RigidTransform(X_grasp.rotation(), p_exit))
+    timelines = []
+    X_start = None
+    pose_before = dict(layout)
+    for k, ((target_name, _, _), X_goal) in enumerate(zip(steps, goals)):
+        X_WT = pose_before[target_name]
+        X_grasp = grasp_pose(X_WT, objects[target_name], approach, palm)
+        if X_start is None:
+            X_start = RigidTransform(X_grasp.rotation(),
+                                     _off_view_point(X_WC, X_grasp.translation(), away))
+        if k + 1 < len(steps):
+            # Between steps the hand goes over to the next target.
+            next_target = steps[k + 1][0]
+            X_next = grasp_pose(goals[k] if next_target == target_name else pose_before[next_target],
+                                objects[next_target], approach, palm)
+            p_mid = 0.5 * (X_goal.translation() + X_next.translation()) + [0, 0, 0.16]
+            X_exit = RigidTransform(X_next.rotation(), p_mid)
+        else:
+            X_exit = RigidTransform(X_grasp.rotation(), _off_view_point(
+                X_WC, X_goal.translation() + [0, 0, 0.1], away))
+        t0 = timelines[-1].duration if timelines else 0.0
+        timelines.append(plan_hand_motion(rng, X_WT, objects[target_name], X_goal, approach,
+                                          palm, X_start, X_exit, t0=t0,
+                                          release=demo_steps[k].pour is None))
+        pose_before[target_name] = X_goal
+        X_start = X_exit
 
-    num_frames = int(np.ceil(timeline.duration * FPS))
+    num_frames = int(np.ceil(timelines[-1].duration * FPS))
     tremor_phases = rng.uniform(0, 2 * np.pi, size=(3, 3))
-    hand_poses, closures, grip, fingertips = [], [], [], []
+    hand_poses, closures, grip, fingertips, radii = [], [], [], [], []
     object_poses = {n: [] for n in objects}
     for i in range(num_frames):
         t = i / FPS
+        k_active = next((k for k, tl in enumerate(timelines) if t < tl.duration), len(timelines) - 1)
+        timeline = timelines[k_active]
         X_WH, closure, tremor = timeline.at(t)
         if tremor:
             X_WH = RigidTransform(X_WH.rotation(), X_WH.translation() + _tremor(t, tremor_phases))
-        held = timeline.grasp_time <= t < timeline.release_time
+        held_any = False
         for name in objects:
             X = layout[name]
-            if name == target_name:
-                if held:
-                    X = X_WH @ timeline.X_HO
-                elif t >= timeline.release_time:
-                    X = X_WT_goal
+            for (target_name, _, _), tl, X_goal in zip(steps, timelines, goals):
+                if name != target_name or t < tl.grasp_time:
+                    continue
+                if t < tl.release_time:
+                    X = X_WH @ tl.X_HO
+                    held_any = True
+                else:
+                    X = X_goal
             object_poses[name].append(X)
+        radius = objects[steps[k_active][0]].grasp_radius
         hand_poses.append(X_WH)
         closures.append(float(closure))
-        grip.append(bool(held))
-        fingertips.append(hand.fingertips_W(X_WH, closure, target.grasp_radius))
+        grip.append(bool(held_any))
+        radii.append(float(radius))
+        fingertips.append(hand.fingertips_W(X_WH, closure, radius))
 
-    # Ground-truth events, read off the per-frame poses.
-    z_rest = layout[target_name].translation()[2]
-    heights = np.array([X.translation()[2] for X in object_poses[target_name]])
-    motion_start = int(np.nonzero(heights > z_rest + 0.002)[0][0])
-    final = X_WT_goal.translation()
-    motion_end = next(i for i, X in enumerate(object_poses[target_name])
-                      if i > motion_start and np.linalg.norm(X.translation() - final) < 1e-3)
-    grasp_frame = int(np.argmax(grip))
-    release_frame = int(len(grip) - np.argmax(grip[::-1]))
-    steps_gt = [{"target": target_name, "reference": reference_name,
-                 "motion_start_frame": motion_start, "motion_end_frame": int(motion_end),
-                 "grasp_frame": grasp_frame, "release_frame": release_frame}]
-    return DemoPlan(spec, setting, objects, hand, layout, X_WC, target_name, reference_name,
-                    object_poses, hand_poses, closures, grip, np.array(fingertips), steps_gt, rng)
+    # Ground-truth events of each step, read off the per-frame poses.
+    times = np.arange(num_frames) / FPS
+    steps_gt = []
+    rest = dict(layout)
+    for (target_name, reference_name, _), tl, X_goal in zip(steps, timelines, goals):
+        grasp_frame = int(np.argmax(times >= tl.grasp_time))
+        # A pour keeps holding: its release frame is the video's length.
+        release_frame = int(np.argmax(times >= tl.release_time)) if np.isfinite(tl.release_time) \
+            else num_frames
+        z_rest = rest[target_name].translation()[2]
+        heights = np.array([X.translation()[2] for X in object_poses[target_name]])
+        lifted = np.nonzero((heights > z_rest + 0.002) & (np.arange(num_frames) >= grasp_frame))[0]
+        motion_start = int(lifted[0])
+        final = X_goal.translation()
+        motion_end = next(i for i, X in enumerate(object_poses[target_name])
+                          if i > motion_start and np.linalg.norm(X.translation() - final) < 1e-3)
+        steps_gt.append({"target": target_name, "reference": reference_name,
+                         "motion_start_frame": motion_start, "motion_end_frame": int(motion_end),
+                         "grasp_frame": grasp_frame, "release_frame": release_frame})
+        rest[target_name] = X_goal
+    return DemoPlan(spec, setting, objects, hand, layout, X_WC, steps[0][0], steps[0][1],
+                    object_poses, hand_poses, closures, grip, np.array(fingertips), steps_gt,
+                    radii, rng)
 
 
 def synthesize(spec: DemoSpec, out: str | Path, *, overwrite: bool = False,
@@ -646,13 +716,13 @@ def synthesize(spec: DemoSpec, out: str | Path, *, overwrite: bool = False,
         scene = DemoScene(plan.setting, plan.objects, plan.hand, plan.scene_rng,
                           Path(texture_dir), plan.layout, plan.X_WC)
         noise_rng = np.random.default_rng([spec.seed, setting_index, 104729])
-        radius = plan.objects[plan.target].grasp_radius
         with DemoWriter(out, plan.camera_info(), with_depth=spec.depth, overwrite=overwrite) as writer:
             for i in tqdm(range(plan.num_frames), desc=f"synth {spec.task} ({spec.setting})",
                           unit="frame", disable=not progress, leave=False):
                 t0 = time.perf_counter()
                 scene.set_poses({n: plan.object_poses[n][i] for n in plan.objects},
-                                plan.hand.segment_poses(plan.hand_poses[i], plan.closures[i], radius))
+                                plan.hand.segment_poses(plan.hand_poses[i], plan.closures[i],
+                                                        plan.grasp_radii[i]))
                 rgb, depth = scene.render(plan.X_WC, spec.depth)
                 t_render += time.perf_counter() - t0
                 if depth is not None and spec.depth_noise:

@@ -112,6 +112,12 @@ class OrionSequencer(LeafSystem):
             if s.plan is not None and t - s.t_start < s.plan.duration:
                 return
             steps = s.steps_done + (1 if s.mode == "execute" else 0)
+            if s.mode == "execute" and s.plan.width[-1] < 0.5 * OPEN_WIDTH:
+                # The step ended holding the target (the demonstration ends
+                # so, pouring): the task is done when it does.
+                self._set(state, dc.replace(s, mode="done", steps_done=steps, status="complete",
+                                            reason="the plan ends holding the target"))
+                return
             self._set(state, dc.replace(s, mode="perceive", steps_done=steps))
             return
         if s.mode != "perceive":

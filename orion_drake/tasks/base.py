@@ -26,6 +26,29 @@ class TaskOutcome:
     details: dict = dc.field(default_factory=dict)
 
 
+@dc.dataclass(frozen=True)
+class TaskStep:
+    """One pick-and-place of a task: ``target`` is set on ``reference``.
+
+    The numbers are for the scripted policy (ground truth) and the synthetic
+    demonstrator: the tool ``grasp_height`` above the target's bottom, the
+    target set at ``place_offset`` (x, y in the reference's frame) with its
+    bottom ``place_height`` above the reference's bottom, m."""
+
+    target: str
+    reference: str
+    grasp_height: float
+    place_offset: tuple[float, float]
+    place_height: float
+    tilt: float = 0.0
+    """Pouring: the target ends turned by this about its own y axis (its +x
+    end down), rad, with ``target_point`` (x, y, z in its frame, m) over the
+    place point; 0: set down upright."""
+    release: bool = True
+    """Whether the hand lets go at the end (False: it keeps holding, pouring)."""
+    target_point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
 class Task:
     """A tabletop task: scenario, free objects, layout sampler, success predicate."""
 
@@ -60,6 +83,18 @@ class Task:
         bottom above the reference's bottom where the scripted policy sets it, m."""
         raise NotImplementedError
 
+    def demo_steps(self) -> list:
+        """What the synthetic person does: (target, reference) pairs, or
+        (target, reference, place_offset) or ``DemoStep``s, in order."""
+        return [(st.target, st.reference) for st in self.steps()]
+
+    def steps(self) -> list[TaskStep]:
+        """The task's pick-and-place steps in order (default: the one step
+        ``target`` -> ``reference`` with the scripted grasp and place)."""
+        offset, height = self.scripted_place()
+        return [TaskStep(self.target, self.reference, float(self.scripted_grasp_height()),
+                         (float(offset[0]), float(offset[1])), float(height))]
+
     def evaluate(
         self, plant: MultibodyPlant, plant_context: Context,
         query_object: QueryObject, contact_results,
@@ -80,6 +115,29 @@ def sample_polar_layout(rng: np.random.Generator, names, radius_range, bearing_r
             bearing = rng.uniform(*bearing_range)
             centres.append(np.array([r * np.cos(bearing), r * np.sin(bearing)]))
         if np.linalg.norm(centres[0] - centres[1]) >= min_separation:
+            break
+    else:  # pragma: no cover - the region is large enough
+        raise RuntimeError("could not sample a non-overlapping layout")
+    yaws = rng.uniform(-np.pi, np.pi, size=len(names))
+    return {name: RigidTransform(RotationMatrix.MakeZRotation(yaw), [c[0], c[1], 0.0])
+            for name, c, yaw in zip(names, centres, yaws)}
+
+
+def sample_spread_layout(rng: np.random.Generator, footprints: dict[str, float],
+                         radius_range, bearing_range, margin: float) -> dict[str, RigidTransform]:
+    """Upright poses on the table for any number of objects: centres at polar
+    (radius, bearing) about the robot base, drawn until every two footprints
+    (circles of the given radii, m) are ``margin`` (m) apart, then a yaw each."""
+    names = list(footprints)
+    for _ in range(5000):
+        centres = []
+        for _name in names:
+            r = rng.uniform(*radius_range)
+            bearing = rng.uniform(*bearing_range)
+            centres.append(np.array([r * np.cos(bearing), r * np.sin(bearing)]))
+        if all(np.linalg.norm(centres[i] - centres[j])
+               >= footprints[names[i]] + footprints[names[j]] + margin
+               for i in range(len(names)) for j in range(i + 1, len(names))):
             break
     else:  # pragma: no cover - the region is large enough
         raise RuntimeError("could not sample a non-overlapping layout")
@@ -142,6 +200,20 @@ def bodies_in_contact(
         if touching(body_of(surface.id_M()), body_of(surface.id_N())):
             return True
     return False
+
+
+@dc.dataclass(frozen=True)
+class DemoStep:
+    """One step of the synthetic demonstration."""
+
+    target: str
+    reference: str
+    place_offset: tuple[float, float] | None = None
+    """Where on the reference (x, y in its frame, m); None: its ``place_offset``."""
+    pour: tuple | None = None
+    """Pouring instead of setting down: (target_point (x, y, z) in the target's
+    frame, tilt about its y axis (rad), height of the point above the
+    reference's top (m)); the hand keeps holding to the end of the video."""
 
 
 @dc.dataclass

@@ -88,12 +88,7 @@ class MugOnCoaster(Task):
             radius = float(rng.uniform(0.028, 0.036))
             height = float(rng.uniform(0.080, 0.100))
         return {"mug": mug_demo_object(colour_name, colour, radius, height),
-                "coaster": DemoObject(
-                    name="coaster", description="cork coaster",
-                    shapes=[(Cylinder(COASTER_RADIUS, COASTER_THICKNESS),
-                             RigidTransform([0, 0, COASTER_THICKNESS / 2]), (*COASTER_COLOUR, 1.0))],
-                    grasp_radius=0.0, height=COASTER_THICKNESS, top_height=COASTER_THICKNESS,
-                    footprint_radius=COASTER_RADIUS)}
+                "coaster": coaster_demo_object()}
 
     def demo_steps(self) -> list[tuple[str, str]]:
         """(target, reference) of each step the person does, in order."""
@@ -130,6 +125,16 @@ def mug_on_coaster_outcome(X_WM: RigidTransform, X_WK: RigidTransform,
     if held:
         return TaskOutcome(False, "mug still held by the fingers", details)
     return TaskOutcome(True, "mug upright on the coaster", details)
+
+
+def coaster_demo_object() -> DemoObject:
+    """The cork coaster drawn with primitives (as models/coaster/coaster.sdf)."""
+    return DemoObject(
+        name="coaster", description="cork coaster",
+        shapes=[(Cylinder(COASTER_RADIUS, COASTER_THICKNESS),
+                 RigidTransform([0, 0, COASTER_THICKNESS / 2]), (*COASTER_COLOUR, 1.0))],
+        grasp_radius=0.0, height=COASTER_THICKNESS, top_height=COASTER_THICKNESS,
+        footprint_radius=COASTER_RADIUS)
 
 
 def mug_demo_object(colour_name: str, colour, radius: float, height: float) -> DemoObject:
