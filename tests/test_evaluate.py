@@ -34,7 +34,8 @@ def test_summary_counts_failure_modes():
 def _evaluate(out, cache, *extra):
     return subprocess.run(
         [sys.executable, "-m", "orion_drake.evaluate", "--task", "all", "--trials", "1",
-         "--axes", "all", "--demo-settings", "kitchen", "--out", str(out), "--no-progress", *extra],
+         "--axes", "all", "--demo-settings", "kitchen", "--workers", "2", "--out", str(out),
+         "--no-progress", *extra],
         capture_output=True, text=True, env={**__import__("os").environ,
                                              "ORION_DRAKE_CACHE": str(cache)})
 

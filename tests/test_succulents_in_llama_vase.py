@@ -16,6 +16,7 @@ from orion_drake.tasks.succulents_in_llama_vase import (
     OPENING_HALF_WIDTH,
     POT_HEIGHT,
     POT_RADIUS,
+    MOUTH_HALF_WIDTH,
     RIM_HEIGHT,
     VASE_HALF_LENGTH,
     VASE_HALF_WIDTH,
@@ -116,7 +117,8 @@ def test_vase_model_matches_the_constants():
     for _, size, centre, rpy, _, collision in expected:
         if collision:
             X = RigidTransform(RollPitchYaw(*rpy), centre)
-            corners += [X @ (np.array(c) * size / 2) for c in np.ndindex(2, 2, 2) for c in [np.array(c) * 2 - 1]]
+            signs = np.array(list(np.ndindex(2, 2, 2))) * 2 - 1
+            corners += [X @ (s * np.asarray(size) / 2) for s in signs]
     corners = np.array(corners)
     np.testing.assert_allclose(corners.min(axis=0), [-VASE_HALF_LENGTH, -VASE_HALF_WIDTH, 0.0], atol=1e-6)
     np.testing.assert_allclose(corners.max(axis=0), [VASE_HALF_LENGTH, VASE_HALF_WIDTH, VASE_HEIGHT],
@@ -149,3 +151,31 @@ def test_scripted_policy_inserts_the_pot():
     assert r.details["max_lift_m"] > 0.05
     assert abs(r.details["bottom_above_floor_m"]) < 0.005
     assert r.details["tilt_deg"] < 5.0
+
+
+def _rest_on_bottom(reference_W, goal_dz):
+    """The goal bottom height that ``_rest_on`` sets for a pot standing on the
+    table now, registered to stand ``goal_dz`` (m) above it at (0.3, 0.2)."""
+    from orion_drake.policy.step_planning import _rest_on
+
+    rng = np.random.default_rng(0)
+    a, h = rng.uniform(0, 2 * np.pi, 400), rng.uniform(0.0, POT_HEIGHT, 400)
+    target_W = np.column_stack([0.5 + POT_RADIUS * np.cos(a), POT_RADIUS * np.sin(a), h])
+    S = target_W[:20]
+    G = S + [-0.2, 0.2, goal_dz]
+    return float((_rest_on(S, G, target_W, reference_W, 40.0) - S).mean(axis=0)[2])
+
+
+def test_rest_on_takes_the_floor_in_an_opening_not_the_rim():
+    g = np.stack(np.meshgrid(np.linspace(-0.06, 0.06, 31), np.linspace(-0.06, 0.06, 31)), -1).reshape(-1, 2)
+    half = np.abs(g).max(axis=1)
+    floor = g[half < OPENING_HALF_WIDTH]
+    rim = g[(half >= OPENING_HALF_WIDTH) & (half < MOUTH_HALF_WIDTH)]
+    vase = np.vstack([np.column_stack([floor + [0.3, 0.2], np.full(len(floor), FLOOR_HEIGHT)]),
+                      np.column_stack([rim + [0.3, 0.2], np.full(len(rim), RIM_HEIGHT)])])
+    # The rim rises above the registered goal: the pot goes onto the floor.
+    assert _rest_on_bottom(vase, FLOOR_HEIGHT - 0.002) == pytest.approx(FLOOR_HEIGHT, abs=1e-9)
+    # A flat support (a plate, a coaster) still lifts or lowers the goal onto its top.
+    plate = np.column_stack([g + [0.3, 0.2], np.full(len(g), 0.012)])
+    assert _rest_on_bottom(plate, 0.004) == pytest.approx(0.012, abs=1e-9)
+    assert _rest_on_bottom(plate, 0.025) == pytest.approx(0.012, abs=1e-9)

@@ -312,8 +312,11 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
         motion = ObjectMotion(transforms, 0.0, "hand_path", 0.0, True)
     else:
         motion = optimize_motion(warped.warped_W, warped.weights)
-        motion = dc.replace(motion, transforms=_upright_if_noise(motion.transforms,
-                                                                  config.max_noise_tilt_deg))
+        if warped.release:
+            # A target set down stands as it stood: a small tilt is tracking
+            # noise. One still held at the end (pouring) keeps its tilt.
+            motion = dc.replace(motion, transforms=_upright_if_noise(motion.transforms,
+                                                                      config.max_noise_tilt_deg))
     timings["optimization"] = time.perf_counter() - t0
     if not motion.success:
         raise StepFailure(f"eq. (1) did not solve ({motion.solver})", UNSATISFIED_CONTACTS)
