@@ -117,6 +117,9 @@ class Step:
     end_frame: int
     grip: str
     """``closed`` or ``open``: the grip while the target moves."""
+    release: bool = True
+    """Whether the hand lets go of the target after the step (False: the video
+    ends with the target still in the hand, e.g. pouring)."""
 
 
 @dc.dataclass

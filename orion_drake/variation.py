@@ -115,6 +115,30 @@ def sample_camera(rng: np.random.Generator) -> RigidTransform:
     return look_at(position, aim)
 
 
+def _intrinsics(task) -> np.ndarray:
+    from orion_drake.scenario import load_scenario
+    from orion_drake.station import camera_intrinsics
+
+    return camera_intrinsics(load_scenario(task.scenario))
+
+
+def _sees_layout(X_WC: RigidTransform, K: np.ndarray, task, layout, margin: float = 10.0) -> bool:
+    """Whether the camera sees every task object's footprint circle (8 points
+    each on the table), ``margin`` px inside the image."""
+    width, height = 2 * K[0, 2] + 1, 2 * K[1, 2] + 1
+    X_CW = X_WC.inverse()
+    for name, X_WO in layout.items():
+        r = task.footprint_radius(name)
+        for a in np.linspace(0, 2 * np.pi, 8, endpoint=False):
+            p_C = X_CW.multiply(X_WO.translation() + [r * np.cos(a), r * np.sin(a), 0.0])
+            if p_C[2] <= 0:
+                return False
+            u, v = K[0, 0] * p_C[0] / p_C[2] + K[0, 2], K[1, 1] * p_C[1] / p_C[2] + K[1, 2]
+            if not (margin <= u <= width - margin and margin <= v <= height - margin):
+                return False
+    return True
+
+
 def sample_variation(task, seed: int, axes: tuple[str, ...],
                      layout: dict[str, RigidTransform]) -> StationVariation:
     """The trial's variation, from its own stream of the seed (the layout
@@ -122,7 +146,13 @@ def sample_variation(task, seed: int, axes: tuple[str, ...],
     rng = np.random.default_rng([seed, 7919])
     v = StationVariation(axes=tuple(axes))
     if "camera" in axes:
-        v.X_WC = sample_camera(rng)
+        # As an experimenter would, the camera is set where it sees the task's
+        # objects: a pose that leaves a footprint out of view is drawn again.
+        K = _intrinsics(task)
+        for _ in range(50):
+            v.X_WC = sample_camera(rng)
+            if _sees_layout(v.X_WC, K, task, layout):
+                break
     if "background" in axes:
         v.table_rgb = tuple(float(c) for c in
                             np.clip(np.array(_TABLE_COLOURS[rng.integers(len(_TABLE_COLOURS))])

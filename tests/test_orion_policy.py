@@ -115,6 +115,13 @@ def test_matcher_retrieves_the_step_and_completion(kitchen_plan):
     assert done.complete and done.step is None
     lost = match_keyframe(plan, _oog([], ids=("o1",)))
     assert lost.step is None and not lost.complete
+    # Not complete while an object of the final relations is out of view (a
+    # second pair, o2 on o3, that the scene does not show).
+    two = dc.replace(plan, oogs=plan.oogs[:-1] + [dc.replace(
+        plan.oogs[-1], object_contacts=[("o0", "o1"), ("o2", "o3")])])
+    assert not match_keyframe(two, _oog([("o0", "o1")])).complete
+    # A place ends with the mug let go of (the video ends without the hand on it).
+    assert plan.steps[-1].release
 
     system = OogMatcher(plan)
     context = system.CreateDefaultContext()

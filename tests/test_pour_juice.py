@@ -55,3 +55,18 @@ def test_scripted_policy_pours_over_the_bowl():
     assert r.success, r.reason
     assert r.details["max_lift_m"] > 0.1
     assert 45 < r.details["tilt_deg"] < 70
+
+
+def test_plan_of_a_pour_ends_holding(tmp_path):
+    """The plan from the pouring video: the box's reference is the bowl it ends
+    over (no contact is made), and the step ends with the box still held."""
+    from orion_drake.planning.build_plan import build_plan
+    from orion_drake.synth.demonstrator import synthesize
+
+    synthesize(DemoSpec(task="pour_juice", setting="office", seed=1), tmp_path / "demo",
+               progress=False)
+    plan, _ = build_plan(tmp_path / "demo")
+    (step,) = plan.steps
+    assert step.grip == "closed" and step.release is False
+    names = {o.id: o.name for o in plan.oogs[0].objects}
+    assert names[step.target] == "box" and names[step.reference] == "bowl"

@@ -444,6 +444,14 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
             (oogs[l + 1].grasp.closed and oogs[l + 1].grasp.object_id == ids[target]) else "open"
         steps.append(Step(ids[target], None if reference is None else ids[reference],
                           keyframes[l], keyframes[l + 1], grip))
+    if use_depth and steps:
+        # Does the video end with the last target still in the hand (pouring)?
+        # Only a held object ends in the air: off the table and on nothing.
+        k_last = raw_steps[-1][1]
+        end_W = cloud_at(k_last, T - 1) @ X_WC[:3, :3].T + X_WC[:3, 3]
+        supported = any(k_last in pair for pair in contacts_at(T - 1, all_objs))
+        in_air = len(end_W) > 0 and float(np.percentile(end_W[:, 2], 5)) > config.rest_gap
+        steps[-1] = dc.replace(steps[-1], release=not (in_air and not supported))
     object_p_C = {ids[k]: (clouds0[k][0].mean(axis=0).tolist() if use_depth else None) for k in order}
     plan = ManipulationPlan(oogs, steps, T, demo.fps, X_WC, K, use_depth, object_p_C,
                             str(demo.path), notes)

@@ -222,15 +222,13 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
         H_goal = reg_r.apply(H[-1]) if reg_r is not None else reg_t.apply(H[-1])
         hand_path = warp_translation(H, H_start, H_goal)[:, 0, :]
     timings["warping"] = time.perf_counter() - t1
-    end = plan.oogs[k1].grasp
-    release = not (k1 == len(plan.oogs) - 1 and end.closed and end.object_id == step.target)
     return WarpedStep(step, warped, weights, reg_t, reg_r, contact,
                       scene.cloud(step.target), reg_t.apply(demo_target), timings, hand_path,
-                      scene.seen_free if scene.depth is not None else None, release)
+                      scene.seen_free if scene.depth is not None else None, step.release)
 
 
 def _rest_on(S: np.ndarray, G: np.ndarray, target_W: np.ndarray, reference_W: np.ndarray,
-             max_tilt_deg: float, support_tolerance: float = 0.02) -> np.ndarray:
+             max_tilt_deg: float, support_tolerance: float = 0.01) -> np.ndarray:
     """The goal keypoints corrected so that the target, which rests on the
     table now, rests on the reference at the goal (the plan's final contact):
     a tilt below ``max_tilt_deg`` is tracking noise and removed (the turn about

@@ -107,7 +107,6 @@ class PrepareBreakfast(RearrangeMugBox):
     objects = ("mug", "coaster", "cheese_box", "food_can", "breakfast_plate")
     target = "mug"
     reference = "coaster"
-    bearing_range = (np.radians(-60.0), np.radians(60.0))
     margin = 0.04
 
     def footprint_radius(self, name: str) -> float:
@@ -117,7 +116,7 @@ class PrepareBreakfast(RearrangeMugBox):
 
     def steps(self) -> list[TaskStep]:
         return [TaskStep("mug", "coaster", MUG_HEIGHT - 0.03, (0.0, 0.0), COASTER_THICKNESS),
-                TaskStep("cheese_box", "breakfast_plate", BOX_SIZE[2] / 2, LARGE_AREA_CENTRE,
+                TaskStep("cheese_box", "breakfast_plate", BOX_SIZE[2] - 0.012, LARGE_AREA_CENTRE,
                          PLATE_THICKNESS),
                 TaskStep("food_can", "breakfast_plate", CAN_HEIGHT - 0.025, SMALL_AREA_CENTRE,
                          PLATE_THICKNESS)]

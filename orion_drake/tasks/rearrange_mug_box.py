@@ -58,9 +58,9 @@ class RearrangeMugBox(Task):
     target = "mug"
     reference = "coaster"
 
-    radius_range = (0.40, 0.64)
+    radius_range = (0.42, 0.64)
     """Distance of an object's centre from the robot base axis, m."""
-    bearing_range = (np.radians(-55.0), np.radians(55.0))
+    bearing_range = (np.radians(-35.0), np.radians(35.0))
     """Bearing of an object's centre from the robot's +x axis, rad."""
     margin = 0.05
     """Smallest gap between two objects' footprint circles, m."""
@@ -85,7 +85,7 @@ class RearrangeMugBox(Task):
 
     def steps(self) -> list[TaskStep]:
         return [TaskStep("mug", "coaster", MUG_HEIGHT - 0.03, (0.0, 0.0), COASTER_THICKNESS),
-                TaskStep("cheese_box", "plate", BOX_SIZE[2] / 2, LARGE_AREA_CENTRE, PLATE_THICKNESS)]
+                TaskStep("cheese_box", "plate", BOX_SIZE[2] - 0.012, LARGE_AREA_CENTRE, PLATE_THICKNESS)]
 
     def demo_objects(self, rng: np.random.Generator | None = None) -> dict[str, DemoObject]:
         objects = MugOnCoaster().demo_objects(rng)
