@@ -5,6 +5,7 @@ from orion_drake.errors import OrionError
 from orion_drake.tasks.base import Task, TaskOutcome
 from orion_drake.tasks.cheese_on_plate import CheeseOnPlate
 from orion_drake.tasks.chips_on_plate import ChipsOnPlate
+from orion_drake.tasks.complex_boat_assembly import ComplexBoatAssembly
 from orion_drake.tasks.mug_on_coaster import MugOnCoaster
 from orion_drake.tasks.peas_on_plate import PeasOnPlate
 from orion_drake.tasks.pour_juice import PourJuice
@@ -23,6 +24,7 @@ TASKS: dict[str, type[Task]] = {
     "rearrange_mug_box": RearrangeMugBox,
     "prepare_breakfast": PrepareBreakfast,
     "simple_boat_assembly": SimpleBoatAssembly,
+    "complex_boat_assembly": ComplexBoatAssembly,
 }
 
 

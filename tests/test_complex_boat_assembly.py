@@ -1,0 +1,42 @@
+"""complex_boat_assembly: both parts in their slots, the two-step demo, and
+the scripted upper bound doing both steps in physics."""
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+from orion_drake.rollout import run_episode
+from orion_drake.synth.demonstrator import DemoSpec, plan_demo
+from orion_drake.tasks import get_task
+from orion_drake.tasks.boat import BACK_SLOT_CENTRE, DECK_TOP, FRONT_SLOT_CENTRE, part_in_slot_outcome
+
+X_WB = RigidTransform(RotationMatrix.MakeZRotation(0.8), [0.5, 0.05, 0.0])
+
+
+def _in(slot_centre):
+    return X_WB @ RigidTransform([slot_centre[0], slot_centre[1], DECK_TOP])
+
+
+def test_parts_in_their_slots():
+    assert part_in_slot_outcome("chimney", _in(FRONT_SLOT_CENTRE), X_WB, "front", False).success
+    wrong = part_in_slot_outcome("chimney", _in(BACK_SLOT_CENTRE), X_WB, "front", False)
+    assert not wrong.success and "back slot" in wrong.reason
+
+
+def test_layout_and_demo_steps():
+    task = get_task("complex_boat_assembly")
+    for seed in range(20):
+        a = task.sample_layout(seed)
+        np.testing.assert_array_equal(a["boat"].GetAsMatrix4(),
+                                      task.sample_layout(seed)["boat"].GetAsMatrix4())
+    plan = plan_demo(DemoSpec(task="complex_boat_assembly", setting="office", seed=0))
+    assert [s["target"] for s in plan.steps] == ["chimney", "toy_block"]
+    X_B = plan.object_poses["boat"][-1]
+    for name, centre in (("chimney", FRONT_SLOT_CENTRE), ("toy_block", BACK_SLOT_CENTRE)):
+        p = X_B.inverse().multiply(plan.object_poses[name][-1].translation())
+        assert np.linalg.norm(p[:2] - centre) < 0.015 and abs(p[2] - DECK_TOP) < 1e-6
+
+
+def test_scripted_policy_assembles_the_boat():
+    r = run_episode("complex_boat_assembly", "scripted", 0, progress=False)
+    assert r.success, r.reason
+    assert r.details["parts_done"] == ["chimney", "block"]
