@@ -66,6 +66,8 @@ class PlanConfig:
     max_over_gap: float = 0.25
     """A target that makes no contact takes as reference the object it ends
     over, up to this far above it, m."""
+    relocalise: bool = True
+    """Correct where a carried object came to rest once it is seen again."""
     rest_gap: float = 0.03
     """An object whose bottom is at most this far (m) above another's top,
     their footprints overlapping, rests on it (a contact): tracking a small
@@ -308,6 +310,11 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
     # 4. OOGs.
     t3 = time.perf_counter()
     X_WC = np.linalg.inv(plane.X_CW.GetAsMatrix4()) if use_depth else np.eye(4)
+    clouds0_C = []
+    if use_depth:
+        for k in range(len(masks0)):
+            pts, vu = points0[k]
+            clouds0_C.append((pts, rgb0[vu[:, 0], vu[:, 1]] / 255.0))
     clouds0 = []
     for k in range(len(masks0)):
         if use_depth:
@@ -315,6 +322,26 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
             clouds0.append(_voxel(pts, rgb0[vu[:, 0], vu[:, 1]] / 255.0))
         else:
             clouds0.append((np.zeros((0, 3)), np.zeros((0, 3))))
+
+    if use_depth and config.relocalise:
+        # An object carried hidden in the hand is tracked by the hand's motion,
+        # which lags; once the hand has let go and left, the object is seen
+        # again: its pose where it came to rest is corrected by coloured ICP of
+        # its first-frame surface against that view (ramped in over the carry).
+        for k in moving:
+            for l in range(1, len(keyframes)):
+                f0, f1 = keyframes[l - 1], keyframes[l]
+                if np.linalg.norm(tracks.X_C0C[k, f1][:3, 3] - tracks.X_C0C[k, f0][:3, 3]) < threshold:
+                    continue
+                f_end = keyframes[l + 1] if l + 1 < len(keyframes) else T - 1
+                C = _relocalise(demo, k, f1, f_end, clouds0_C[k], tracks, K, hand_fn, plane)
+                if C is None:
+                    continue
+                c = tracks.p_C[f1, index == k].mean(axis=0)
+                shift = np.linalg.norm(C[:3, :3] @ c + C[:3, 3] - c)
+                notes.append(f"object {k}: pose at frame {f1} corrected by "
+                             f"{shift * 100:.1f} cm when seen again")
+                _apply_correction(tracks, k, index, K, f0, f1, C)
 
     def cloud_at(k: int, frame: int) -> np.ndarray:
         X = tracks.X_C0C[k, frame]
@@ -458,6 +485,109 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
     timings["oogs"] = time.perf_counter() - t3
     artifacts = PlanArtifacts(demo, tracks, masks0, signal, order, timings)
     return plan, artifacts
+
+
+def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,
+                max_shift: float = 0.2) -> np.ndarray | None:
+    """The correction C (4x4, camera frame) of object ``k``'s pose at ``f1``
+    from the latest frame in [f1, f_end] where no hand is near it: coloured
+    ICP (Open3D) of its first-frame surface (``cloud0``: points, colours) moved
+    to the tracked pose, against that frame's points around it above the
+    table. None when no such frame, or the fit is poor or implausible."""
+    import open3d as o3d
+    from scipy.spatial import cKDTree
+
+    pts0, cols0 = cloud0
+    if len(pts0) < 50:
+        return None
+    X = tracks.X_C0C[k, f1]
+    model = pts0 @ X[:3, :3].T + X[:3, 3]
+    centre = model.mean(axis=0)
+    H, W = demo.camera.height, demo.camera.width
+    for fc in range(f_end, f1 - 1, -3):
+        rgb, depth = demo.rgb(fc), demo.depth(fc)
+        hand = hand_fn(rgb, depth)
+        if len(hand) and np.min(np.linalg.norm(hand - centre, axis=1)) < max_shift + 0.05:
+            continue
+        uv = project(model, K)
+        u0, v0 = np.clip(uv.min(axis=0) - 90, 0, [W - 1, H - 1]).astype(int)
+        u1, v1 = np.clip(uv.max(axis=0) + 90, 0, [W - 1, H - 1]).astype(int)
+        mask = np.zeros((H, W), bool)
+        mask[v0:v1 + 1, u0:u1 + 1] = True
+        scene, vu = depth_to_points(depth, K, mask, stride=2)
+        if len(scene) < 50:
+            return None
+        # Points above the table.
+        X_WC = np.linalg.inv(plane.X_CW.GetAsMatrix4())
+        z_W = scene @ X_WC[2, :3] + X_WC[2, 3]
+        keep = (z_W > 0.004) & (np.linalg.norm(scene - centre, axis=1) < max_shift + 0.08)
+        scene, colours = scene[keep], rgb[vu[keep, 0], vu[keep, 1]] / 255.0
+        if len(scene) < 50:
+            return None
+
+        # Coarse: the translation (in the table frame, 1 cm grid) under which
+        # most of the model lands on scene points of its own colour.
+        tree = cKDTree(scene)
+        sub = model[:: max(1, len(model) // 300)]
+        sub_c = _chroma(cols0[:: max(1, len(model) // 300)])
+        scene_c = _chroma(colours)
+        R_CW = X_WC[:3, :3].T
+        best, T_acc = -1.0, np.eye(4)
+        for dz in (-0.02, -0.01, 0.0, 0.01, 0.02):
+            for dx in np.arange(-max_shift, max_shift + 1e-9, 0.01):
+                for dy in np.arange(-max_shift, max_shift + 1e-9, 0.01):
+                    shift = R_CW @ np.array([dx, dy, dz])
+                    d, j = tree.query(sub + shift, k=1, distance_upper_bound=0.006)
+                    ok = np.isfinite(d)
+                    score = float(np.mean(ok & (np.abs(scene_c[np.minimum(j, len(scene) - 1)]
+                                                       - sub_c).sum(axis=1) < 0.08)))
+                    if score > best:
+                        best, T_acc = score, np.eye(4)
+                        T_acc[:3, 3] = shift
+        # Fine: point-to-point ICP from there.
+        src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(model))
+        dst = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(scene))
+        result = o3d.pipelines.registration.registration_icp(
+            src, dst, 0.01, T_acc, o3d.pipelines.registration.TransformationEstimationPointToPoint(),
+            o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=30))
+        if result.fitness > 0.3:
+            T_acc = np.asarray(result.transformation)
+        angle = np.degrees(np.arccos(np.clip((np.trace(T_acc[:3, :3]) - 1) / 2, -1, 1)))
+        moved = np.linalg.norm(T_acc[:3, :3] @ centre + T_acc[:3, 3] - centre)
+        # The object rests as it was set down: its fit must be close, and it
+        # is not turned much (the lag is a translation).
+        d, _ = cKDTree(scene).query(model @ T_acc[:3, :3].T + T_acc[:3, 3], k=1)
+        fit = float(np.mean(d < 0.006))
+        if fit < 0.6 or angle > 20 or moved > max_shift or moved < 0.005:
+            return None
+        return T_acc
+    return None
+
+
+def _chroma(colours: np.ndarray) -> np.ndarray:
+    c = np.asarray(colours, float) + 1e-3
+    return c[:, :2] / c.sum(axis=1, keepdims=True)
+
+
+def _apply_correction(tracks, k, index, K, f0, f1, C) -> None:
+    """Applies the correction C of object ``k`` from frame f1 on, ramped in
+    (translation and rotation angle in proportion) over the carry f0..f1; the
+    keypoints of the object follow."""
+    from scipy.spatial.transform import Rotation
+
+    rotvec = Rotation.from_matrix(C[:3, :3]).as_rotvec()
+    T = tracks.X_C0C.shape[1]
+    sel = index == k
+    p0 = tracks.p_C[0, sel]  # p_C(t) = X(t) p_C(0)
+    for t in range(f0 + 1, T):
+        s = min(1.0, (t - f0) / max(1, f1 - f0))
+        Cs = np.eye(4)
+        Cs[:3, :3] = Rotation.from_rotvec(s * rotvec).as_matrix()
+        Cs[:3, 3] = s * C[:3, 3]
+        tracks.X_C0C[k, t] = Cs @ tracks.X_C0C[k, t]
+        X = tracks.X_C0C[k, t]
+        tracks.p_C[t, sel] = p0 @ X[:3, :3].T + X[:3, 3]
+        tracks.uv[t, sel] = project(tracks.p_C[t, sel], K)
 
 
 def _gap_above(top_C: np.ndarray, below_C: np.ndarray, X_WC: np.ndarray) -> float | None:

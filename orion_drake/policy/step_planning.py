@@ -63,6 +63,9 @@ class PolicyConfig:
     """Registrations within this overlap of the best count as equally good (a
     symmetric object); of those the pair (target, reference) that turns the
     target least wins."""
+    symmetric_shift: float = 0.015
+    """...if it moves the demo object's centroid less than this from where the
+    best one puts it (a symmetry turns an object about its own centre), m."""
     approach_height: float = 0.12
     """Pre-grasp and retreat height above the grasp / release pose, m."""
     approach_speed: float = 0.25
@@ -187,14 +190,21 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
         # least (the demo's own turn, yaw_D, kept).
         yaw_D = yaw_of(kabsch(P[0], P[-1]))
 
-        def near_best(r):
-            return [h for h in r.hypotheses if h.fitness >= r.fitness - config.symmetric_tolerance]
+        def near_best(r, demo_points):
+            # A symmetric object fits as well turned about its own centre; a
+            # hypothesis that fits as well shifted (one of two like slots onto
+            # the other) is not a symmetry and is not taken.
+            c = np.asarray(demo_points, float).mean(axis=0)
+            c_best = r.X.multiply(c)
+            return [h for h in r.hypotheses if h.fitness >= r.fitness - config.symmetric_tolerance
+                    and np.linalg.norm(h.X.multiply(c) - c_best) < config.symmetric_shift]
 
         def turn(pair):
             h_t, h_r = pair
             return abs(np.angle(np.exp(1j * (yaw_of(h_r.X) + yaw_D - yaw_of(h_t.X)))))
 
-        h_t, h_r = min(((a, b) for a in near_best(reg_t) for b in near_best(reg_r)), key=turn)
+        h_t, h_r = min(((a, b) for a in near_best(reg_t, demo_target)
+                        for b in near_best(reg_r, demo_ref)), key=turn)
         reg_t = dc.replace(reg_t, X=h_t.X, fitness=h_t.fitness, rmse=h_t.rmse, method=h_t.method)
         reg_r = dc.replace(reg_r, X=h_r.X, fitness=h_r.fitness, rmse=h_r.rmse, method=h_r.method)
     timings["registration"] = time.perf_counter() - t0

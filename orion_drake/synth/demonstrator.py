@@ -487,14 +487,16 @@ def _sample_layout(rng, task, objects, steps) -> tuple[dict[str, RigidTransform]
 
 def _sample_camera(rng, setting: Setting, points_W: list[np.ndarray]) -> RigidTransform:
     centre = np.mean(points_W, axis=0)
-    for _ in range(200):
-        a = rng.uniform(*setting.camera_azimuth)
-        dist = rng.uniform(*setting.camera_distance)
-        h = rng.uniform(*setting.camera_height)
-        eye = centre + [dist * np.cos(a), dist * np.sin(a), h]
-        X_WC = look_at(eye, centre + [0, 0, 0.05])
-        if all(_in_view(X_WC, p, margin=-40) for p in points_W):
-            return X_WC
+    # A wide layout (a long-horizon task) may need the tripod further back.
+    for scale in (1.0, 1.15, 1.3, 1.5):
+        for _ in range(200):
+            a = rng.uniform(*setting.camera_azimuth)
+            dist = scale * rng.uniform(*setting.camera_distance)
+            h = scale * rng.uniform(*setting.camera_height)
+            eye = centre + [dist * np.cos(a), dist * np.sin(a), h]
+            X_WC = look_at(eye, centre + [0, 0, 0.05])
+            if all(_in_view(X_WC, p, margin=-40) for p in points_W):
+                return X_WC
     raise OrionError(f"setting {setting.name}: no camera pose sees the whole workspace")
 
 
