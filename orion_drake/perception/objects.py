@@ -240,3 +240,9 @@ def get_proposer(name: str, **kwargs) -> ObjectProposer:
         return _PROPOSERS[name](**kwargs)
     except KeyError:
         raise OrionError(f"unknown object back-end '{name}' (known: {', '.join(_PROPOSERS)})") from None
+
+
+def chromaticity(colours: np.ndarray) -> np.ndarray:
+    """(N, 2) r and g chromaticity of RGB colours in [0, 1] (brightness removed)."""
+    c = np.asarray(colours, float) + 1e-3
+    return c[:, :2] / c.sum(axis=1, keepdims=True)

@@ -31,6 +31,7 @@ from orion_drake.perception.objects import (
     BoxProposer,
     FirstFrame,
     ObjectMask,
+    chromaticity,
     estimate_table_plane,
     get_proposer,
 )
@@ -529,8 +530,8 @@ def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,
         # most of the model lands on scene points of its own colour.
         tree = cKDTree(scene)
         sub = model[:: max(1, len(model) // 300)]
-        sub_c = _chroma(cols0[:: max(1, len(model) // 300)])
-        scene_c = _chroma(colours)
+        sub_c = chromaticity(cols0[:: max(1, len(model) // 300)])
+        scene_c = chromaticity(colours)
         R_CW = X_WC[:3, :3].T
         best, T_acc = -1.0, np.eye(4)
         for dz in (-0.02, -0.01, 0.0, 0.01, 0.02):
@@ -562,11 +563,6 @@ def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,
             return None
         return T_acc
     return None
-
-
-def _chroma(colours: np.ndarray) -> np.ndarray:
-    c = np.asarray(colours, float) + 1e-3
-    return c[:, :2] / c.sum(axis=1, keepdims=True)
 
 
 def _apply_correction(tracks, k, index, K, f0, f1, C) -> None:

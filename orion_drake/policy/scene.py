@@ -27,7 +27,12 @@ from scipy.spatial import cKDTree
 
 from orion_drake.geometry import depth_to_points
 from orion_drake.oog import GraspNode, ManipulationPlan, ObjectNode, Oog
-from orion_drake.perception.objects import FirstFrame, GeometricProposer, TablePlane
+from orion_drake.perception.objects import (
+    FirstFrame,
+    GeometricProposer,
+    TablePlane,
+    chromaticity,
+)
 
 CONTACT_DISTANCE = 0.01
 """Two clouds closer than this (m) are in contact (as in plan generation)."""
@@ -221,11 +226,6 @@ def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
     return out, costs
 
 
-def _chroma(colors: np.ndarray) -> np.ndarray:
-    c = colors + 1e-3
-    return c[:, :2] / c.sum(axis=1, keepdims=True)
-
-
 def _two_means(x: np.ndarray, iterations: int = 20) -> np.ndarray:
     """Labels (0/1) of a deterministic 2-means of the rows of x (initialised
     at the extremes of the first principal direction)."""
@@ -249,7 +249,7 @@ MIN_CHROMA_SEPARATION = 0.05
 
 def _colour_split(obj: ObservedObject) -> list[np.ndarray] | None:
     """Two masks of the points by a 2-means of chromaticity (None: one colour)."""
-    chroma = _chroma(obj.colors)
+    chroma = chromaticity(obj.colors)
     labels = _two_means(chroma)
     parts = [labels == k for k in (0, 1)]
     if min(int(p.sum()) for p in parts) < MIN_SPLIT_POINTS:
