@@ -64,8 +64,9 @@ class PolicyConfig:
     symmetric object); of those the pair (target, reference) that turns the
     target least wins."""
     symmetric_shift: float = 0.015
-    """...if it moves the demo object's centroid less than this from where the
-    best one puts it (a symmetry turns an object about its own centre), m."""
+    """A near-best registration counts as a symmetry only if it puts the demo
+    object's centroid within this of where the best one puts it (a symmetry
+    turns an object about its own centre; two like slots are not one), m."""
     approach_height: float = 0.12
     """Pre-grasp and retreat height above the grasp / release pose, m."""
     approach_speed: float = 0.25
