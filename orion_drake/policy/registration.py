@@ -131,12 +131,19 @@ def _hypotheses(source, target, config: RegistrationConfig, scale: float,
 
     initial: list[tuple[np.ndarray, str]] = []
     o3d.utility.random.seed(seed)
-    ransac = reg.registration_ransac_based_on_feature_matching(
-        src, dst, f_src, f_dst, True, config.ransac_distance * scale,
-        reg.TransformationEstimationPointToPoint(False), 3,
-        [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9),
-         reg.CorrespondenceCheckerBasedOnDistance(config.ransac_distance * scale)],
-        reg.RANSACConvergenceCriteria(config.ransac_iterations, config.ransac_confidence))
+    # Open3D's RANSAC spreads its iterations over threads as they come free:
+    # seeded, it repeats only on one thread (under load it would not).
+    threads = o3d.utility.get_max_threads()
+    o3d.utility.set_max_threads(1)
+    try:
+        ransac = reg.registration_ransac_based_on_feature_matching(
+            src, dst, f_src, f_dst, True, config.ransac_distance * scale,
+            reg.TransformationEstimationPointToPoint(False), 3,
+            [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+             reg.CorrespondenceCheckerBasedOnDistance(config.ransac_distance * scale)],
+            reg.RANSACConvergenceCriteria(config.ransac_iterations, config.ransac_confidence))
+    finally:
+        o3d.utility.set_max_threads(threads)
     initial.append((np.asarray(ransac.transformation).copy(), "fpfh_ransac"))
     c_src, c_dst = src_pts.mean(axis=0), dst_pts.mean(axis=0)
     for k in range(config.yaw_hypotheses):
