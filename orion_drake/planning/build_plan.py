@@ -327,8 +327,8 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
     if use_depth and config.relocalise:
         # An object carried hidden in the hand is tracked by the hand's motion,
         # which lags; once the hand has let go and left, the object is seen
-        # again: its pose where it came to rest is corrected by coloured ICP of
-        # its first-frame surface against that view (ramped in over the carry).
+        # again: its pose where it came to rest is corrected by fitting its
+        # first-frame surface to that view (ramped in over the carry).
         for k in moving:
             for l in range(1, len(keyframes)):
                 f0, f1 = keyframes[l - 1], keyframes[l]
@@ -491,10 +491,12 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
 def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,
                 max_shift: float = 0.2) -> np.ndarray | None:
     """The correction C (4x4, camera frame) of object ``k``'s pose at ``f1``
-    from the latest frame in [f1, f_end] where no hand is near it: coloured
-    ICP (Open3D) of its first-frame surface (``cloud0``: points, colours) moved
-    to the tracked pose, against that frame's points around it above the
-    table. None when no such frame, or the fit is poor or implausible."""
+    from the latest frame in [f1, f_end] where no hand is near it: its
+    first-frame surface (``cloud0``: points, colours) at the tracked pose is
+    moved over a 1 cm grid of translations (table frame, within ``max_shift``
+    m) to where most of it meets scene points of its own colour, then refined
+    by point-to-point ICP against that frame's points above the table. None
+    when no such frame, or the fit is poor or implausible."""
     import open3d as o3d
     from scipy.spatial import cKDTree
 
