@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses as dc
+import zlib
 
 import numpy as np
 from pydrake.geometry import QueryObject
@@ -101,6 +102,33 @@ class Task:
     ) -> TaskOutcome:
         """The ground-truth success predicate at the current state."""
         raise NotImplementedError
+
+
+class PolarLayout:
+    """Mixin: ``sample_layout`` places the two objects by ``sample_polar_layout``
+    from the class's ``radius_range``, ``bearing_range`` and
+    ``min_separation``, on the task's own random stream (``layout_rng``)."""
+
+    def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
+        return sample_polar_layout(layout_rng(self, seed), self.objects, self.radius_range,
+                                   self.bearing_range, self.min_separation)
+
+
+class SpreadLayout:
+    """Mixin: ``sample_layout`` places any number of objects by
+    ``sample_spread_layout`` (footprints from ``footprint_radius``, gaps of
+    ``margin``) on the task's own random stream."""
+
+    def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
+        return sample_spread_layout(layout_rng(self, seed),
+                                    {n: self.footprint_radius(n) for n in self.objects},
+                                    self.radius_range, self.bearing_range, self.margin)
+
+
+def layout_rng(task: Task, seed: int) -> np.random.Generator:
+    """The layout's random stream of trial ``seed``, the task's own (tasks
+    that share a sampler still get different layouts)."""
+    return np.random.default_rng([seed, zlib.crc32(task.name.encode())])
 
 
 def sample_polar_layout(rng: np.random.Generator, names, radius_range, bearing_range,

@@ -10,8 +10,6 @@ the SDF):
 
 from __future__ import annotations
 
-import zlib
-
 import numpy as np
 from pydrake.geometry import Box, Cylinder
 from pydrake.math import RigidTransform
@@ -19,12 +17,12 @@ from pydrake.math import RigidTransform
 from orion_drake.tasks.base import (
     DemoObject,
     ObjectInstance,
+    PolarLayout,
     Task,
     TaskOutcome,
     bodies_in_contact,
     body_pose,
     fingers_hold,
-    sample_polar_layout,
 )
 
 BAG_SIZE = (0.15, 0.065, 0.04)
@@ -107,7 +105,7 @@ def _variant_size(rng: np.random.Generator) -> tuple[float, float, float]:
             float(rng.uniform(0.035, 0.045)))
 
 
-class ChipsOnPlate(Task):
+class ChipsOnPlate(PolarLayout, Task):
     name = "chips_on_plate"
     scenario = "chips_on_plate"
     objects = ("chips_bag", "round_plate")
@@ -120,11 +118,6 @@ class ChipsOnPlate(Task):
     """Bearing of an object's centre from the robot's +x axis, rad."""
     min_separation = bag_footprint_radius() + PLATE_RADIUS + 0.05
     """Smallest distance between the bag's and the plate's centres, m."""
-
-    def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
-        rng = np.random.default_rng([seed, zlib.crc32(self.name.encode())])
-        return sample_polar_layout(rng, self.objects, self.radius_range, self.bearing_range,
-                                   self.min_separation)
 
     def footprint_radius(self, name: str) -> float:
         return {"chips_bag": bag_footprint_radius(), "round_plate": PLATE_RADIUS}[name]

@@ -9,19 +9,16 @@ axis); the numbers are in ``orion_drake.tasks.boat``.
 
 from __future__ import annotations
 
-import zlib
-
 import numpy as np
-from pydrake.math import RigidTransform
 
 from orion_drake.tasks.base import (
     DemoObject,
     DemoStep,
+    SpreadLayout,
     TaskOutcome,
     TaskStep,
     body_pose,
     fingers_hold,
-    sample_spread_layout,
 )
 from orion_drake.tasks.boat import (
     BACK_SLOT_CENTRE,
@@ -42,7 +39,7 @@ from orion_drake.tasks.simple_boat_assembly import (
 )
 
 
-class ComplexBoatAssembly(SimpleBoatAssembly):
+class ComplexBoatAssembly(SpreadLayout, SimpleBoatAssembly):
     name = "complex_boat_assembly"
     scenario = "complex_boat_assembly"
     objects = ("chimney", "toy_block", "boat")
@@ -50,11 +47,6 @@ class ComplexBoatAssembly(SimpleBoatAssembly):
     reference = "boat"
     margin = 0.05
     """Smallest gap between two objects' footprint circles, m."""
-
-    def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
-        rng = np.random.default_rng([seed, zlib.crc32(self.name.encode())])
-        return sample_spread_layout(rng, {n: self.footprint_radius(n) for n in self.objects},
-                                    self.radius_range, self.bearing_range, self.margin)
 
     def footprint_radius(self, name: str) -> float:
         return {"chimney": CHIMNEY_RADIUS, "toy_block": BLOCK_FOOTPRINT_RADIUS,

@@ -9,8 +9,6 @@ Objects (``models/can``, ``models/plate``; the numbers below match the SDF):
 
 from __future__ import annotations
 
-import zlib
-
 import numpy as np
 from pydrake.geometry import Box, Cylinder
 from pydrake.math import RigidTransform
@@ -18,11 +16,11 @@ from pydrake.math import RigidTransform
 from orion_drake.tasks.base import (
     DemoObject,
     ObjectInstance,
+    PolarLayout,
     Task,
     TaskOutcome,
     body_pose,
     fingers_hold,
-    sample_polar_layout,
 )
 
 CAN_RADIUS = 0.033
@@ -64,7 +62,7 @@ def plate_demo_object() -> DemoObject:
         footprint_radius=PLATE_RADIUS, place_offset=LARGE_AREA_CENTRE)
 
 
-class PeasOnPlate(Task):
+class PeasOnPlate(PolarLayout, Task):
     name = "peas_on_plate"
     scenario = "peas_on_plate"
     objects = ("peas_can", "plate")
@@ -74,12 +72,6 @@ class PeasOnPlate(Task):
     radius_range = (0.42, 0.62)
     bearing_range = (np.radians(-40.0), np.radians(40.0))
     min_separation = CAN_RADIUS + PLATE_RADIUS + 0.05
-
-    def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
-        # Each task its own stream (a subclass shares this sampler).
-        rng = np.random.default_rng([seed, zlib.crc32(self.name.encode())])
-        return sample_polar_layout(rng, self.objects, self.radius_range, self.bearing_range,
-                                   self.min_separation)
 
     def footprint_radius(self, name: str) -> float:
         return {"peas_can": CAN_RADIUS, "plate": PLATE_RADIUS}[name]

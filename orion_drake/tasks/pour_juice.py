@@ -10,8 +10,6 @@ Objects (``models/juice_box``, ``models/bowl``; the numbers below match the SDF)
 
 from __future__ import annotations
 
-import zlib
-
 import numpy as np
 from pydrake.geometry import Box, Cylinder
 from pydrake.math import RigidTransform
@@ -20,12 +18,12 @@ from orion_drake.tasks.base import (
     DemoObject,
     DemoStep,
     ObjectInstance,
+    PolarLayout,
     Task,
     TaskOutcome,
     TaskStep,
     bodies_in_contact,
     body_pose,
-    sample_polar_layout,
 )
 
 BOX_SIZE = (0.065, 0.045, 0.11)
@@ -79,7 +77,7 @@ def bowl_demo_object() -> DemoObject:
         footprint_radius=BOWL_RADIUS)
 
 
-class PourJuice(Task):
+class PourJuice(PolarLayout, Task):
     name = "pour_juice"
     scenario = "pour_juice"
     objects = ("juice_box", "bowl")
@@ -89,11 +87,6 @@ class PourJuice(Task):
     radius_range = (0.42, 0.60)
     bearing_range = (np.radians(-35.0), np.radians(35.0))
     min_separation = float(np.hypot(*BOX_SIZE[:2]) / 2) + BOWL_RADIUS + 0.08
-
-    def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
-        rng = np.random.default_rng([seed, zlib.crc32(self.name.encode())])
-        return sample_polar_layout(rng, self.objects, self.radius_range, self.bearing_range,
-                                   self.min_separation)
 
     def footprint_radius(self, name: str) -> float:
         return {"juice_box": float(np.hypot(*BOX_SIZE[:2]) / 2), "bowl": BOWL_RADIUS}[name]

@@ -8,20 +8,17 @@ divided plate of cheese_on_plate (the same models and frames).
 
 from __future__ import annotations
 
-import zlib
-
 import numpy as np
-from pydrake.math import RigidTransform
 
 from orion_drake.tasks.base import (
     DemoObject,
     ObjectInstance,
+    SpreadLayout,
     Task,
     TaskOutcome,
     TaskStep,
     body_pose,
     fingers_hold,
-    sample_spread_layout,
 )
 from orion_drake.tasks.cheese_on_plate import (
     BOX_SIZE,
@@ -51,7 +48,7 @@ def combined_outcome(parts: list[tuple[str, TaskOutcome]]) -> TaskOutcome:
     return TaskOutcome(True, "; ".join(outcome.reason for _, outcome in parts), details)
 
 
-class RearrangeMugBox(Task):
+class RearrangeMugBox(SpreadLayout, Task):
     name = "rearrange_mug_box"
     scenario = "rearrange_mug_box"
     objects = ("mug", "coaster", "cheese_box", "plate")
@@ -64,11 +61,6 @@ class RearrangeMugBox(Task):
     """Bearing of an object's centre from the robot's +x axis, rad."""
     margin = 0.05
     """Smallest gap between two objects' footprint circles, m."""
-
-    def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
-        rng = np.random.default_rng([seed, zlib.crc32(self.name.encode())])
-        return sample_spread_layout(rng, {n: self.footprint_radius(n) for n in self.objects},
-                                    self.radius_range, self.bearing_range, self.margin)
 
     def footprint_radius(self, name: str) -> float:
         return {"mug": MUG_HANDLE_REACH, "coaster": COASTER_RADIUS, "cheese_box": BOX_FOOTPRINT,

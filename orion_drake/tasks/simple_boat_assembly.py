@@ -11,18 +11,16 @@ Objects (``models/toy_block``, ``models/boat``; the numbers are in
 
 from __future__ import annotations
 
-import zlib
-
 import numpy as np
 from pydrake.math import RigidTransform
 
 from orion_drake.tasks.base import (
     ObjectInstance,
+    PolarLayout,
     Task,
     TaskOutcome,
     body_pose,
     fingers_hold,
-    sample_polar_layout,
 )
 from orion_drake.tasks.boat import (
     BACK_SLOT_CENTRE,
@@ -52,7 +50,7 @@ def _block_variant(rng: np.random.Generator):
     return name, rgb, (width, width, float(rng.uniform(*BLOCK_HEIGHT_RANGE)))
 
 
-class SimpleBoatAssembly(Task):
+class SimpleBoatAssembly(PolarLayout, Task):
     name = "simple_boat_assembly"
     scenario = "simple_boat_assembly"
     objects = ("toy_block", "boat")
@@ -65,11 +63,6 @@ class SimpleBoatAssembly(Task):
     """Bearing of an object's centre from the robot's +x axis, rad."""
     min_separation = BLOCK_FOOTPRINT_RADIUS + BOAT_FOOTPRINT_RADIUS + 0.05
     """Smallest distance between the block's and the boat's origins, m."""
-
-    def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
-        rng = np.random.default_rng([seed, zlib.crc32(self.name.encode())])
-        return sample_polar_layout(rng, self.objects, self.radius_range, self.bearing_range,
-                                   self.min_separation)
 
     def footprint_radius(self, name: str) -> float:
         return {"toy_block": BLOCK_FOOTPRINT_RADIUS, "boat": BOAT_FOOTPRINT_RADIUS}[name]

@@ -16,8 +16,6 @@ The pot is set into the opening, its bottom on the inner floor; it stands
 
 from __future__ import annotations
 
-import zlib
-
 import numpy as np
 from pydrake.geometry import Box, Cylinder
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -25,11 +23,11 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from orion_drake.tasks.base import (
     DemoObject,
     ObjectInstance,
+    PolarLayout,
     Task,
     TaskOutcome,
     body_pose,
     fingers_hold,
-    sample_polar_layout,
 )
 
 POT_RADIUS = 0.032
@@ -168,7 +166,7 @@ def _variant_size(rng: np.random.Generator) -> tuple[float, float]:
     return float(rng.uniform(0.028, 0.032)), float(rng.uniform(0.080, 0.092))
 
 
-class SucculentsInLlamaVase(Task):
+class SucculentsInLlamaVase(PolarLayout, Task):
     name = "succulents_in_llama_vase"
     scenario = "succulents_in_llama_vase"
     objects = ("succulent_pot", "llama_vase")
@@ -181,11 +179,6 @@ class SucculentsInLlamaVase(Task):
     """Bearing of an object's centre from the robot's +x axis, rad."""
     min_separation = POT_RADIUS + LIP_OVERHANG + vase_footprint_radius() + 0.05
     """Smallest distance between the pot's and the vase's centres, m."""
-
-    def sample_layout(self, seed: int) -> dict[str, RigidTransform]:
-        rng = np.random.default_rng([seed, zlib.crc32(self.name.encode())])
-        return sample_polar_layout(rng, self.objects, self.radius_range, self.bearing_range,
-                                   self.min_separation)
 
     def footprint_radius(self, name: str) -> float:
         return {"succulent_pot": POT_RADIUS + LIP_OVERHANG,
