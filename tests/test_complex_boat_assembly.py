@@ -7,7 +7,12 @@ from pydrake.math import RigidTransform, RotationMatrix
 from orion_drake.rollout import run_episode
 from orion_drake.synth.demonstrator import DemoSpec, plan_demo
 from orion_drake.tasks import get_task
-from orion_drake.tasks.boat import BACK_SLOT_CENTRE, DECK_TOP, FRONT_SLOT_CENTRE, part_in_slot_outcome
+from orion_drake.tasks.boat import (
+    BACK_SLOT_CENTRE,
+    DECK_TOP,
+    FRONT_SLOT_CENTRE,
+    part_in_slot_outcome,
+)
 
 X_WB = RigidTransform(RotationMatrix.MakeZRotation(0.8), [0.5, 0.05, 0.0])
 
@@ -40,3 +45,21 @@ def test_scripted_policy_assembles_the_boat():
     r = run_episode("complex_boat_assembly", "scripted", 0, progress=False)
     assert r.success, r.reason
     assert r.details["parts_done"] == ["chimney", "block"]
+
+
+def test_plan_keeps_the_bottle_the_arm_passes_out_of_it(tmp_path):
+    """Kitchen seed 0: the arm carrying the chimney passes over a bottle (a
+    distractor) and hides it. One hand carries one object at a time: the
+    bottle is not carried off with the chimney, and the plan has the two
+    steps of the video, both onto the boat."""
+    from orion_drake.planning.build_plan import build_plan
+    from orion_drake.synth.demonstrator import synthesize
+
+    synthesize(DemoSpec(task="complex_boat_assembly", setting="kitchen", seed=0),
+               tmp_path / "demo", progress=False)
+    plan, _ = build_plan(tmp_path / "demo")
+    names = {o.id: o.name for o in plan.oogs[0].objects}
+    assert len(plan.steps) == 2, [(s.target, s.reference) for s in plan.steps]
+    first, second = plan.steps
+    assert first.reference == second.reference
+    assert len({first.target, second.target, first.reference}) == 3, names

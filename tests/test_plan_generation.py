@@ -287,3 +287,24 @@ def test_oracle_ablation_names_objects_from_ground_truth(demos):
     names = {n.id: n.name for n in plan.oogs[0].objects}
     assert names[plan.steps[0].target] == "mug" and names[plan.steps[0].reference] == "coaster"
     assert score_plan(plan, art).keyframes_ok
+
+
+def test_upright_undoes_a_tilt_and_keeps_the_yaw():
+    """Re-localisation's upright hypothesis: a tracked motion that tipped an
+    object over (hidden in the hand) is turned back to its yaw alone, about
+    the object's centre."""
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    from orion_drake.planning.build_plan import _upright
+
+    X_WC = RigidTransform(RollPitchYaw(-2.2, 0.1, 0.4), [0.1, -0.6, 0.5]).GetAsMatrix4()
+    X_W = RigidTransform(RollPitchYaw(1.2, 0.3, 0.7), [0.0, 0.0, 0.0]).GetAsMatrix4()
+    X_C0C = np.linalg.inv(X_WC) @ X_W @ X_WC      # the same motion in the camera frame
+    centre = np.array([0.05, 0.1, 0.8])
+    F = _upright(X_C0C, centre, X_WC)
+    R_W = X_WC[:3, :3] @ (F @ X_C0C)[:3, :3] @ X_WC[:3, :3].T
+    np.testing.assert_allclose(R_W[:, 2], [0.0, 0.0, 1.0], atol=1e-9)   # upright
+    x = R_W @ [1.0, 0.0, 0.0]
+    yaw = np.arctan2(X_W[1, 0], X_W[0, 0])
+    assert abs(np.angle(np.exp(1j * (np.arctan2(x[1], x[0]) - yaw)))) < 1e-9
+    np.testing.assert_allclose(F[:3, :3] @ centre + F[:3, 3], centre, atol=1e-12)

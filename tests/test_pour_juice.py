@@ -2,6 +2,7 @@
 upper bound tilting the box over the bowl in physics (and keeping it held)."""
 
 import numpy as np
+import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
 from orion_drake.rollout import run_episode
@@ -57,13 +58,16 @@ def test_scripted_policy_pours_over_the_bowl():
     assert 45 < r.details["tilt_deg"] < 70
 
 
-def test_plan_of_a_pour_ends_holding(tmp_path):
+@pytest.mark.parametrize("setting, seed", [("office", 1), ("outdoor", 0)])
+def test_plan_of_a_pour_ends_holding(tmp_path, setting, seed):
     """The plan from the pouring video: the box's reference is the bowl it ends
-    over (no contact is made), and the step ends with the box still held."""
+    over, and the step ends with the box still held. (Outdoor seed 0 tilts
+    the box's low corner to within the rests-on gap of the bowl's rim: a box
+    turned that far rests on nothing.)"""
     from orion_drake.planning.build_plan import build_plan
     from orion_drake.synth.demonstrator import synthesize
 
-    synthesize(DemoSpec(task="pour_juice", setting="office", seed=1), tmp_path / "demo",
+    synthesize(DemoSpec(task="pour_juice", setting=setting, seed=seed), tmp_path / "demo",
                progress=False)
     plan, _ = build_plan(tmp_path / "demo")
     (step,) = plan.steps

@@ -258,6 +258,10 @@ class _TrackerBase:
             seen = ok & inside & colour_ok & trackable
             if use_depth:
                 hand = hand_points(rgb, depth) if hand_points is not None else None
+                # One hand carries one object at a time: while one moves, a
+                # still one is not picked up by the hand (an arm carrying a
+                # part past a bottle does not carry the bottle too).
+                carrying = [t >= 2 and not np.allclose(X[j, t - 1], X[j, t - 2]) for j in range(n_obj)]
                 for k in range(n_obj):
                     idx = np.nonzero(object_index == k)[0]
                     X_prev = X[k, t - 1]
@@ -285,8 +289,10 @@ class _TrackerBase:
                     # what it lifts.
                     if at_rest and t - last_seen[k] > held_frames[k] + self.grasp_frames:
                         gripped = False
+                    other_carried = at_rest and any(carrying[j] for j in range(n_obj) if j != k)
                     if (hand is not None and hand_prev is not None and up_C is not None and may_move
-                            and gripped and np.array_equal(X[k, t], X_prev) and seen[idx].sum() < 4):
+                            and gripped and not other_carried and np.array_equal(X[k, t], X_prev)
+                            and seen[idx].sum() < 4):
                         # The object is hidden in the hand: it moves with the hand.
                         X_hand = _follow_hand(hand_prev, hand, p_C[t - 1, idx], up_C, at_rest,
                                               self.grip_contact)

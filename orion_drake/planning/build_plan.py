@@ -73,6 +73,10 @@ class PlanConfig:
     """An object whose bottom is at most this far (m) above another's top,
     their footprints overlapping, rests on it (a contact): tracking a small
     object hidden in the hand can leave it hovering a little."""
+    max_rest_tilt_deg: float = 30.0
+    """An object the video ends with turned further than this from its
+    first-frame pose (tilt from the vertical, deg) rests on nothing: it is
+    still held, unless it touches something."""
     moving_distance: float = 0.02
     """An object moves if its keypoints travel this far (m) from where they started."""
     moving_pixels: float = 15.0
@@ -475,9 +479,18 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
     if use_depth and steps:
         # Does the video end with the last target still in the hand (pouring)?
         # Only a held object ends in the air: off the table and on nothing.
+        # Tilted far (a box pouring over a bowl), it rests on nothing: only
+        # touching counts, not being within the rests-on gap of a rim.
         k_last = raw_steps[-1][1]
-        end_W = cloud_at(k_last, T - 1) @ X_WC[:3, :3].T + X_WC[:3, 3]
-        supported = any(k_last in pair for pair in contacts_at(T - 1, all_objs))
+        end = cloud_at(k_last, T - 1)
+        end_W = end @ X_WC[:3, :3].T + X_WC[:3, 3]
+        R_turn = X_WC[:3, :3] @ tracks.X_C0C[k_last, T - 1][:3, :3] @ X_WC[:3, :3].T
+        tilted = np.degrees(np.arccos(np.clip(R_turn[2, 2], -1.0, 1.0))) > config.max_rest_tilt_deg
+        if tilted:
+            supported = any(_min_distance(end, cloud_at(k, T - 1)) < config.contact_distance
+                            for k in all_objs if k != k_last)
+        else:
+            supported = any(k_last in pair for pair in contacts_at(T - 1, all_objs))
         in_air = len(end_W) > 0 and float(np.percentile(end_W[:, 2], 5)) > config.rest_gap
         steps[-1] = dc.replace(steps[-1], release=not (in_air and not supported))
     object_p_C = {ids[k]: (clouds0[k][0].mean(axis=0).tolist() if use_depth else None) for k in order}
@@ -489,15 +502,18 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
 
 
 def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,
-                max_shift: float = 0.2) -> np.ndarray | None:
+                max_shift: float = 0.2, max_tilt_deg: float = 15.0,
+                hand_clearance: float = 0.05) -> np.ndarray | None:
     """The correction C (4x4, camera frame) of object ``k``'s pose at ``f1``
-    from the latest frame in [f1, f_end] where no hand is near it: its
+    from the latest frame in [f1, f_end] where no hand is near it (within
+    ``hand_clearance`` m of it, tracked or found): its
     first-frame surface (``cloud0``: points, colours) at the tracked pose is
     moved over a 1 cm grid of translations (table frame, within ``max_shift``
     m) to where most of it meets scene points of its own colour, then refined
-    by point-to-point ICP against that frame's points above the table. None
-    when no such frame, or the fit is poor or implausible."""
-    import open3d as o3d
+    by point-to-point ICP against that frame's points above the table; from
+    the upright pose too when the tracked one is tilted by more than
+    ``max_tilt_deg``, the better fit winning. None when no such frame, or the
+    fit is poor or implausible."""
     from scipy.spatial import cKDTree
 
     pts0, cols0 = cloud0
@@ -506,11 +522,18 @@ def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,
     X = tracks.X_C0C[k, f1]
     model = pts0 @ X[:3, :3].T + X[:3, 3]
     centre = model.mean(axis=0)
+    X_WC = np.linalg.inv(plane.X_CW.GetAsMatrix4())
+    # Objects are set down the way up they stood: tracked hidden in the hand,
+    # a pose may have turned over; the upright pose (its yaw kept) is tried too.
+    candidates = [np.eye(4)]
+    R_W = X_WC[:3, :3] @ X[:3, :3] @ X_WC[:3, :3].T
+    if np.degrees(np.arccos(np.clip(R_W[2, 2], -1.0, 1.0))) > max_tilt_deg:
+        candidates.append(_upright(X, centre, X_WC))
     H, W = demo.camera.height, demo.camera.width
     for fc in range(f_end, f1 - 1, -3):
         rgb, depth = demo.rgb(fc), demo.depth(fc)
         hand = hand_fn(rgb, depth)
-        if len(hand) and np.min(np.linalg.norm(hand - centre, axis=1)) < max_shift + 0.05:
+        if len(hand) and _min_distance(hand, model) < hand_clearance:
             continue
         uv = project(model, K)
         u0, v0 = np.clip(uv.min(axis=0) - 90, 0, [W - 1, H - 1]).astype(int)
@@ -521,67 +544,111 @@ def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,
         if len(scene) < 50:
             return None
         # Points above the table.
-        X_WC = np.linalg.inv(plane.X_CW.GetAsMatrix4())
         z_W = scene @ X_WC[2, :3] + X_WC[2, 3]
         keep = (z_W > 0.004) & (np.linalg.norm(scene - centre, axis=1) < max_shift + 0.08)
         scene, colours = scene[keep], rgb[vu[keep, 0], vu[keep, 1]] / 255.0
         if len(scene) < 50:
             return None
 
-        # Coarse: the translation (in the table frame, 1 cm grid) under which
-        # most of the model lands on scene points of its own colour.
-        tree = cKDTree(scene)
-        sub = model[:: max(1, len(model) // 300)]
-        sub_c = chromaticity(cols0[:: max(1, len(model) // 300)])
-        scene_c = chromaticity(colours)
-        R_CW = X_WC[:3, :3].T
-        best, T_acc = -1.0, np.eye(4)
-        for dz in (-0.02, -0.01, 0.0, 0.01, 0.02):
-            for dx in np.arange(-max_shift, max_shift + 1e-9, 0.01):
-                for dy in np.arange(-max_shift, max_shift + 1e-9, 0.01):
-                    shift = R_CW @ np.array([dx, dy, dz])
-                    d, j = tree.query(sub + shift, k=1, distance_upper_bound=0.006)
-                    ok = np.isfinite(d)
-                    score = float(np.mean(ok & (np.abs(scene_c[np.minimum(j, len(scene) - 1)]
-                                                       - sub_c).sum(axis=1) < 0.08)))
-                    if score > best:
-                        best, T_acc = score, np.eye(4)
-                        T_acc[:3, 3] = shift
-        # Fine: point-to-point ICP from there.
-        src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(model))
-        dst = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(scene))
-        result = o3d.pipelines.registration.registration_icp(
-            src, dst, 0.01, T_acc, o3d.pipelines.registration.TransformationEstimationPointToPoint(),
-            o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=30))
-        if result.fitness > 0.3:
-            T_acc = np.asarray(result.transformation)
-        angle = np.degrees(np.arccos(np.clip((np.trace(T_acc[:3, :3]) - 1) / 2, -1, 1)))
-        moved = np.linalg.norm(T_acc[:3, :3] @ centre + T_acc[:3, 3] - centre)
-        # The object rests as it was set down: its fit must be close, and it
-        # is not turned much (the lag is a translation).
-        d, _ = cKDTree(scene).query(model @ T_acc[:3, :3].T + T_acc[:3, 3], k=1)
-        fit = float(np.mean(d < 0.006))
-        if fit < 0.6 or angle > 20 or moved > max_shift or moved < 0.005:
+        if len(hand):
+            # The hand's own points are not the object's.
+            d_hand, _ = cKDTree(hand).query(scene, k=1)
+            scene, colours = scene[d_hand > 0.01], colours[d_hand > 0.01]
+            if len(scene) < 50:
+                continue
+        best = None
+        for C0 in candidates:
+            C = _fit_at_rest(model, cols0, C0, scene, colours, centre, X_WC, max_shift)
+            if C is not None and (best is None or C[1] > best[1]):
+                best = C
+        if best is None:
             return None
-        return T_acc
+        C = best[0]
+        if len(hand) and _min_distance(hand, model @ C[:3, :3].T + C[:3, 3]) < hand_clearance:
+            continue  # Where it was found, the hand is still at it: an earlier frame.
+        return C
     return None
+
+
+def _upright(X_C0C: np.ndarray, centre: np.ndarray, X_WC: np.ndarray) -> np.ndarray:
+    """The rotation (4x4, camera frame, about ``centre``) that undoes the
+    tilt of the tracked motion X_C0C, keeping its yaw about the table normal."""
+    R_W = X_WC[:3, :3] @ X_C0C[:3, :3] @ X_WC[:3, :3].T
+    yaw = np.arctan2(R_W[1, 0], R_W[0, 0])
+    c, s = np.cos(yaw), np.sin(yaw)
+    R_yaw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    R_C = X_WC[:3, :3].T @ (R_yaw @ R_W.T) @ X_WC[:3, :3]
+    F = np.eye(4)
+    F[:3, :3] = R_C
+    F[:3, 3] = centre - R_C @ centre
+    return F
+
+
+def _fit_at_rest(model, cols0, C0, scene, colours, centre, X_WC, max_shift):
+    """(C, fit) for one starting correction C0 of the model, or None: the
+    coarse translation search and ICP of ``_relocalise``."""
+    import open3d as o3d
+    from scipy.spatial import cKDTree
+
+    start = model @ C0[:3, :3].T + C0[:3, 3]
+    # Coarse: the translation (in the table frame, 1 cm grid) under which
+    # most of the model lands on scene points of its own colour.
+    tree = cKDTree(scene)
+    sub = start[:: max(1, len(start) // 300)]
+    sub_c = chromaticity(cols0[:: max(1, len(start) // 300)])
+    scene_c = chromaticity(colours)
+    R_CW = X_WC[:3, :3].T
+    best, T_acc = -1.0, np.eye(4)
+    for dz in (-0.02, -0.01, 0.0, 0.01, 0.02):
+        for dx in np.arange(-max_shift, max_shift + 1e-9, 0.01):
+            for dy in np.arange(-max_shift, max_shift + 1e-9, 0.01):
+                shift = R_CW @ np.array([dx, dy, dz])
+                d, j = tree.query(sub + shift, k=1, distance_upper_bound=0.006)
+                ok = np.isfinite(d)
+                score = float(np.mean(ok & (np.abs(scene_c[np.minimum(j, len(scene) - 1)]
+                                                   - sub_c).sum(axis=1) < 0.08)))
+                if score > best:
+                    best, T_acc = score, np.eye(4)
+                    T_acc[:3, 3] = shift
+    # Fine: point-to-point ICP from there.
+    src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(start))
+    dst = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(scene))
+    result = o3d.pipelines.registration.registration_icp(
+        src, dst, 0.01, T_acc, o3d.pipelines.registration.TransformationEstimationPointToPoint(),
+        o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=30))
+    if result.fitness > 0.3:
+        T_acc = np.asarray(result.transformation)
+    angle = np.degrees(np.arccos(np.clip((np.trace(T_acc[:3, :3]) - 1) / 2, -1, 1)))
+    C = T_acc @ C0
+    moved = np.linalg.norm(C[:3, :3] @ centre + C[:3, 3] - centre)
+    # The object rests as it was set down: its fit must be close, and it
+    # is not turned much beyond the starting correction (the lag is a
+    # translation).
+    d, _ = cKDTree(scene).query(start @ T_acc[:3, :3].T + T_acc[:3, 3], k=1)
+    fit = float(np.mean(d < 0.006))
+    turned = not np.allclose(C0, np.eye(4))
+    if fit < 0.6 or angle > 20 or moved > max_shift or (moved < 0.005 and not turned):
+        return None
+    return C, fit
 
 
 def _apply_correction(tracks, k, index, K, f0, f1, C) -> None:
     """Applies the correction C of object ``k`` from frame f1 on, ramped in
-    (translation and rotation angle in proportion) over the carry f0..f1; the
-    keypoints of the object follow."""
+    (the centre's shift and the rotation angle about the centre in
+    proportion) over the carry f0..f1; the keypoints of the object follow."""
     from scipy.spatial.transform import Rotation
 
     rotvec = Rotation.from_matrix(C[:3, :3]).as_rotvec()
     T = tracks.X_C0C.shape[1]
     sel = index == k
     p0 = tracks.p_C[0, sel]  # p_C(t) = X(t) p_C(0)
+    c = tracks.p_C[f1, sel].mean(axis=0)
+    shift = C[:3, :3] @ c + C[:3, 3] - c
     for t in range(f0 + 1, T):
         s = min(1.0, (t - f0) / max(1, f1 - f0))
         Cs = np.eye(4)
         Cs[:3, :3] = Rotation.from_rotvec(s * rotvec).as_matrix()
-        Cs[:3, 3] = s * C[:3, 3]
+        Cs[:3, 3] = c + s * shift - Cs[:3, :3] @ c
         tracks.X_C0C[k, t] = Cs @ tracks.X_C0C[k, t]
         X = tracks.X_C0C[k, t]
         tracks.p_C[t, sel] = p0 @ X[:3, :3].T + X[:3, 3]

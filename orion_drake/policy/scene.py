@@ -22,6 +22,7 @@ import dataclasses as dc
 
 import numpy as np
 from pydrake.math import RigidTransform
+from scipy.ndimage import minimum_filter
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
@@ -71,21 +72,37 @@ class SceneObservation:
     K: np.ndarray | None = None
     X_WC: RigidTransform | None = None
 
-    def seen_free(self, points_W: np.ndarray, margin: float = 0.005) -> np.ndarray:
+    def seen_free(self, points_W: np.ndarray, margin: float = 0.005,
+                  erode_px: int = 0) -> np.ndarray:
         """(N,) whether the camera sees each point as free space: its pixel's
-        depth lies beyond it (outside the image or without depth: not seen)."""
+        depth lies beyond it (outside the image or without depth: not seen).
+        ``erode_px``: the depth must lie beyond it over the pixel's
+        (2 erode_px + 1)² neighbourhood, so that a point just off an object's
+        silhouette does not count as free."""
         if self.depth is None:
             return np.ones(len(points_W), bool)
+        depth = self._eroded_depth(erode_px)
         p_C = self.X_WC.inverse().multiply(np.asarray(points_W, float).T).T
-        H, W = self.depth.shape
+        H, W = depth.shape
         z = p_C[:, 2]
         u = np.round(self.K[0, 0] * p_C[:, 0] / np.maximum(z, 1e-6) + self.K[0, 2]).astype(int)
         v = np.round(self.K[1, 1] * p_C[:, 1] / np.maximum(z, 1e-6) + self.K[1, 2]).astype(int)
         inside = (z > 0) & (u >= 0) & (u < W) & (v >= 0) & (v < H)
         out = np.zeros(len(points_W), bool)
-        d = self.depth[v[inside], u[inside]]
-        out[inside] = np.isfinite(d) & (d > 0) & (d > z[inside] + margin)
+        d = depth[v[inside], u[inside]]
+        out[inside] = (d > 0) & (d > z[inside] + margin)
         return out
+
+    def _eroded_depth(self, erode_px: int) -> np.ndarray:
+        """The depth image, unmeasured pixels at 0, min-filtered over
+        (2 erode_px + 1)² pixels (cached per size)."""
+        cache = self.__dict__.setdefault("_depth_cache", {})
+        if erode_px not in cache:
+            d = np.where(np.isfinite(self.depth) & (self.depth > 0), self.depth, 0.0)
+            if erode_px > 0:
+                d = minimum_filter(d, size=2 * erode_px + 1, mode="nearest")
+            cache[erode_px] = d
+        return cache[erode_px]
 
     def cloud(self, object_id: str) -> np.ndarray:
         return self.objects[self.correspondence[object_id]].points_W

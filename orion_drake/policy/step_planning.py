@@ -34,6 +34,7 @@ from orion_drake.policy.registration import (
     Registration,
     RegistrationConfig,
     RegistrationError,
+    Views,
     register,
     yaw_of,
 )
@@ -59,8 +60,18 @@ class PolicyConfig:
     grasp: GraspConfig = dc.field(default_factory=GraspConfig)
     rotation_warping: bool = True
     """Algorithm 4 before Algorithm 3 (False: translation warping only)."""
+    free_space_registration: bool = True
+    """Charge registrations for demo points put where the robot camera sees
+    free space (False: overlap alone, as ORION's paper does)."""
+    mutual_visibility: bool = False
+    """Score a registration's overlap (and run its ICP) on the points both
+    cameras could see (facing the other camera), so that opposite views of an
+    object do not fit best with their seen sides laid on each other. Off by
+    default: it resolves a juice box's half turn more often, but ICP on the
+    facing points alone tilts small parts (a block placed 26 deg off
+    upright)."""
     symmetric_tolerance: float = 0.01
-    """Registrations within this overlap of the best count as equally good (a
+    """Registrations within this score of the best count as equally good (a
     symmetric object); of those the pair (target, reference) that turns the
     target least wins."""
     symmetric_shift: float = 0.015
@@ -169,8 +180,16 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
     k1 = _index_of_frame(plan, step.end_frame)
     t0 = time.perf_counter()
     demo_target = plan.oogs[k0].object(step.target).points_W
+    seen_free = views = None
+    if config.mutual_visibility and plan.X_WC is not None and scene.X_WC is not None:
+        views = Views(np.asarray(plan.X_WC, float)[:3, 3], scene.X_WC.translation())
+    if config.free_space_registration and scene.depth is not None:
+        def seen_free(points_W):
+            return scene.seen_free(points_W, config.registration.free_margin,
+                                   config.registration.free_erode_px)
     try:
-        reg_t = register(demo_target, scene.cloud(step.target), config.registration)
+        reg_t = register(demo_target, scene.cloud(step.target), config.registration, seen_free,
+                         views)
     except (RegistrationError, KeyError) as e:
         raise StepFailure(f"target {step.target}: {e}", MISSED_TRACKING) from None
     point_node = plan.oogs[k0].point_node(step.target)
@@ -182,7 +201,8 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
     if step.reference is not None:
         demo_ref = plan.oogs[k1].object(step.reference).points_W
         try:
-            reg_r = register(demo_ref, scene.cloud(step.reference), config.registration)
+            reg_r = register(demo_ref, scene.cloud(step.reference), config.registration,
+                             seen_free, views)
         except (RegistrationError, KeyError) as e:
             raise StepFailure(f"reference {step.reference}: {e}", MISSED_TRACKING) from None
         # Symmetric objects (a coaster, a plate, a box turned by half a turn)
@@ -197,7 +217,7 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
             # the other) is not a symmetry and is not taken.
             c = np.asarray(demo_points, float).mean(axis=0)
             c_best = r.X.multiply(c)
-            return [h for h in r.hypotheses if h.fitness >= r.fitness - config.symmetric_tolerance
+            return [h for h in r.hypotheses if h.score >= r.score - config.symmetric_tolerance
                     and np.linalg.norm(h.X.multiply(c) - c_best) < config.symmetric_shift]
 
         def turn(pair):
@@ -206,8 +226,10 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
 
         h_t, h_r = min(((a, b) for a in near_best(reg_t, demo_target)
                         for b in near_best(reg_r, demo_ref)), key=turn)
-        reg_t = dc.replace(reg_t, X=h_t.X, fitness=h_t.fitness, rmse=h_t.rmse, method=h_t.method)
-        reg_r = dc.replace(reg_r, X=h_r.X, fitness=h_r.fitness, rmse=h_r.rmse, method=h_r.method)
+        reg_t = dc.replace(reg_t, X=h_t.X, fitness=h_t.fitness, rmse=h_t.rmse, method=h_t.method,
+                           free=h_t.free, score=h_t.score)
+        reg_r = dc.replace(reg_r, X=h_r.X, fitness=h_r.fitness, rmse=h_r.rmse, method=h_r.method,
+                           free=h_r.free, score=h_r.score)
     timings["registration"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()

@@ -1,0 +1,100 @@
+"""Registration of partial views: an object seen from opposite sides by the
+demo camera and the robot camera (rendered here by a z-buffer, no simulator)."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from orion_drake.policy.registration import Views, register, yaw_of
+from orion_drake.policy.scene import SceneObservation
+
+K = np.array([[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]])
+SIZE = (640, 480)
+
+
+def _boat_surface(step: float = 0.002) -> np.ndarray:
+    """Points (m) on a boat-like solid in its frame: a hull box x in [-0.12,
+    0.06], |y| <= 0.06, z in [0, 0.04], and a bow tapering to x = 0.12."""
+    pts = []
+    for x in np.arange(-0.12, 0.12, step):
+        half = 0.06 if x <= 0.06 else 0.06 * (0.12 - x) / 0.06
+        ys = np.arange(-half, half, step)
+        pts += [(x, y, 0.04) for y in ys]                      # deck
+        for y in (-half, half):
+            pts += [(x, y, z) for z in np.arange(0.0, 0.04, step)]  # sides
+    for y in np.arange(-0.06, 0.06, step):
+        pts += [(-0.12, y, z) for z in np.arange(0.0, 0.04, step)]  # stern
+    return np.array(pts)
+
+
+def _camera(p_WC, target) -> RigidTransform:
+    """A camera at p_WC looking at target (z forward, y down)."""
+    z = np.asarray(target, float) - p_WC
+    z /= np.linalg.norm(z)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), p_WC)
+
+
+def _render(points_W: np.ndarray, X_WC: RigidTransform):
+    """The points the camera sees (nearest per pixel) and its depth image,
+    the table (z = 0) behind them."""
+    W, H = SIZE
+    vv, uu = np.mgrid[0:H, 0:W]
+    rays_C = np.stack([(uu - K[0, 2]) / K[0, 0], (vv - K[1, 2]) / K[1, 1], np.ones((H, W))], -1)
+    R, p = X_WC.rotation().matrix(), X_WC.translation()
+    rays_W = rays_C @ R.T
+    depth = -p[2] / rays_W[..., 2]                       # the table plane, along z_C
+    p_C = X_WC.inverse().multiply(points_W.T).T
+    u = np.round(K[0, 0] * p_C[:, 0] / p_C[:, 2] + K[0, 2]).astype(int)
+    v = np.round(K[1, 1] * p_C[:, 1] / p_C[:, 2] + K[1, 2]).astype(int)
+    # Each surface point covers a few pixels (the surface has no holes).
+    for du in (-1, 0, 1):
+        for dv in (-1, 0, 1):
+            uu_, vv_ = u + du, v + dv
+            ok = (uu_ >= 0) & (uu_ < W) & (vv_ >= 0) & (vv_ < H)
+            np.minimum.at(depth, (vv_[ok], uu_[ok]), p_C[ok, 2])
+    inside = (u >= 0) & (u < W) & (v >= 0) & (v < H)
+    seen = np.nonzero(inside)[0]
+    seen = seen[p_C[seen, 2] <= depth[v[seen], u[seen]] + 0.005]
+    return points_W[seen], depth.astype(np.float32)
+
+
+def _boat_views():
+    boat = _boat_surface()
+    X_WDemo = RigidTransform(RollPitchYaw(0, 0, 0.3), [0.0, 0.0, 0.0])
+    demo_camera = np.array([0.05, -0.55, 0.45])
+    demo_points, _ = _render(X_WDemo.multiply(boat.T).T, _camera(demo_camera, [0, 0, 0]))
+    X_WRobot = RigidTransform(RollPitchYaw(0, 0, 2.0), [0.55, 0.05, 0.0])
+    robot_camera = np.array([0.5, 0.6, 0.45])
+    X_WC = _camera(robot_camera, [0.55, 0.05, 0.0])
+    observed, depth = _render(X_WRobot.multiply(boat.T).T, X_WC)
+    scene = SceneObservation(None, [], {}, [], depth=depth, K=K, X_WC=X_WC)
+    X_true = X_WRobot.multiply(X_WDemo.inverse())
+    return demo_points, observed, scene, X_true, Views(demo_camera, robot_camera)
+
+
+@pytest.fixture(scope="module")
+def opposite_views():
+    return _boat_views()
+
+
+def _errors(X: RigidTransform, X_true: RigidTransform, points: np.ndarray):
+    d = np.linalg.norm(X.multiply(points.T) - X_true.multiply(points.T), axis=0)
+    dyaw = np.degrees(np.angle(np.exp(1j * (yaw_of(X) - yaw_of(X_true)))))
+    return float(d.mean()), abs(float(dyaw))
+
+
+def test_free_space_resolves_an_end_for_end_flip(opposite_views):
+    demo_points, observed, scene, X_true, views = opposite_views
+    r = register(demo_points, observed, None, lambda p: scene.seen_free(p, 0.01, 3), views)
+    error, dyaw = _errors(r.X, X_true, demo_points)
+    assert error < 0.01 and dyaw < 5.0, (error, dyaw, r.method, r.fitness, r.free)
+    assert r.free < 0.02
+    # The flipped pose overlaps the seen sides at least as well, but puts demo
+    # points where the robot camera sees through: it is charged for them.
+    flipped = [h for h in r.hypotheses if _errors(h.X, X_true, demo_points)[1] > 150]
+    assert flipped and all(h.free > 0.03 and h.score < r.score for h in flipped)
+
+
