@@ -90,11 +90,13 @@ class PolicyConfig:
     """IK every this many m on the approach and retreat (away from contact), m."""
     max_joint_step: float = 0.2
     """Largest joint change between consecutive knots, rad (the issue's limit is 0.5)."""
-    max_noise_tilt_deg: float = 40.0
-    """When the demo's object never tilts by more than this (deg), its tilt is
-    tracking noise (a small box hidden in the hand): the carried object is kept
-    upright (yaw and translation only). A real tilt (pouring, 45 deg and more)
-    is kept."""
+    max_noise_tilt_deg: float = 28.0
+    """When the demo's object does not end its motion tilted by more than this
+    (deg), its tilt is tracking noise (a small part hidden in the hand: up to
+    30 deg on the way and 13 deg at the end on the synthetic demos): the
+    carried object is kept upright (yaw and translation only). A real tilt is
+    kept: a pour's, which tracking of a box hidden in the hand puts at 34-61
+    deg for a 60 deg pour."""
     rest_on_reference: bool = True
     """When the plan's final keyframe has the target touching the reference,
     set it down resting on the reference (see ``_rest_on``)."""
@@ -236,7 +238,10 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
     S = reg_t.apply(P[0])
     G = reg_r.apply(P[-1]) if reg_r is not None else reg_t.apply(P[-1])
     ids = {step.target, step.reference}
-    rests = reg_r is not None and any(set(c) == ids for c in plan.oogs[k1].object_contacts)
+    # A target still held at the end (pouring) rests on nothing, whatever
+    # contact its low corner made with the reference's rim.
+    rests = reg_r is not None and step.release and \
+        any(set(c) == ids for c in plan.oogs[k1].object_contacts)
     if rests and config.rest_on_reference:
         G = _rest_on(S, G, scene.cloud(step.target), scene.cloud(step.reference),
                      config.max_noise_tilt_deg)
@@ -299,9 +304,10 @@ def _tilt_deg(R: np.ndarray) -> float:
 
 def _upright_if_noise(transforms: list[RigidTransform], max_tilt_deg: float) -> list[RigidTransform]:
     """The transforms with their tilt removed (rotation about z kept, the
-    keypoint centroid's motion kept) when no step tilts by more than
-    ``max_tilt_deg``; unchanged otherwise."""
-    if max(_tilt_deg(X.rotation().matrix()) for X in transforms) > max_tilt_deg:
+    keypoint centroid's motion kept) when the motion does not end tilted by
+    more than ``max_tilt_deg`` (a tilt on the way that is gone at the end is
+    tracking noise); unchanged otherwise."""
+    if _tilt_deg(transforms[-1].rotation().matrix()) > max_tilt_deg:
         return transforms
     out = []
     for X in transforms:
