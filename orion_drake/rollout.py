@@ -39,6 +39,7 @@ from orion_drake.tasks.base import (
     MISSED_GRASPING,
     MISSED_TRACKING,
     UNSATISFIED_CONTACTS,
+    TaskOutcome,
     body_pose,
     set_layout,
 )
@@ -292,9 +293,18 @@ def run_episode(
     bar = tqdm(total=end_time, desc=f"{task_name} {policy} seed {seed}", unit="sim s",
                disable=not progress, leave=False, bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} s")
     t = 0.0
+    diverged = None
     while t < end_time - 1e-9:
         t = min(end_time, t + step)
-        simulator.AdvanceTo(t)
+        try:
+            simulator.AdvanceTo(t)
+        except RuntimeError as e:
+            # Contact forces blew up (NaN poses): the rollout fails there; the
+            # state is garbage, so the task is not judged from it.
+            if "non-finite" not in str(e) and "NaN" not in str(e):
+                raise
+            diverged = f"the simulation diverged at t = {context.get_time():.2f} s ({e})"
+            break
         monitor.sample(plant_context)
         bar.update(step)
         if sequencer is not None and done_at is None:
@@ -306,11 +316,14 @@ def run_episode(
     elapsed = time.perf_counter() - t0
     sim_time = context.get_time()
 
-    outcome = task.evaluate(
-        plant, plant_context,
-        station.GetOutputPort("query_object").Eval(station_context),
-        station.GetOutputPort("contact_results").Eval(station_context),
-    )
+    if diverged is None:
+        outcome = task.evaluate(
+            plant, plant_context,
+            station.GetOutputPort("query_object").Eval(station_context),
+            station.GetOutputPort("contact_results").Eval(station_context),
+        )
+    else:
+        outcome = TaskOutcome(False, diverged, {"simulation_diverged": True})
     failure = None
     details = dict(outcome.details, max_lift_m=float(monitor.max_lift),
                    trajectory_digest=monitor.digest())

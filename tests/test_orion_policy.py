@@ -382,3 +382,20 @@ def test_sequencer_reports_a_failed_decision():
     assert state.mode == "done" and state.status == MISSED_TRACKING
     assert "registration failed" in state.reason
     assert seq.GetOutputPort("hand.position_command").Eval(context)[0] == 0.08
+
+
+def test_tilt_on_the_way_is_noise_a_tilt_at_the_end_is_kept():
+    """A part hidden in the hand may seem to tip on the way and come back
+    upright: set down, it is carried upright. A pour ends tilted: kept."""
+    from orion_drake.policy.step_planning import _tilt_deg, _upright_if_noise
+
+    def tilted(deg):
+        return RigidTransform(RotationMatrix.MakeZRotation(0.5) @ RotationMatrix.MakeYRotation(
+            np.radians(deg)), [0.1, 0.0, 0.05])
+
+    noisy = [tilted(0), tilted(30), tilted(10)]
+    out = _upright_if_noise(noisy, 28.0)
+    assert all(_tilt_deg(X.rotation().matrix()) < 1e-9 for X in out)
+    np.testing.assert_allclose(out[1].translation(), noisy[1].translation())
+    pour = [tilted(0), tilted(20), tilted(34)]
+    assert _upright_if_noise(pour, 28.0) is pour

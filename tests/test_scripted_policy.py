@@ -60,3 +60,24 @@ def test_cli_json_and_recording(tmp_path):
     assert "<html" in text.lower() and "meshcat" in text.lower()
     assert len(text) > 100_000  # the scene and the animation are embedded
     assert list(tmp_path.glob(".*.tmp")) == []
+
+
+def test_a_diverged_simulation_is_a_failed_trial(monkeypatch):
+    """Contact forces that blow up (NaN poses) end the rollout as a failure
+    with its reason, rather than ending an evaluation of many trials."""
+    import orion_drake.rollout as rollout
+    from pydrake.systems.analysis import Simulator
+
+    class Diverging(Simulator):
+        def AdvanceTo(self, t):
+            if t > 1.0:
+                raise RuntimeError("SceneGraph encountered a non-finite value (e.g., NaN or "
+                                   "infinity) on a pose input port.")
+            return super().AdvanceTo(t)
+
+    monkeypatch.setattr(rollout, "Simulator", Diverging)
+    r = run_episode("mug_on_coaster", "scripted", 0, progress=False)
+    assert not r.success and r.failure_mode is not None
+    assert r.reason.startswith("the simulation diverged at t = ")
+    assert r.details["simulation_diverged"] is True
+    assert r.sim_time_s < 1.5
