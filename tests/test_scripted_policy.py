@@ -65,8 +65,9 @@ def test_cli_json_and_recording(tmp_path):
 def test_a_diverged_simulation_is_a_failed_trial(monkeypatch):
     """Contact forces that blow up (NaN poses) end the rollout as a failure
     with its reason, rather than ending an evaluation of many trials."""
-    import orion_drake.rollout as rollout
     from pydrake.systems.analysis import Simulator
+
+    from orion_drake import rollout
 
     class Diverging(Simulator):
         def AdvanceTo(self, t):
