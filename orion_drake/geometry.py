@@ -99,3 +99,24 @@ def kabsch(P: np.ndarray, Q: np.ndarray, weights: np.ndarray | None = None) -> R
     d = np.sign(np.linalg.det(Vt.T @ U.T))
     R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
     return RigidTransform(RotationMatrix(R), cq - R @ cp)
+
+
+def rotation_angle(R: np.ndarray) -> float:
+    """The angle (rad) of the rotation R (3x3, or the top-left of a 4x4)."""
+    return float(np.arccos(np.clip((np.trace(np.asarray(R)[:3, :3]) - 1) / 2, -1.0, 1.0)))
+
+
+def icp_point_to_point(source: np.ndarray, target: np.ndarray, distance: float,
+                       X0: np.ndarray, iterations: int) -> tuple[np.ndarray, float]:
+    """Open3D point-to-point ICP of the ``source`` points (N, 3) onto
+    ``target`` (M, 3) from X0 (4x4), correspondences within ``distance`` m:
+    (X 4x4, fitness: the fraction of source points with a correspondence)."""
+    import open3d as o3d
+
+    reg = o3d.pipelines.registration
+    result = reg.registration_icp(
+        o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(source, float))),
+        o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(target, float))),
+        distance, np.asarray(X0, float), reg.TransformationEstimationPointToPoint(),
+        reg.ICPConvergenceCriteria(max_iteration=iterations))
+    return np.asarray(result.transformation).copy(), float(result.fitness)

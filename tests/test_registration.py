@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from orion_drake.policy.registration import Views, register, yaw_of
+from orion_drake.policy.registration import register, yaw_of
 from orion_drake.policy.scene import SceneObservation
 
 K = np.array([[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]])
@@ -72,7 +72,7 @@ def _boat_views():
     observed, depth = _render(X_WRobot.multiply(boat.T).T, X_WC)
     scene = SceneObservation(None, [], {}, [], depth=depth, K=K, X_WC=X_WC)
     X_true = X_WRobot.multiply(X_WDemo.inverse())
-    return demo_points, observed, scene, X_true, Views(demo_camera, robot_camera)
+    return demo_points, observed, scene, X_true
 
 
 @pytest.fixture(scope="module")
@@ -87,8 +87,8 @@ def _errors(X: RigidTransform, X_true: RigidTransform, points: np.ndarray):
 
 
 def test_free_space_resolves_an_end_for_end_flip(opposite_views):
-    demo_points, observed, scene, X_true, views = opposite_views
-    r = register(demo_points, observed, None, lambda p: scene.seen_free(p, 0.01, 3), views)
+    demo_points, observed, scene, X_true = opposite_views
+    r = register(demo_points, observed, None, lambda p: scene.seen_free(p, 0.01, 3))
     error, dyaw = _errors(r.X, X_true, demo_points)
     assert error < 0.01 and dyaw < 5.0, (error, dyaw, r.method, r.fitness, r.free)
     assert r.free < 0.02

@@ -26,7 +26,13 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from orion_drake.geometry import backproject, kabsch, project
+from orion_drake.geometry import (
+    backproject,
+    icp_point_to_point,
+    kabsch,
+    project,
+    rotation_angle,
+)
 
 
 @dc.dataclass
@@ -358,7 +364,6 @@ def _refine_on_depth(X: np.ndarray, cloud0: np.ndarray, depth: np.ndarray, K: np
     """Corrects an object pose estimated from the hand by ICP of the object's
     first-frame surface against what the depth image shows of it (hand points
     left out). Small corrections only (under 1.5 cm and 8 degrees)."""
-    import open3d as o3d
     from scipy.spatial import cKDTree
 
     if len(cloud0) < 30:
@@ -381,16 +386,11 @@ def _refine_on_depth(X: np.ndarray, cloud0: np.ndarray, depth: np.ndarray, K: np
     scene = scene[d_model < 0.02]
     if len(scene) < 60:
         return X
-    result = o3d.pipelines.registration.registration_icp(
-        o3d.geometry.PointCloud(o3d.utility.Vector3dVector(model)),
-        o3d.geometry.PointCloud(o3d.utility.Vector3dVector(scene)), 0.01, np.eye(4),
-        o3d.pipelines.registration.TransformationEstimationPointToPoint(),
-        o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=20))
-    C = np.asarray(result.transformation)
-    angle = np.arccos(np.clip((np.trace(C[:3, :3]) - 1) / 2, -1, 1))
+    C, fitness = icp_point_to_point(model, scene, 0.01, np.eye(4), 20)
+    angle = rotation_angle(C)
     centre = model.mean(axis=0)
     move = np.linalg.norm(C[:3, :3] @ centre + C[:3, 3] - centre)
-    if result.fitness > 0.4 and move < 0.015 and angle < np.radians(8):
+    if fitness > 0.4 and move < 0.015 and angle < np.radians(8):
         return C @ X
     return X
 
@@ -418,22 +418,14 @@ def _follow_hand(hand_prev: np.ndarray, hand: np.ndarray, object_points: np.ndar
     X = np.eye(4)
     X[:3, 3] = delta
     # Refine to the hand's rigid motion (rotation too) by ICP of its surface.
-    import open3d as o3d
-
-    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(near_prev))
-    target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(near_now))
-    result = o3d.pipelines.registration.registration_icp(
-        source, target, 0.01, X, o3d.pipelines.registration.TransformationEstimationPointToPoint(),
-        o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=15))
-    if result.fitness > 0.5:
-        R = np.asarray(result.transformation)
-        angle = np.arccos(np.clip((np.trace(R[:3, :3]) - 1) / 2, -1, 1))
-        if angle < np.radians(8):  # A hand turns a few degrees per frame at most.
-            # Rotate about the hand's centre, not the camera's.
-            c = np.median(near_prev, axis=0)
-            X = np.eye(4)
-            X[:3, :3] = R[:3, :3]
-            X[:3, 3] = (R[:3, :3] @ -c + c) + delta
+    R, fitness = icp_point_to_point(near_prev, near_now, 0.01, X, 15)
+    # A hand turns a few degrees per frame at most.
+    if fitness > 0.5 and rotation_angle(R) < np.radians(8):
+        # Rotate about the hand's centre, not the camera's.
+        c = np.median(near_prev, axis=0)
+        X = np.eye(4)
+        X[:3, :3] = R[:3, :3]
+        X[:3, 3] = (R[:3, :3] @ -c + c) + delta
     return X
 
 

@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 from orion_drake.errors import OrionError
-from orion_drake.geometry import depth_to_points, project
+from orion_drake.geometry import depth_to_points, icp_point_to_point, project, rotation_angle
 from orion_drake.oog import GraspNode, ManipulationPlan, ObjectNode, Oog, PointNode, Step
 from orion_drake.perception.hands import contact_point, observe_hand, skin_mask
 from orion_drake.perception.objects import (
@@ -484,8 +484,7 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
         k_last = raw_steps[-1][1]
         end = cloud_at(k_last, T - 1)
         end_W = end @ X_WC[:3, :3].T + X_WC[:3, 3]
-        R_turn = X_WC[:3, :3] @ tracks.X_C0C[k_last, T - 1][:3, :3] @ X_WC[:3, :3].T
-        tilted = np.degrees(np.arccos(np.clip(R_turn[2, 2], -1.0, 1.0))) > config.max_rest_tilt_deg
+        tilted = _tilt_deg(tracks.X_C0C[k_last, T - 1], X_WC) > config.max_rest_tilt_deg
         if tilted:
             supported = any(_min_distance(end, cloud_at(k, T - 1)) < config.contact_distance
                             for k in all_objs if k != k_last)
@@ -526,8 +525,7 @@ def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,
     # Objects are set down the way up they stood: tracked hidden in the hand,
     # a pose may have turned over; the upright pose (its yaw kept) is tried too.
     candidates = [np.eye(4)]
-    R_W = X_WC[:3, :3] @ X[:3, :3] @ X_WC[:3, :3].T
-    if np.degrees(np.arccos(np.clip(R_W[2, 2], -1.0, 1.0))) > max_tilt_deg:
+    if _tilt_deg(X, X_WC) > max_tilt_deg:
         candidates.append(_upright(X, centre, X_WC))
     H, W = demo.camera.height, demo.camera.width
     for fc in range(f_end, f1 - 1, -3):
@@ -570,6 +568,13 @@ def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,
     return None
 
 
+def _tilt_deg(X_C0C: np.ndarray, X_WC: np.ndarray) -> float:
+    """How far the tracked motion X_C0C (camera frame) tilts an object from
+    the vertical of the table frame (X_WC: the camera in it), deg."""
+    R_W = X_WC[:3, :3] @ X_C0C[:3, :3] @ X_WC[:3, :3].T
+    return float(np.degrees(np.arccos(np.clip(R_W[2, 2], -1.0, 1.0))))
+
+
 def _upright(X_C0C: np.ndarray, centre: np.ndarray, X_WC: np.ndarray) -> np.ndarray:
     """The rotation (4x4, camera frame, about ``centre``) that undoes the
     tilt of the tracked motion X_C0C, keeping its yaw about the table normal."""
@@ -587,7 +592,6 @@ def _upright(X_C0C: np.ndarray, centre: np.ndarray, X_WC: np.ndarray) -> np.ndar
 def _fit_at_rest(model, cols0, C0, scene, colours, centre, X_WC, max_shift):
     """(C, fit) for one starting correction C0 of the model, or None: the
     coarse translation search and ICP of ``_relocalise``."""
-    import open3d as o3d
     from scipy.spatial import cKDTree
 
     start = model @ C0[:3, :3].T + C0[:3, 3]
@@ -611,14 +615,10 @@ def _fit_at_rest(model, cols0, C0, scene, colours, centre, X_WC, max_shift):
                     best, T_acc = score, np.eye(4)
                     T_acc[:3, 3] = shift
     # Fine: point-to-point ICP from there.
-    src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(start))
-    dst = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(scene))
-    result = o3d.pipelines.registration.registration_icp(
-        src, dst, 0.01, T_acc, o3d.pipelines.registration.TransformationEstimationPointToPoint(),
-        o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=30))
-    if result.fitness > 0.3:
-        T_acc = np.asarray(result.transformation)
-    angle = np.degrees(np.arccos(np.clip((np.trace(T_acc[:3, :3]) - 1) / 2, -1, 1)))
+    T_icp, fitness = icp_point_to_point(start, scene, 0.01, T_acc, 30)
+    if fitness > 0.3:
+        T_acc = T_icp
+    angle = np.degrees(rotation_angle(T_acc))
     C = T_acc @ C0
     moved = np.linalg.norm(C[:3, :3] @ centre + C[:3, 3] - centre)
     # The object rests as it was set down: its fit must be close, and it

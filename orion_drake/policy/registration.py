@@ -12,17 +12,12 @@ fractions of each cloud within ``icp_distance`` of the other).
 
 Partial views make that overlap ambiguous: a boat seen from its port side by
 the demo camera and from its starboard side by the robot's fits best turned
-end for end, the seen sides laid on each other. Two optional inputs help:
-
-- ``views`` (where each camera was): the overlap, and ICP, use only the
-  points the other camera could have seen (normals facing it), so the true
-  pose of opposite views is not penalised for the sides only one camera saw.
-- ``seen_free`` (the robot camera's free space: which points its depth image
-  sees through): a hypothesis is charged ``free_weight`` times the fraction of
-  demo points it puts where the camera sees nothing, and a coarse search over
-  yaw and offsets from the centroid, screened by that score, adds starting
-  points for ICP near the pose that explains both the surface and the free
-  space.
+end for end, the seen sides laid on each other. Given ``seen_free`` (the
+robot camera's free space: which points its depth image sees through), a
+hypothesis is charged ``free_weight`` times the fraction of demo points it puts
+where the camera sees nothing, and a coarse search over yaw and offsets from
+the centroid, screened by that score, adds starting points for ICP near the
+pose that explains both the surface and the free space.
 
 Hypotheses are ranked by ``score`` (overlap less the charge); ``min_fitness``
 applies to the overlap.
@@ -116,56 +111,24 @@ class Registration:
         return self.X.multiply(np.asarray(points, float).T).T
 
 
-def _cloud(points: np.ndarray, voxel: float, normal_radius: float,
-           camera: np.ndarray | None = None) -> o3d.geometry.PointCloud:
+def _cloud(points: np.ndarray, voxel: float, normal_radius: float) -> o3d.geometry.PointCloud:
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, float)))
     pc = pc.voxel_down_sample(voxel)
     pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=normal_radius, max_nn=30))
-    # Normals towards the camera that saw the points (else towards +z, above
-    # the centroid), for a repeatable sign.
-    if camera is None:
-        camera = np.asarray(pc.points).mean(axis=0) + [0, 0, 0.5]
-    pc.orient_normals_towards_camera_location(np.asarray(camera, float))
+    # Normals towards +z / outwards from the centroid, for a repeatable sign.
+    pc.orient_normals_towards_camera_location(np.asarray(pc.points).mean(axis=0) + [0, 0, 0.5])
     return pc
-
-
-@dc.dataclass
-class Views:
-    """Where the cameras that saw the two clouds were: ``source`` in the
-    source's frame, ``target`` in the target's, m. With them the overlap only
-    counts the points the other camera could have seen (facing it)."""
-
-    source: np.ndarray
-    target: np.ndarray
 
 
 def _tilt_deg(T: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(T[2, 2], -1.0, 1.0))))
 
 
-MIN_FACING = 0.2
-"""Below this fraction of a cloud facing the other camera, all of it counts."""
-
-
-def _overlap(src: np.ndarray, dst: np.ndarray, T: np.ndarray, distance: float,
-             normals: tuple[np.ndarray, np.ndarray] | None = None,
-             views: Views | None = None) -> tuple[float, float]:
+def _overlap(src: np.ndarray, dst: np.ndarray, T: np.ndarray, distance: float) -> tuple[float, float]:
     moved = src @ T[:3, :3].T + T[:3, 3]
     d_st, _ = cKDTree(dst).query(moved, k=1)
     d_ts, _ = cKDTree(moved).query(dst, k=1)
-    facing_s = np.ones(len(src), bool)
-    facing_d = np.ones(len(dst), bool)
-    if views is not None and normals is not None:
-        # Demo points facing away from the robot camera, and seen points
-        # facing away from the demo camera, could not have been seen twice.
-        n_src, n_dst = normals
-        facing_s = _facing(moved, n_src @ T[:3, :3].T, views.target)
-        facing_d = _facing((dst - T[:3, 3]) @ T[:3, :3], n_dst @ T[:3, :3], views.source)
-        if facing_s.mean() < MIN_FACING:
-            facing_s[:] = True
-        if facing_d.mean() < MIN_FACING:
-            facing_d[:] = True
-    fitness = 0.5 * (np.mean(d_st[facing_s] < distance) + np.mean(d_ts[facing_d] < distance))
+    fitness = 0.5 * (np.mean(d_st < distance) + np.mean(d_ts < distance))
     inl = np.concatenate([d_st[d_st < distance], d_ts[d_ts < distance]])
     return float(fitness), float(np.sqrt(np.mean(inl ** 2))) if len(inl) else float("inf")
 
@@ -176,11 +139,10 @@ SeenFree = Callable[[np.ndarray], np.ndarray]
 
 def register(source: np.ndarray, target: np.ndarray,
              config: RegistrationConfig | None = None,
-             seen_free: SeenFree | None = None, views: Views | None = None) -> Registration:
+             seen_free: SeenFree | None = None) -> Registration:
     """Registers the ``source`` cloud (N, 3) onto the ``target`` cloud (M, 3),
     charging hypotheses for points in the camera's free space when
-    ``seen_free`` is given, and counting only mutually visible points when
-    ``views`` is (see the module docstring)."""
+    ``seen_free`` is given (see the module docstring)."""
     config = config or RegistrationConfig()
     if len(source) < 10 or len(target) < 10:
         raise RegistrationError(f"too few points to register ({len(source)} demo, "
@@ -188,7 +150,7 @@ def register(source: np.ndarray, target: np.ndarray,
     best_fitness = None
     for attempt in range(1 + config.retries):
         scale = 1.0 + 0.5 * attempt
-        hyps = _hypotheses(source, target, config, scale, config.seed + attempt, seen_free, views)
+        hyps = _hypotheses(source, target, config, scale, config.seed + attempt, seen_free)
         if hyps:
             best_fitness = max(best_fitness or 0.0, max(h.fitness for h in hyps))
         fit = [h for h in hyps if h.fitness >= config.min_fitness]
@@ -202,11 +164,10 @@ def register(source: np.ndarray, target: np.ndarray,
 
 
 def _hypotheses(source, target, config: RegistrationConfig, scale: float,
-                seed: int, seen_free: SeenFree | None, views: Views | None) -> list[Hypothesis]:
+                seed: int, seen_free: SeenFree | None) -> list[Hypothesis]:
     voxel = config.voxel * scale
-    src = _cloud(source, voxel, config.normal_radius * scale, views.source if views else None)
-    dst = _cloud(target, voxel, config.normal_radius * scale, views.target if views else None)
-    normals = (np.asarray(src.normals), np.asarray(dst.normals))
+    src = _cloud(source, voxel, config.normal_radius * scale)
+    dst = _cloud(target, voxel, config.normal_radius * scale)
     src_pts, dst_pts = np.asarray(src.points), np.asarray(dst.points)
     feature = o3d.geometry.KDTreeSearchParamHybrid(radius=config.feature_radius * scale, max_nn=100)
     f_src = reg.compute_fpfh_feature(src, feature)
@@ -246,42 +207,16 @@ def _hypotheses(source, target, config: RegistrationConfig, scale: float,
     for T0, method in initial:
         if _tilt_deg(T0) > config.max_tilt_deg:
             continue
-        T = _icp(src, dst, T0, config.icp_distance * scale, icp, criteria, normals, views)
+        result = reg.registration_icp(src, dst, config.icp_distance * scale, T0, icp, criteria)
+        T = np.asarray(result.transformation).copy()
         if _tilt_deg(T) > config.max_tilt_deg:
             continue
-        fitness, rmse = _overlap(src_pts, dst_pts, T, config.icp_distance, normals, views)
+        fitness, rmse = _overlap(src_pts, dst_pts, T, config.icp_distance)
         free = _free_fraction(src_pts, T, seen_free)
         out.append(Hypothesis(RigidTransform(T), fitness, rmse, method, free,
                               fitness - config.free_weight * free))
     out.sort(key=lambda h: (-round(h.score, 6), h.rmse))
     return out
-
-
-def _facing(points: np.ndarray, normals: np.ndarray, camera: np.ndarray) -> np.ndarray:
-    return np.einsum("ij,ij->i", camera - points, normals) > 0
-
-
-def _icp(src, dst, T0: np.ndarray, distance: float, icp, criteria, normals, views: Views | None,
-         rounds: int = 3) -> np.ndarray:
-    """ICP from T0; with ``views``, on the points each camera could have seen
-    of the other's cloud (re-chosen each round), so that opposite sides are
-    not pulled onto each other."""
-    if views is None:
-        return np.asarray(reg.registration_icp(src, dst, distance, T0, icp, criteria).transformation).copy()
-    src_pts, dst_pts = np.asarray(src.points), np.asarray(dst.points)
-    n_src, n_dst = normals
-    T = T0
-    for _ in range(rounds):
-        R, t = T[:3, :3], T[:3, 3]
-        keep_s = _facing(src_pts @ R.T + t, n_src @ R.T, views.target)
-        keep_d = _facing((dst_pts - t) @ R, n_dst @ R, views.source)
-        if keep_s.mean() < MIN_FACING or keep_d.mean() < MIN_FACING:
-            keep_s[:] = True
-            keep_d[:] = True
-        a = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(src_pts[keep_s]))
-        b = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(dst_pts[keep_d]))
-        T = np.asarray(reg.registration_icp(a, b, distance, T, icp, criteria).transformation).copy()
-    return T
 
 
 def _free_fraction(points: np.ndarray, T: np.ndarray, seen_free: SeenFree | None) -> float:

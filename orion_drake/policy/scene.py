@@ -71,6 +71,9 @@ class SceneObservation:
     """The depth image (m) the scene was seen in, with ``K`` and ``X_WC``."""
     K: np.ndarray | None = None
     X_WC: RigidTransform | None = None
+    _eroded: dict[int, np.ndarray] = dc.field(default_factory=dict, init=False, repr=False,
+                                              compare=False)
+    """``depth`` min-filtered, per filter half-size (``seen_free``)."""
 
     def seen_free(self, points_W: np.ndarray, margin: float = 0.005,
                   erode_px: int = 0) -> np.ndarray:
@@ -96,13 +99,12 @@ class SceneObservation:
     def _eroded_depth(self, erode_px: int) -> np.ndarray:
         """The depth image, unmeasured pixels at 0, min-filtered over
         (2 erode_px + 1)² pixels (cached per size)."""
-        cache = self.__dict__.setdefault("_depth_cache", {})
-        if erode_px not in cache:
+        if erode_px not in self._eroded:
             d = np.where(np.isfinite(self.depth) & (self.depth > 0), self.depth, 0.0)
             if erode_px > 0:
                 d = minimum_filter(d, size=2 * erode_px + 1, mode="nearest")
-            cache[erode_px] = d
-        return cache[erode_px]
+            self._eroded[erode_px] = d
+        return self._eroded[erode_px]
 
     def cloud(self, object_id: str) -> np.ndarray:
         return self.objects[self.correspondence[object_id]].points_W

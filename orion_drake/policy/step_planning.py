@@ -34,7 +34,6 @@ from orion_drake.policy.registration import (
     Registration,
     RegistrationConfig,
     RegistrationError,
-    Views,
     register,
     yaw_of,
 )
@@ -63,13 +62,6 @@ class PolicyConfig:
     free_space_registration: bool = True
     """Charge registrations for demo points put where the robot camera sees
     free space (False: overlap alone, as ORION's paper does)."""
-    mutual_visibility: bool = False
-    """Score a registration's overlap (and run its ICP) on the points both
-    cameras could see (facing the other camera), so that opposite views of an
-    object do not fit best with their seen sides laid on each other. Off by
-    default: it resolves a juice box's half turn more often, but ICP on the
-    facing points alone tilts small parts (a block placed 26 deg off
-    upright)."""
     symmetric_tolerance: float = 0.01
     """Registrations within this score of the best count as equally good (a
     symmetric object); of those the pair (target, reference) that turns the
@@ -182,16 +174,13 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
     k1 = _index_of_frame(plan, step.end_frame)
     t0 = time.perf_counter()
     demo_target = plan.oogs[k0].object(step.target).points_W
-    seen_free = views = None
-    if config.mutual_visibility and plan.X_WC is not None and scene.X_WC is not None:
-        views = Views(np.asarray(plan.X_WC, float)[:3, 3], scene.X_WC.translation())
+    seen_free = None
     if config.free_space_registration and scene.depth is not None:
         def seen_free(points_W):
             return scene.seen_free(points_W, config.registration.free_margin,
                                    config.registration.free_erode_px)
     try:
-        reg_t = register(demo_target, scene.cloud(step.target), config.registration, seen_free,
-                         views)
+        reg_t = register(demo_target, scene.cloud(step.target), config.registration, seen_free)
     except (RegistrationError, KeyError) as e:
         raise StepFailure(f"target {step.target}: {e}", MISSED_TRACKING) from None
     point_node = plan.oogs[k0].point_node(step.target)
@@ -204,7 +193,7 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
         demo_ref = plan.oogs[k1].object(step.reference).points_W
         try:
             reg_r = register(demo_ref, scene.cloud(step.reference), config.registration,
-                             seen_free, views)
+                             seen_free)
         except (RegistrationError, KeyError) as e:
             raise StepFailure(f"reference {step.reference}: {e}", MISSED_TRACKING) from None
         # Symmetric objects (a coaster, a plate, a box turned by half a turn)
