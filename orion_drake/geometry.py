@@ -120,3 +120,35 @@ def icp_point_to_point(source: np.ndarray, target: np.ndarray, distance: float,
         distance, np.asarray(X0, float), reg.TransformationEstimationPointToPoint(),
         reg.ICPConvergenceCriteria(max_iteration=iterations))
     return np.asarray(result.transformation).copy(), float(result.fitness)
+
+
+def gap_above(top: np.ndarray, below: np.ndarray, X_WF: np.ndarray | None = None,
+              footprint: float = 0.01) -> float | None:
+    """How far (m) the cloud ``top`` stands above ``below`` (both in frame F;
+    ``X_WF`` (4x4) puts them in the table frame W, z up; identity when None):
+    the upper one's bottom less the top of the lower one's points under its
+    footprint (within ``footprint`` m of it); None when it is not over it."""
+    if len(top) < 10 or len(below) < 10:
+        return None
+    from scipy.spatial import cKDTree
+
+    X = np.eye(4) if X_WF is None else np.asarray(X_WF, float)
+    T = top @ X[:3, :3].T + X[:3, 3]
+    B = below @ X[:3, :3].T + X[:3, 3]
+    d, _ = cKDTree(T[:, :2]).query(B[:, :2], k=1, distance_upper_bound=footprint)
+    under = B[np.isfinite(d)]
+    if len(under) < 10:
+        return None
+    bottom = float(np.percentile(T[:, 2], 5))
+    if bottom <= float(np.median(under[:, 2])):
+        return None
+    return bottom - float(np.percentile(under[:, 2], 90))
+
+
+def rests_on(top: np.ndarray, below: np.ndarray, gap: float, X_WF: np.ndarray | None = None,
+             footprint: float = 0.01) -> bool:
+    """Whether the cloud ``top`` stands on ``below`` (frames and ``footprint``
+    as in ``gap_above``): over it, its bottom within [-gap/2, gap] m of the
+    top under it."""
+    g = gap_above(top, below, X_WF, footprint)
+    return g is not None and -gap / 2 < g < gap

@@ -21,6 +21,10 @@ from orion_drake import __version__
 from orion_drake.oog import ManipulationPlan, load_plan, save_plan
 from orion_drake.video import open_demo
 
+PLANNER_REVISION = 2
+"""Bumped whenever plan generation changes what it extracts from a video: part
+of the cache key, so a plan cached by older code is made again."""
+
 DEFAULT_DEMO_SETTING = "kitchen"
 """The robot's station is a plain lab scene: any demo setting differs from it."""
 
@@ -52,8 +56,9 @@ def cached_demo(task: str, setting: str = DEFAULT_DEMO_SETTING, seed: int = 0,
 
 
 def demo_key(demo_dir: Path) -> str:
-    """A digest of the demo folder's files (names and bytes) and of this version."""
-    h = hashlib.sha256(__version__.encode())
+    """A digest of the demo folder's files (names and bytes), of this version
+    and of the planner's revision."""
+    h = hashlib.sha256(f"{__version__}/{PLANNER_REVISION}".encode())
     for p in sorted(Path(demo_dir).rglob("*")):
         if p.is_file():
             h.update(str(p.relative_to(demo_dir)).encode())

@@ -1,6 +1,8 @@
 """complex_boat_assembly: both parts in their slots, the two-step demo, and
 the scripted upper bound doing both steps in physics."""
 
+import json
+
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
@@ -57,9 +59,23 @@ def test_plan_keeps_the_bottle_the_arm_passes_out_of_it(tmp_path):
 
     synthesize(DemoSpec(task="complex_boat_assembly", setting="kitchen", seed=0),
                tmp_path / "demo", progress=False)
-    plan, _ = build_plan(tmp_path / "demo")
+    plan, art = build_plan(tmp_path / "demo")
     names = {o.id: o.name for o in plan.oogs[0].objects}
     assert len(plan.steps) == 2, [(s.target, s.reference) for s in plan.steps]
     first, second = plan.steps
     assert first.reference == second.reference
     assert len({first.target, second.target, first.reference}) == 3, names
+    # Where each part came to rest, against the simulator's truth. The
+    # chimney (orange: in shade it passes the skin test) is re-localised once
+    # the hand has left it: 2.3 cm off before its own colour stopped counting
+    # as the hand.
+    gt = json.loads((tmp_path / "demo" / "gt.json").read_text())
+    X_WC = np.asarray(art.demo.camera.X_WC, float).reshape(4, 4)
+    T = art.demo.num_frames
+    for step, name in zip(plan.steps, ("chimney", "toy_block")):
+        k = art.relevant[int(step.target[1:])]
+        c0 = art.tracks.p_C[0, art.tracks.object_index == k].mean(axis=0)
+        X0, X1 = (np.asarray(gt["objects"][name]["X_WO"][f], float).reshape(4, 4) for f in (0, T - 1))
+        truth = (X1 @ np.linalg.inv(X0) @ X_WC) @ np.r_[c0, 1.0]
+        tracked = X_WC @ art.tracks.X_C0C[k, T - 1] @ np.r_[c0, 1.0]
+        assert np.linalg.norm(truth[:3] - tracked[:3]) < 0.01, name

@@ -12,7 +12,14 @@ from orion_drake.oog import GraspNode, ObjectNode, Oog
 from orion_drake.policy.ik import PandaKinematics
 from orion_drake.policy.matching import match_keyframe
 from orion_drake.policy.registration import RegistrationError, register
-from orion_drake.policy.scene import ObservedObject, observed_oog, split_merged
+from orion_drake.geometry import rests_on
+from orion_drake.policy.scene import (
+    CONTACT_DISTANCE,
+    REST_GAP,
+    ObservedObject,
+    observed_oog,
+    split_merged,
+)
 from orion_drake.policy.step_planning import StepFailure, StepPlan, WarpedStep
 from orion_drake.policy.trajectory_optimization import (
     closed_form_motion,
@@ -83,6 +90,54 @@ def test_a_stack_is_split_by_colour():
     block = ObservedObject(rng.uniform([-0.03, -0.03, 0.0], [0.03, 0.03, 0.08], (600, 3)),
                            np.tile([0.5, 0.5, 0.5], (600, 1)), None)
     assert len(split_merged([block], 2)) == 1
+
+
+def _box_surface(rng, lo, hi, n):
+    return rng.uniform(lo, hi, (n, 3))
+
+
+def test_parts_standing_in_slots_are_split_off_one_by_one():
+    """A toy boat (deck 3.5 cm, slot walls to 5 cm) with a cylinder standing
+    in one slot and a block in the other, seen as one cluster of one colour:
+    the support split at the higher level finds both parts above the walls,
+    apart from each other, and the boat is the rest."""
+    rng = np.random.default_rng(1)
+    hull = _box_surface(rng, [-0.12, -0.06, 0.0], [0.06, 0.06, 0.035], 1500)
+    def walls_around(x, n=300):  # A square coaming, 7 cm across, 1.5 cm high.
+        t = rng.uniform(-0.035, 0.035, n)
+        side = rng.integers(0, 4, n)
+        u = np.where(side < 2, t, np.where(side == 2, -0.035, 0.035))
+        v = np.where(side < 2, np.where(side == 0, -0.035, 0.035), t)
+        return np.c_[x + u, v, rng.uniform(0.035, 0.05, n)]
+
+    walls = np.vstack([walls_around(-0.072), walls_around(0.022)])
+    chimney = _box_surface(rng, [0.007, -0.015, 0.035], [0.037, 0.015, 0.1], 250)
+    block = _box_surface(rng, [-0.092, -0.02, 0.035], [-0.052, 0.02, 0.1], 250)
+    points = np.vstack([hull, walls, chimney, block])
+    merged = ObservedObject(points, np.tile([0.5, 0.5, 0.5], (len(points), 1)), None)
+    parts = split_merged([merged], 3)
+    assert len(parts) == 3
+    tops = sorted(parts, key=lambda o: o.points_W[:, 2].min())
+    boat, uppers = tops[0], tops[1:]
+    assert np.all(boat.points_W[:, 2] <= 0.1)
+    centres = sorted(float(u.points_W[:, 0].mean()) for u in uppers)
+    assert abs(centres[0] + 0.072) < 0.01 and abs(centres[1] - 0.022) < 0.01
+    for u in uppers:  # Only what stands above the slot walls.
+        assert u.points_W[:, 2].min() > 0.05 and len(u.points_W) > 100
+
+
+def test_a_part_resting_in_a_slot_is_in_contact():
+    """Seen apart from the boat (its walls hide the part's foot), a part whose
+    visible bottom is within the rest gap above the slot floor rests on it:
+    the same contact test as plan generation."""
+    rng = np.random.default_rng(2)
+    deck = np.c_[rng.uniform(-0.05, 0.05, (400, 2)), np.full(400, 0.035)]
+    part = _box_surface(rng, [-0.015, -0.015, 0.052], [0.015, 0.015, 0.1], 200)
+    assert part[:, 2].min() - 0.035 > CONTACT_DISTANCE  # Not touching as seen.
+    assert rests_on(part, deck, REST_GAP)
+    assert not rests_on(part + [0, 0, 0.05], deck, REST_GAP)  # Hovering above it.
+    assert not rests_on(part + [0.2, 0, 0], deck, REST_GAP)  # Beside it, not on it.
+    assert not rests_on(deck, part, REST_GAP)  # The deck is not on the part.
 
 
 def test_novel_instance_still_corresponds(kitchen_plan):
@@ -399,3 +454,35 @@ def test_tilt_on_the_way_is_noise_a_tilt_at_the_end_is_kept():
     np.testing.assert_allclose(out[1].translation(), noisy[1].translation())
     pour = [tilted(0), tilted(20), tilted(34)]
     assert _upright_if_noise(pour, 28.0) is pour
+
+
+def test_the_carry_clears_an_object_in_its_way():
+    """A part in the boat's front slot stands under the straight carry to the
+    back slot: the waypoints over it are raised so that the carried block
+    passes 2 cm above it; the grasp and the release stay where they were."""
+    from orion_drake.policy.step_planning import clear_obstacles
+
+    rng = np.random.default_rng(3)
+    block = rng.uniform([-0.02, -0.02, 0.0], [0.02, 0.02, 0.065], (300, 3))
+    chimney = rng.uniform([0.185, -0.015, 0.035], [0.215, 0.015, 0.1], (200, 3))
+    R = RotationMatrix.MakeXRotation(np.pi)
+    grip = np.array([0.0, 0.0, 0.05])  # The tool 5 cm up the block.
+    path = [RigidTransform(R, grip + [x, 0.0, 0.04]) for x in np.linspace(0.0, 0.3, 31)]
+    path[0] = RigidTransform(R, grip)
+    path[-1] = RigidTransform(R, grip + [0.3, 0.0, 0.035])
+    out = clear_obstacles(path, block, chimney, 0.02, 0.15)
+    assert out[0].IsExactlyEqualTo(path[0]) and out[-1].IsExactlyEqualTo(path[-1])
+    from scipy.spatial import cKDTree
+
+    X0inv = out[0].inverse()
+    raised = 0
+    for X in out[1:-1]:
+        P = (X @ X0inv).multiply(block.T).T
+        d, _ = cKDTree(P[:, :2]).query(chimney[:, :2], k=1)
+        if (d < 0.015).any():  # Over the chimney: 2 cm above its top.
+            raised += 1
+            assert P[:, 2].min() >= chimney[d < 0.015, 2].max() + 0.02 - 1e-9
+    assert raised >= 5
+    # Nothing in the way: the path as it was.
+    assert all(a.IsExactlyEqualTo(b) for a, b in
+               zip(clear_obstacles(path, block, chimney + [0, 0.5, 0], 0.02, 0.15), path))

@@ -308,3 +308,28 @@ def test_upright_undoes_a_tilt_and_keeps_the_yaw():
     yaw = np.arctan2(X_W[1, 0], X_W[0, 0])
     assert abs(np.angle(np.exp(1j * (np.arctan2(x[1], x[0]) - yaw)))) < 1e-9
     np.testing.assert_allclose(F[:3, :3] @ centre + F[:3, 3], centre, atol=1e-12)
+
+
+def test_an_objects_own_skin_like_colour_is_not_the_hand():
+    """An orange part in shade passes the skin test; where it has moved to,
+    its colour is the object's, not the hand's: the hand's own skin (learnt
+    from pixels that are mostly the hand) stays the hand's."""
+    from orion_drake.perception.hands import ObjectColours, skin_mask
+
+    orange, skin = (80, 50, 15), (167, 123, 96)
+    frame0 = np.full((60, 80, 3), 120, np.uint8)
+    frame0[10:30, 10:20] = orange
+    assert skin_mask(frame0)[15, 15] and skin_mask(np.uint8([[skin]]))[0, 0]
+    mask0 = np.zeros((60, 80), bool)
+    mask0[10:30, 10:20] = True
+    later = np.full((60, 80, 3), 120, np.uint8)
+    later[30:50, 50:60] = orange  # The part, moved.
+    later[5:25, 40:70] = skin  # The hand.
+    # Mostly hand pixels, some of the moved part's among them.
+    hand_colours = np.vstack([np.tile(skin, (900, 1)), np.tile(orange, (100, 1))]).astype(np.uint8)
+    own = ObjectColours.from_frame(frame0, [mask0], hand_colours)
+    m = own.mask(later)
+    assert m[30:50, 50:60].all() and not m[5:25, 40:70].any()
+    # A hand the part's colour: ambiguous, left to the hand (no filter).
+    same = ObjectColours.from_frame(frame0, [mask0], np.tile(orange, (500, 1)).astype(np.uint8))
+    assert not same.mask(later).any()

@@ -26,6 +26,73 @@ def skin_mask(rgb: np.ndarray) -> np.ndarray:
 
 
 @dc.dataclass
+class ObjectColours:
+    """Skin-test colours that belong to the objects, not to a hand: an orange
+    part or a yellow rim in shade passes the skin test, and once it has moved
+    from where it stood it would be taken for the hand.
+
+    The table holds the chromaticity bins that hold at least ``min_share``
+    (and ``min_count``) of an object's first-frame skin-test pixels, spread
+    by ``spread``, less the hand's own colours: within ``hand_sigmas``
+    robust standard deviations (median and MAD, at least ``min_sigma``) of
+    ``hand_colours``, pixels that are mostly the hand. A colour that both
+    the hand and an object have stays the hand's, as without this filter."""
+
+    table: np.ndarray
+    """(B, B) bool over (r, g) chromaticity bins of ``bin`` each."""
+    bin: float = 0.005
+
+    @classmethod
+    def from_frame(cls, rgb: np.ndarray, object_masks, hand_colours: np.ndarray,
+                   spread: float = 0.01, bin: float = 0.005, min_count: int = 3,
+                   min_share: float = 0.005, hand_sigmas: float = 3.0,
+                   min_sigma: float = 0.01) -> "ObjectColours":
+        """``rgb``: the first frame (H, W, 3) uint8; ``object_masks``: the
+        objects' first-frame masks; ``hand_colours``: (N, 3) uint8 colours
+        of pixels that are mostly the hand's (a moved object's among them)."""
+        n = int(round(1.0 / bin))
+        skin = skin_mask(rgb)
+        table = np.zeros((n, n), bool)
+        for m in object_masks:
+            colours = rgb[skin & m]
+            if len(colours) == 0:
+                continue
+            # An object's own colours, not the blend of its edge pixels with
+            # what is behind: bins that hold a share of its pixels.
+            ij = _bins(colours, bin, n)
+            count = np.zeros((n, n), int)
+            np.add.at(count, (ij[:, 0], ij[:, 1]), 1)
+            table |= count >= max(min_count, min_share * len(ij))
+        r = int(np.ceil(spread / bin))
+        table = cv2.dilate(table.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
+        hand = np.asarray(hand_colours).reshape(-1, 3)
+        if len(hand) < 50:
+            return cls(np.zeros((n, n), bool), bin)  # The hand unseen: no filter.
+        rg = _chroma(hand)
+        centre = np.median(rg, axis=0)
+        sigma = np.maximum(1.4826 * np.median(np.abs(rg - centre), axis=0), min_sigma)
+        c = (np.arange(n) + 0.5) * bin
+        handlike = (((c[:, None] - centre[0]) / sigma[0]) ** 2
+                    + ((c[None, :] - centre[1]) / sigma[1]) ** 2) <= hand_sigmas ** 2
+        return cls(table & ~handlike, bin)
+
+    def mask(self, rgb: np.ndarray) -> np.ndarray:
+        """(H, W) bool: pixels of one of the objects' skin-chroma colours."""
+        n = self.table.shape[0]
+        ij = _bins(rgb.reshape(-1, 3), self.bin, n)
+        return self.table[ij[:, 0], ij[:, 1]].reshape(rgb.shape[:2])
+
+
+def _chroma(rgb: np.ndarray) -> np.ndarray:
+    c = np.asarray(rgb, float) + 1.0
+    return c[:, :2] / c.sum(axis=1, keepdims=True)
+
+
+def _bins(rgb: np.ndarray, bin: float, n: int) -> np.ndarray:
+    return np.clip((_chroma(rgb) / bin).astype(int), 0, n - 1)
+
+
+@dc.dataclass
 class HandObservation:
     points_C: np.ndarray
     """(N, 3) hand surface points in the camera frame, m (empty if none seen)."""

@@ -129,12 +129,17 @@ class GeometricProposer:
     """Clusters of what stands on the table in the first RGB-D frame."""
 
     def __init__(self, min_height: float = 0.004, max_height: float = 0.35,
-                 cluster_eps: float = 0.012, min_points: int = 60, max_extent: float = 0.35):
+                 cluster_eps: float = 0.012, min_points: int = 60, max_extent: float = 0.35,
+                 keep_border_cut: bool = False):
+        """``keep_border_cut``: keep clusters cut by the image border (a
+        robot's view, where the arm is masked out; in a demo's first frame
+        such a cluster is an arm, or an object not fully in view)."""
         self.min_height = min_height
         self.max_height = max_height
         self.cluster_eps = cluster_eps
         self.min_points = min_points
         self.max_extent = max_extent
+        self.keep_border_cut = keep_border_cut
 
     def propose(self, frame: FirstFrame) -> list[ObjectMask]:
         if frame.depth is None or frame.plane is None:
@@ -166,7 +171,8 @@ class GeometricProposer:
             if np.max(extent) > self.max_extent:
                 continue
             v, u = vu[sel, 0], vu[sel, 1]
-            if v.min() <= 2 or u.min() <= 2 or v.max() >= H - 3 or u.max() >= W - 3:
+            cut = v.min() <= 2 or u.min() <= 2 or v.max() >= H - 3 or u.max() >= W - 3
+            if cut and not self.keep_border_cut:
                 continue  # Cut by the border: an arm, or an object not fully in view.
             kept.append(label)
         if not kept:

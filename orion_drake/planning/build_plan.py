@@ -24,9 +24,16 @@ import cv2
 import numpy as np
 
 from orion_drake.errors import OrionError
-from orion_drake.geometry import depth_to_points, icp_point_to_point, project, rotation_angle
+from orion_drake.geometry import (
+    depth_to_points,
+    gap_above,
+    icp_point_to_point,
+    project,
+    rests_on,
+    rotation_angle,
+)
 from orion_drake.oog import GraspNode, ManipulationPlan, ObjectNode, Oog, PointNode, Step
-from orion_drake.perception.hands import contact_point, observe_hand, skin_mask
+from orion_drake.perception.hands import ObjectColours, contact_point, observe_hand, skin_mask
 from orion_drake.perception.objects import (
     BoxProposer,
     FirstFrame,
@@ -69,6 +76,10 @@ class PlanConfig:
     over, up to this far above it, m."""
     relocalise: bool = True
     """Correct where a carried object came to rest once it is seen again."""
+    object_colours_not_hand: bool = True
+    """Re-localisation: skin-test pixels of an object's own first-frame colour
+    are not the hand when asking whether the hand has left it
+    (``perception.hands.ObjectColours``)."""
     rest_gap: float = 0.03
     """An object whose bottom is at most this far (m) above another's top,
     their footprints overlapping, rests on it (a contact): tracking a small
@@ -257,9 +268,21 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
         for m in masks0:
             still |= cv2.dilate(m.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
 
-        def hand_fn(rgb, depth):
-            same = still & (np.abs(depth - depth0) < 0.015)
-            return observe_hand(rgb, depth, K, plane, [same], stride=3).points_C
+        # Re-localisation asks whether the hand has left an object set down;
+        # there skin of an object's own colour (an orange part in shade
+        # passes the skin test) is the object, unless the hand has that
+        # colour too. (Tracking keeps the plain test: it has been tuned to
+        # it, and measured worse with this one.)
+        own_colours = None
+        if config.relocalise and config.object_colours_not_hand:
+            own_colours = ObjectColours.from_frame(rgb0, masks0,
+                                                   _likely_hand_colours(demo, depth0, K, plane))
+
+        def hand_fn(rgb, depth, own_colours_excluded=False):
+            exclude = [still & (np.abs(depth - depth0) < 0.015)]
+            if own_colours_excluded and own_colours is not None:
+                exclude.append(own_colours.mask(rgb))
+            return observe_hand(rgb, depth, K, plane, exclude, stride=3).points_C
 
     tracker = TRACKERS[config.tracker]()
     if use_depth:
@@ -339,7 +362,10 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
                 if np.linalg.norm(tracks.X_C0C[k, f1][:3, 3] - tracks.X_C0C[k, f0][:3, 3]) < threshold:
                     continue
                 f_end = keyframes[l + 1] if l + 1 < len(keyframes) else T - 1
-                C = _relocalise(demo, k, f1, f_end, clouds0_C[k], tracks, K, hand_fn, plane)
+                # Whether the hand has left: skin of the object's own
+                # colour where it now stands is the object.
+                C = _relocalise(demo, k, f1, f_end, clouds0_C[k], tracks, K,
+                                lambda rgb, depth: hand_fn(rgb, depth, True), plane)
                 if C is None:
                     continue
                 c = tracks.p_C[f1, index == k].mean(axis=0)
@@ -373,7 +399,7 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
                 if use_depth:
                     A, B = cloud_at(a, frame), cloud_at(b, frame)
                     touching = _min_distance(A, B) < config.contact_distance or \
-                        _rests_on(A, B, X_WC, config.rest_gap) or _rests_on(B, A, X_WC, config.rest_gap)
+                        rests_on(A, B, config.rest_gap, X_WC) or rests_on(B, A, config.rest_gap, X_WC)
                 else:
                     grow = cv2.dilate(mask_at(a, frame).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
                     touching = bool((grow & mask_at(b, frame)).any())
@@ -406,7 +432,7 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
         if reference is None and use_depth:
             # No contact made or broken (pouring, or a target let go above its
             # support): the object it ends over, if any.
-            gaps = {b: _gap_above(cloud_at(target, f1), cloud_at(b, f1), X_WC)
+            gaps = {b: gap_above(cloud_at(target, f1), cloud_at(b, f1), X_WC)
                     for b in all_objs if b != target}
             gaps = {b: g for b, g in gaps.items() if g is not None and g < config.max_over_gap}
             reference = min(gaps, key=gaps.get) if gaps else None
@@ -498,6 +524,24 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
     timings["oogs"] = time.perf_counter() - t3
     artifacts = PlanArtifacts(demo, tracks, masks0, signal, order, timings)
     return plan, artifacts
+
+
+def _likely_hand_colours(demo, depth0: np.ndarray, K: np.ndarray, plane,
+                         samples: int = 12) -> np.ndarray:
+    """(N, 3) uint8 colours of skin-test pixels that are likely the hand: in
+    ``samples`` frames spread over the video, those above the table and
+    nearer than what the first frame saw there (something came in front:
+    mostly the hand, whose pixels far outnumber those of a moved object)."""
+    T = demo.num_frames
+    out = []
+    for f in np.unique(np.linspace(0, T - 1, samples).astype(int)):
+        rgb, depth = np.asarray(demo.rgb(int(f))), demo.depth(int(f))
+        new = skin_mask(rgb) & (depth > 0) & ((depth0 <= 0) | (depth < depth0 - 0.015))
+        p_C, vu = depth_to_points(depth, K, new, stride=2)
+        if len(p_C):
+            above = plane.heights(p_C) > 0.012
+            out.append(rgb[vu[above, 0], vu[above, 1]])
+    return np.concatenate(out) if out else np.zeros((0, 3), np.uint8)
 
 
 def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,
@@ -653,33 +697,6 @@ def _apply_correction(tracks, k, index, K, f0, f1, C) -> None:
         X = tracks.X_C0C[k, t]
         tracks.p_C[t, sel] = p0 @ X[:3, :3].T + X[:3, 3]
         tracks.uv[t, sel] = project(tracks.p_C[t, sel], K)
-
-
-def _gap_above(top_C: np.ndarray, below_C: np.ndarray, X_WC: np.ndarray) -> float | None:
-    """How far (m) the cloud ``top_C`` stands above ``below_C`` (camera frame;
-    X_WC the table frame): the upper one's bottom less the top of the lower
-    one's points under its footprint; None when it is not over it."""
-    if len(top_C) < 10 or len(below_C) < 10:
-        return None
-    from scipy.spatial import cKDTree
-
-    T = top_C @ X_WC[:3, :3].T + X_WC[:3, 3]
-    B = below_C @ X_WC[:3, :3].T + X_WC[:3, 3]
-    d, _ = cKDTree(T[:, :2]).query(B[:, :2], k=1, distance_upper_bound=0.01)
-    under = B[np.isfinite(d)]
-    if len(under) < 10:
-        return None
-    bottom = float(np.percentile(T[:, 2], 5))
-    if bottom <= float(np.median(under[:, 2])):
-        return None
-    return bottom - float(np.percentile(under[:, 2], 90))
-
-
-def _rests_on(top_C: np.ndarray, below_C: np.ndarray, X_WC: np.ndarray, gap: float) -> bool:
-    """Whether ``top_C`` stands on ``below_C``: over it, its bottom within
-    [-gap/2, gap] m of the top under it."""
-    g = _gap_above(top_C, below_C, X_WC)
-    return g is not None and -gap / 2 < g < gap
 
 
 def _moving_near(displacement, positions, index, order, f, keyframes, l, threshold) -> set[int]:

@@ -13,7 +13,7 @@ top is the world plane z = 0):
    appearance (height, footprint, chromaticity): what the paper asks a VLM to
    do, robust to a novel instance of the same kind (another colour or size);
 4. the observed OOG: object nodes in W, object-object contact edges (the same
-   1 cm distance test as plan generation).
+   tests as plan generation: 1 cm apart, or one resting on the other).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from scipy.ndimage import minimum_filter
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
-from orion_drake.geometry import depth_to_points
+from orion_drake.geometry import depth_to_points, gap_above, rests_on
 from orion_drake.oog import GraspNode, ManipulationPlan, ObjectNode, Oog
 from orion_drake.perception.objects import (
     FirstFrame,
@@ -37,6 +37,16 @@ from orion_drake.perception.objects import (
 
 CONTACT_DISTANCE = 0.01
 """Two clouds closer than this (m) are in contact (as in plan generation)."""
+REST_GAP = 0.03
+"""One cloud whose bottom is at most this far (m) above the other's top under
+it rests on it, a contact (as in plan generation): a part in a slot touches
+only the slot's floor, hidden from the camera."""
+ELEVATED = 0.02
+"""An object whose visible bottom is this high (m) stands on something."""
+REST_FOOTPRINT = 0.02
+"""What is within this (m) of a cloud's footprint is under it (plan
+generation: 1 cm, on whole tracked surfaces; the robot sees a part in a slot
+from one side, with little of the floor round it in view)."""
 
 
 @dc.dataclass
@@ -157,7 +167,9 @@ def propose_objects(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, X_WC: Rig
     if exclude is not None:
         depth = np.where(exclude, 0.0, depth).astype(np.float32)
     plane = TablePlane(X_WC.inverse(), 1.0)
-    masks = [m.mask for m in GeometricProposer().propose(FirstFrame(rgb, depth, K, plane, seed))]
+    # An object cut by the image border is still there (the robot is masked out).
+    proposer = GeometricProposer(keep_border_cut=True)
+    masks = [m.mask for m in proposer.propose(FirstFrame(rgb, depth, K, plane, seed))]
     return _objects_from_masks(masks, rgb, depth, K, X_WC)
 
 
@@ -263,6 +275,9 @@ def _two_means(x: np.ndarray, iterations: int = 20) -> np.ndarray:
 
 
 MIN_SPLIT_POINTS = 40
+OVERSPLIT_COST = 0.5
+"""Cost of each part of a split beyond the plan's number of objects (a
+correspondence costs 0-2 an object)."""
 MIN_CHROMA_SEPARATION = 0.05
 
 
@@ -277,51 +292,93 @@ def _colour_split(obj: ObservedObject) -> list[np.ndarray] | None:
     return parts if separation >= MIN_CHROMA_SEPARATION else None
 
 
-def _support_split(obj: ObservedObject) -> list[np.ndarray] | None:
-    """Two masks of the points: an object standing on a support (a can on a
-    plate). The upper object's footprint is that of the points above half the
-    cluster's height; the support's top is where the points outside that
-    footprint end; the upper object is what stands above it inside the footprint."""
+SUPPORT_SPLIT_LEVELS = (0.5, 0.7)
+"""Fractions of a cluster's height above which its points are taken for an
+object standing on the rest (a can on a plate; a part in a toy boat's slot,
+standing above the slot's walls)."""
+
+
+def _support_splits(obj: ObservedObject) -> list[list[np.ndarray]]:
+    """Candidate splits (lists of masks) of the points: objects standing on a
+    support. For each level of ``SUPPORT_SPLIT_LEVELS``: the upper object's
+    footprint is that of the points above that fraction of the cluster's
+    height; the support's top is where the points outside that footprint end;
+    the upper objects are what stands above it inside the footprint, one per
+    connected part; the support is the rest."""
     p = obj.points_W
     top = float(np.percentile(p[:, 2], 99))
-    high = p[p[:, 2] > 0.5 * top]
-    if len(high) < MIN_SPLIT_POINTS:
-        return None
-    d, _ = cKDTree(high[:, :2]).query(p[:, :2], k=1)
-    outside = d > 0.01
-    if outside.sum() < MIN_SPLIT_POINTS:
-        return None
-    support_top = float(np.percentile(p[outside, 2], 95))
-    upper = (d <= 0.01) & (p[:, 2] > support_top + 0.003)
-    parts = [upper, ~upper]
-    if min(int(m.sum()) for m in parts) < MIN_SPLIT_POINTS or support_top > 0.5 * top:
-        return None
-    return parts
+    out = []
+    for level in SUPPORT_SPLIT_LEVELS:
+        high = p[p[:, 2] > level * top]
+        if len(high) < MIN_SPLIT_POINTS // 2:
+            continue
+        d, _ = cKDTree(high[:, :2]).query(p[:, :2], k=1)
+        outside = d > 0.01
+        if outside.sum() < MIN_SPLIT_POINTS:
+            continue
+        support_top = float(np.percentile(p[outside, 2], 95))
+        upper = (d <= 0.01) & (p[:, 2] > support_top + 0.003)
+        if (~upper).sum() < MIN_SPLIT_POINTS or support_top > level * top:
+            continue
+        # Apart on the support, they are several objects (two parts in two
+        # slots); a stray piece joins the nearest of them.
+        pieces = _components(p, upper)
+        parts = [m.copy() for m in pieces if m.sum() >= MIN_SPLIT_POINTS]
+        if not parts:
+            continue
+        for m in pieces:
+            if m.sum() < MIN_SPLIT_POINTS:
+                k = int(np.argmin([_min_distance(p[m], p[q]) for q in parts]))
+                parts[k] |= m
+        if any(np.array_equal(parts[0], q[0]) for q in out):
+            continue
+        out.append(parts + [~upper])
+    return out
+
+
+def _components(points: np.ndarray, mask: np.ndarray, radius: float = 0.02) -> list[np.ndarray]:
+    """Masks of the connected components (points within ``radius`` m) of the
+    masked points, largest first."""
+    from scipy.sparse.csgraph import connected_components
+
+    idx = np.flatnonzero(mask)
+    if len(idx) == 0:
+        return []
+    graph = cKDTree(points[idx]).sparse_distance_matrix(cKDTree(points[idx]), radius,
+                                                        output_type="coo_matrix")
+    n, labels = connected_components(graph, directed=False)
+    out = []
+    for k in range(n):
+        m = np.zeros(len(points), bool)
+        m[idx[labels == k]] = True
+        out.append(m)
+    return sorted(out, key=lambda m: -int(m.sum()))
 
 
 def split_merged(objects: list[ObservedObject], expected: int,
                  plan_objects: list[ObjectNode] | None = None) -> list[ObservedObject]:
     """Objects in contact (a mug standing on a coaster, a can on a plate) come
     out of the proposer as one cluster. While fewer objects are seen than the
-    plan has, a cluster is split in two, by colour (a 2-means of chromaticity)
-    or by support (what stands on what); of the candidate splits, the one whose
-    parts best match the plan's objects (``plan_objects``) wins."""
+    plan has, a cluster is split, in two by colour (a 2-means of chromaticity)
+    or by support (what stands on what, at several heights); of the candidate
+    splits, the one whose parts best match the plan's objects (``plan_objects``) wins."""
     objects = list(objects)
     while len(objects) < expected:
         best = None
         for i, obj in enumerate(objects):
             if len(obj.points_W) < 2 * MIN_SPLIT_POINTS:
                 continue
-            for parts in (_colour_split(obj), _support_split(obj)):
+            for parts in [_colour_split(obj), *_support_splits(obj)]:
                 if parts is None:
                     continue
                 new = [ObservedObject(obj.points_W[m], obj.colors[m], obj.mask, obj.name)
                        for m in parts]
                 candidate = objects[:i] + new + objects[i + 1:]
-                score = 0.0
+                # More parts than the plan has objects: a wall or rim split off.
+                score = OVERSPLIT_COST * max(0, len(candidate) - expected)
                 if plan_objects:
                     _, costs = correspond(plan_objects, candidate)
-                    score = -len(costs) * 100.0 + sum(costs.values())
+                    score += -len(costs) * 100.0 + sum(costs.values())
                 if best is None or score < best[0]:
                     best = (score, candidate)
         if best is None:
@@ -335,6 +392,18 @@ def _min_distance(a: np.ndarray, b: np.ndarray) -> float:
         return float("inf")
     d, _ = cKDTree(b).query(a, k=1)
     return float(d.min())
+
+
+def _on(top: np.ndarray, below: np.ndarray, gripper_closed: bool) -> bool:
+    """Whether ``top`` (W) rests on ``below``: its bottom within the rest gap
+    of the top under it, or, with nothing held, standing clear of the table
+    over it (nothing floats: what holds it up is what is under it; a part in
+    a slot shows only above the slot's walls)."""
+    if rests_on(top, below, REST_GAP, footprint=REST_FOOTPRINT):
+        return True
+    if gripper_closed or len(top) < 10 or np.percentile(top[:, 2], 5) < ELEVATED:
+        return False
+    return gap_above(top, below, footprint=REST_FOOTPRINT) is not None
 
 
 def observed_oog(plan: ManipulationPlan, objects: list[ObservedObject],
@@ -351,7 +420,9 @@ def observed_oog(plan: ManipulationPlan, objects: list[ObservedObject],
     ids = [n.id for n in nodes]
     for i, a in enumerate(nodes):
         for b in nodes[i + 1:]:
-            if _min_distance(a.points_W, b.points_W) < CONTACT_DISTANCE:
+            if _min_distance(a.points_W, b.points_W) < CONTACT_DISTANCE or \
+                    _on(a.points_W, b.points_W, gripper_closed) or \
+                    _on(b.points_W, a.points_W, gripper_closed):
                 contacts.append(tuple(sorted((a.id, b.id))))
     oog = Oog(frame=-1, objects=nodes, grasp=GraspNode(None, bool(gripper_closed)), points=[],
               object_contacts=sorted(contacts), hand_contacts=[])

@@ -95,6 +95,13 @@ class PolicyConfig:
     place_lift: float = 0.002
     """The final carry pose raised by this much (m), so the target is set down
     rather than pressed into its support."""
+    carry_clearance: float = 0.02
+    """The carried target passes at least this far (m) above the other objects
+    the robot sees under its way (the demo's path had nothing there: a part
+    already in one slot of the boat, on the way to the other); 0: the warped
+    path as it is."""
+    max_clearance_lift: float = 0.15
+    """The most a carry waypoint is raised for that clearance, m."""
     action_source: str = "keypoints"
     """``keypoints`` (ORION) or ``hand`` (the Hand-motion-imitation baseline:
     the gripper follows the demo hand's warped path; needs ``hand_paths``)."""
@@ -139,6 +146,9 @@ class WarpedStep:
     release: bool = True
     """Whether the hand lets go at the step's end (False: the demo ends with the
     target still held, e.g. pouring; the robot keeps holding it)."""
+    obstacles_W: np.ndarray | None = None
+    """(N, 3) points of the other objects the robot sees (neither target nor
+    reference), W, m: kept clear of on the carry."""
 
 
 @dc.dataclass
@@ -249,9 +259,13 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
         H_goal = reg_r.apply(H[-1]) if reg_r is not None else reg_t.apply(H[-1])
         hand_path = warp_translation(H, H_start, H_goal)[:, 0, :]
     timings["warping"] = time.perf_counter() - t1
+    used = {scene.correspondence[i] for i in ids if i in scene.correspondence}
+    others = [o.points_W for j, o in enumerate(scene.objects) if j not in used]
+    obstacles = np.vstack(others) if others else np.zeros((0, 3))
     return WarpedStep(step, warped, weights, reg_t, reg_r, contact,
                       scene.cloud(step.target), reg_t.apply(demo_target), timings, hand_path,
-                      scene.seen_free if scene.depth is not None else None, step.release)
+                      scene.seen_free if scene.depth is not None else None, step.release,
+                      obstacles)
 
 
 def _rest_on(S: np.ndarray, G: np.ndarray, target_W: np.ndarray, reference_W: np.ndarray,
@@ -324,6 +338,42 @@ def carry_waypoints(transforms: list[RigidTransform], X_WG: RigidTransform,
     return out
 
 
+def clear_obstacles(waypoints: list[RigidTransform], target_W: np.ndarray,
+                    obstacles_W: np.ndarray, clearance: float, max_lift: float,
+                    footprint: float = 0.015) -> list[RigidTransform]:
+    """The carry's tool poses X_WG with the ones between the first (the grasp)
+    and the last (the release) raised so that the target (``target_W``: its
+    cloud at the grasp, carried rigidly) passes ``clearance`` m above the
+    obstacle points under it (within ``footprint`` m), by at most ``max_lift``
+    m. Each lift also covers its neighbours (the straight moves between
+    them); the target goes down onto its goal from straight above the last
+    raised pose."""
+    from scipy.spatial import cKDTree
+
+    if len(waypoints) < 3 or len(target_W) == 0:
+        return waypoints
+    tree = cKDTree(obstacles_W[:, :2])
+    target = target_W[:: max(1, len(target_W) // 200)]
+    X_0inv = waypoints[0].inverse()
+    lifts = np.zeros(len(waypoints))
+    for i in range(1, len(waypoints) - 1):
+        P = (waypoints[i] @ X_0inv).multiply(target.T).T
+        near = tree.query_ball_point(P[:, :2], footprint)
+        idx = np.unique(np.concatenate([np.asarray(n, int) for n in near]))
+        if len(idx):
+            top = float(obstacles_W[idx, 2].max())
+            lifts[i] = np.clip(top + clearance - P[:, 2].min(), 0.0, max_lift)
+    if not lifts.any():
+        return waypoints
+    lifts[1:-1] = np.maximum.reduce([lifts[:-2], lifts[1:-1], lifts[2:]])
+    lifts[0] = lifts[-1] = 0.0
+    out = [_above(X, dz) for X, dz in zip(waypoints[:-1], lifts[:-1])]
+    last = waypoints[-1]
+    if out[-1].translation()[2] > last.translation()[2] + 1e-3:
+        out.append(RigidTransform(last.rotation(), [*last.translation()[:2], out[-1].translation()[2]]))
+    return out + [last]
+
+
 def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray,
               q_home: np.ndarray, config: PolicyConfig | None = None) -> StepPlan:
     """Optimises the object motion (eq. 1), places the grasp, and builds the
@@ -365,6 +415,9 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
     floor = min(waypoints[0].translation()[2], waypoints[-1].translation()[2])
     waypoints = [RigidTransform(X.rotation(), [*X.translation()[:2], max(X.translation()[2], floor)])
                  for X in waypoints]
+    if config.carry_clearance > 0 and warped.obstacles_W is not None and len(warped.obstacles_W):
+        waypoints = clear_obstacles(waypoints, warped.target_points_W, warped.obstacles_W,
+                                    config.carry_clearance, config.max_clearance_lift)
     if config.place_lift:
         waypoints[-1] = _above(waypoints[-1], config.place_lift)
 
