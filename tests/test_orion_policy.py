@@ -486,3 +486,25 @@ def test_the_carry_clears_an_object_in_its_way():
     # Nothing in the way: the path as it was.
     assert all(a.IsExactlyEqualTo(b) for a, b in
                zip(clear_obstacles(path, block, chimney + [0, 0.5, 0], 0.02, 0.15), path))
+
+
+def test_an_object_cut_by_the_image_border_is_still_proposed_to_the_robot():
+    """Looking straight down from 0.8 m at a table with a 5 cm box half out of
+    view: a demo's first frame drops the cut cluster (it is an arm, or an
+    object not fully in view); the robot's view keeps it (the arm is masked
+    out), so a plate at the view's edge is still found."""
+    from orion_drake.perception.objects import FirstFrame, GeometricProposer, TablePlane
+
+    H, W, f = 240, 320, 300.0
+    K = np.array([[f, 0, W / 2], [0, f, H / 2], [0, 0, 1]])
+    X_WC = RigidTransform(RotationMatrix.MakeXRotation(np.pi), [0, 0, 0.8])
+    depth = np.full((H, W), 0.8, np.float32)
+    v, u = np.mgrid[0:H, 0:W]
+    x, y = (u - W / 2) / f * 0.75, (v - H / 2) / f * 0.75  # On the box top, in C.
+    box = (x > 0.36) & (np.abs(y) < 0.025)  # Cut by the right border (x < 0.4).
+    inside = (np.abs(x + 0.1) < 0.025) & (np.abs(y) < 0.025)
+    depth[box | inside] = 0.75
+    frame = FirstFrame(np.full((H, W, 3), 128, np.uint8), depth, K, TablePlane(X_WC.inverse(), 1.0))
+    assert len(GeometricProposer(min_points=20).propose(frame)) == 1
+    kept = GeometricProposer(min_points=20, keep_border_cut=True).propose(frame)
+    assert len(kept) == 2 and any(m.mask[:, -1].any() for m in kept)
