@@ -98,3 +98,42 @@ def test_free_space_resolves_an_end_for_end_flip(opposite_views):
     assert flipped and all(h.free > 0.03 and h.score < r.score for h in flipped)
 
 
+
+
+def _juice_box_surface(step: float = 0.002) -> np.ndarray:
+    """Points (m) on a juice box in its frame: 6.5 x 4.5 x 11 cm, and its
+    spout, a 1.2 cm radius cylinder 2 cm tall on top at x = +0.02."""
+    lx, ly, lz = 0.065, 0.045, 0.11
+    xs, ys, zs = (np.arange(-a / 2, a / 2 + 1e-9, step) for a in (lx, ly, lz))
+    zs = zs + lz / 2
+    pts = [(x, y, lz) for x in xs for y in ys]
+    pts += [(x, s * ly / 2, z) for x in xs for z in zs for s in (-1, 1)]
+    pts += [(s * lx / 2, y, z) for y in ys for z in zs for s in (-1, 1)]
+    for a in np.arange(0, 2 * np.pi, step / 0.012):
+        pts += [(0.02 + 0.012 * np.cos(a), 0.012 * np.sin(a), lz + z)
+                for z in np.arange(0, 0.02, step)]
+    pts += [(0.02 + r * np.cos(a), r * np.sin(a), lz + 0.02)
+            for r in np.arange(0, 0.012, step) for a in np.arange(0, 2 * np.pi, step / 0.012)]
+    return np.array(pts)
+
+
+def test_a_box_seen_from_opposite_faces_is_not_half_turned():
+    """The demo camera sees one long face and the top, the robot's the other
+    long face and the top: overlap alone lays the faces on each other, the
+    box a half turn off (its spout at the wrong end). Judged on what both
+    cameras could have seen, the registration finds the true pose."""
+    box = _juice_box_surface()
+    X_WDemo = RigidTransform(RollPitchYaw(0, 0, 0.0), [0.0, 0.0, 0.0])
+    demo_camera = np.array([0.1, -0.5, 0.45])
+    demo_points, _ = _render(X_WDemo.multiply(box.T).T, _camera(demo_camera, [0, 0, 0.05]))
+    X_WRobot = RigidTransform(RollPitchYaw(0, 0, 0.4), [0.5, 0.0, 0.0])
+    X_WC = _camera(np.array([0.55, 0.55, 0.45]), [0.5, 0.0, 0.05])
+    observed, depth = _render(X_WRobot.multiply(box.T).T, X_WC)
+    scene = SceneObservation(None, [], {}, [], depth=depth, K=K, X_WC=X_WC)
+    X_true = X_WRobot.multiply(X_WDemo.inverse())
+    free = lambda p: scene.seen_free(p, 0.01, 3)  # noqa: E731
+    plain = register(demo_points, observed, None, free)
+    assert _errors(plain.X, X_true, demo_points)[1] > 150  # The half turn.
+    r = register(demo_points, observed, None, free, (demo_camera, X_WC.translation()))
+    error, dyaw = _errors(r.X, X_true, demo_points)
+    assert error < 0.01 and dyaw < 20.0, (error, dyaw, r.method)

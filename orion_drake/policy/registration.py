@@ -21,6 +21,15 @@ pose that explains both the surface and the free space.
 
 Hypotheses are ranked by ``score`` (overlap less the charge); ``min_fitness``
 applies to the overlap.
+
+A juice box seen from its two opposite faces (the demo camera saw one, the
+robot's the other) fits best turned by half a turn, the faces laid on each
+other and its spout, the one cue, at the wrong end. Given both cameras'
+positions, the yaw sweep's starts are also refined on, and every hypothesis
+also scored by, the points each camera could have seen (normals facing it);
+a hypothesis turned by more than ``visible_turn_deg`` from the best replaces
+it only when that visible overlap is clearly higher (``visible_margin``):
+otherwise the ranking above stands.
 """
 
 from __future__ import annotations
@@ -78,6 +87,15 @@ class RegistrationConfig:
     """Best coarse-search candidates (one per yaw) refined by ICP."""
     search_points: int = 400
     """Demo points the coarse search scores each candidate with."""
+    min_visible: float = 0.12
+    """Visibility (given both cameras' positions): the overlap of the points
+    each camera could have seen counts when at least this fraction of both
+    clouds is left."""
+    visible_margin: float = 0.05
+    """A hypothesis turned by more than ``visible_turn_deg`` from the best one
+    replaces it when its visible overlap (less the free-space charge) is
+    higher by this."""
+    visible_turn_deg: float = 90.0
 
 
 @dc.dataclass
@@ -90,6 +108,8 @@ class Hypothesis:
     """Fraction of the moved demo points the camera sees as free space."""
     score: float = 0.0
     """fitness - free_weight * free: what hypotheses are ranked by."""
+    visible: float | None = None
+    """Overlap of what both cameras could have seen (None: not scored so)."""
 
 
 @dc.dataclass
@@ -139,10 +159,14 @@ SeenFree = Callable[[np.ndarray], np.ndarray]
 
 def register(source: np.ndarray, target: np.ndarray,
              config: RegistrationConfig | None = None,
-             seen_free: SeenFree | None = None) -> Registration:
+             seen_free: SeenFree | None = None,
+             cameras: tuple[np.ndarray, np.ndarray] | None = None) -> Registration:
     """Registers the ``source`` cloud (N, 3) onto the ``target`` cloud (M, 3),
     charging hypotheses for points in the camera's free space when
-    ``seen_free`` is given (see the module docstring)."""
+    ``seen_free`` is given; with ``cameras`` (the source camera's position in
+    the source frame, the target camera's in the target frame, m), a half
+    turn is judged on what both cameras could have seen (see the module
+    docstring)."""
     config = config or RegistrationConfig()
     if len(source) < 10 or len(target) < 10:
         raise RegistrationError(f"too few points to register ({len(source)} demo, "
@@ -150,25 +174,129 @@ def register(source: np.ndarray, target: np.ndarray,
     best_fitness = None
     for attempt in range(1 + config.retries):
         scale = 1.0 + 0.5 * attempt
-        hyps = _hypotheses(source, target, config, scale, config.seed + attempt, seen_free)
+        hyps = _hypotheses(source, target, config, scale, config.seed + attempt, seen_free,
+                           cameras)
         if hyps:
             best_fitness = max(best_fitness or 0.0, max(h.fitness for h in hyps))
         fit = [h for h in hyps if h.fitness >= config.min_fitness]
         if fit:
-            h = fit[0]
+            h = _visible_turn(fit, hyps, config)
+            if h is None:
+                h = fit[0]
+            else:
+                # What the visible overlap has ruled out does not come back
+                # as a symmetric equivalent (a bowl's other yaws do).
+                fit = [g for g in fit if g.visible is not None and
+                       _judged(g, config) >= _judged(h, config) - config.visible_margin]
             return Registration(h.X, h.fitness, h.rmse, h.method, h.free, h.score,
-                                attempt + 1, fit)
+                                attempt + 1, [h] + [g for g in fit if g is not h])
     got = "no upright hypothesis" if best_fitness is None else f"best overlap {best_fitness:.2f}"
     raise RegistrationError(f"registration failed after {1 + config.retries} attempts ({got}; "
                             f"needs {config.min_fitness:.2f})")
 
 
+def _visible_turn(fit: list[Hypothesis], hyps: list[Hypothesis],
+                  config: RegistrationConfig) -> Hypothesis | None:
+    """The hypothesis that replaces the best one (``fit[0]``): one turned by
+    more than ``visible_turn_deg`` about z from it whose visible overlap, less
+    the free-space charge, beats the best one's by ``visible_margin`` (a box
+    seen from its two opposite faces: overlap alone lays the faces on each
+    other, a half turn off). None: keep the best."""
+    best = fit[0]
+    if best.visible is None:
+        return None
+
+    def judged(h):
+        return _judged(h, config)
+
+    turned = [h for h in hyps if h.visible is not None and
+              max(h.fitness, h.visible) >= config.min_fitness and
+              _turn_deg(h, best) > config.visible_turn_deg]
+    if not turned:
+        return None
+    h = max(turned, key=judged)
+    return h if judged(h) >= judged(best) + config.visible_margin else None
+
+
+def _judged(h: Hypothesis, config: RegistrationConfig) -> float:
+    """The visible overlap less the free-space charge."""
+    return h.visible - config.free_weight * h.free
+
+
+def _turn_deg(a: Hypothesis, b: Hypothesis) -> float:
+    """The turn about z between two hypotheses, deg."""
+    return float(np.degrees(abs(np.angle(np.exp(1j * (yaw_of(a.X) - yaw_of(b.X)))))))
+
+
+def _facing(pc: o3d.geometry.PointCloud, eye: np.ndarray) -> np.ndarray:
+    """The cloud's normals, each turned to face the camera at ``eye``."""
+    n = np.asarray(pc.normals).copy()
+    n[np.einsum("ij,ij->i", n, np.asarray(eye, float) - np.asarray(pc.points)) < 0] *= -1
+    return n
+
+
+def _seen(src, dst, n_src, n_dst, T, cameras):
+    """Masks of the source points (moved by T) facing the target camera and
+    of the target points (taken back by T) facing the source camera."""
+    R, t = T[:3, :3], T[:3, 3]
+    moved = src @ R.T + t
+    src_seen = np.einsum("ij,ij->i", n_src @ R.T, np.asarray(cameras[1], float) - moved) > 0
+    dst_seen = np.einsum("ij,ij->i", n_dst @ R, np.asarray(cameras[0], float) - (dst - t) @ R) > 0
+    return src_seen, dst_seen
+
+
+def _visible_overlap(src, dst, n_src, n_dst, T, cameras, distance, min_visible) -> float | None:
+    """The symmetric overlap under T of the points each camera could have
+    seen; None when fewer than ``min_visible`` of either cloud are left."""
+    src_seen, dst_seen = _seen(src, dst, n_src, n_dst, T, cameras)
+    if src_seen.mean() < min_visible or dst_seen.mean() < min_visible:
+        return None
+    moved = src @ T[:3, :3].T + T[:3, 3]
+    d_st, _ = cKDTree(dst).query(moved[src_seen], k=1)
+    d_ts, _ = cKDTree(moved).query(dst[dst_seen], k=1)
+    return float(0.5 * (np.mean(d_st < distance) + np.mean(d_ts < distance)))
+
+
+def _visible_icp(src, dst, n_src, n_dst, T, cameras, distance, iterations, min_visible):
+    """Point-to-point ICP of the points each camera could have seen (the
+    subsets re-chosen at every step), coarse to fine (4, 2, 1 times
+    ``distance``: a start with the centroids aligned is a box's width off);
+    None when too few are left."""
+    from orion_drake.geometry import kabsch
+
+    tree = cKDTree(dst)
+    T = T.copy()
+    # Start with the centroids of the parts both cameras could have seen
+    # aligned (the clouds' own centroids lie on different faces).
+    for _ in range(2):
+        src_seen, dst_seen = _seen(src, dst, n_src, n_dst, T, cameras)
+        if src_seen.mean() < min_visible or dst_seen.mean() < min_visible:
+            return None
+        moved = src[src_seen] @ T[:3, :3].T + T[:3, 3]
+        T[:3, 3] += dst[dst_seen].mean(axis=0) - moved.mean(axis=0)
+    for k in range(iterations):
+        distance_k = distance * (4.0 if k < iterations // 3 else 2.0 if k < 2 * iterations // 3 else 1.0)
+        src_seen, dst_seen = _seen(src, dst, n_src, n_dst, T, cameras)
+        if src_seen.mean() < min_visible or dst_seen.mean() < min_visible:
+            return None
+        moved = src[src_seen] @ T[:3, :3].T + T[:3, 3]
+        d, j = tree.query(moved, k=1, distance_upper_bound=distance_k)
+        ok = np.isfinite(d)
+        ok[ok] = dst_seen[j[ok]]
+        if ok.sum() < 10:
+            return None
+        T = kabsch(moved[ok], dst[j[ok]]).GetAsMatrix4() @ T
+    return T
+
+
 def _hypotheses(source, target, config: RegistrationConfig, scale: float,
-                seed: int, seen_free: SeenFree | None) -> list[Hypothesis]:
+                seed: int, seen_free: SeenFree | None,
+                cameras: tuple[np.ndarray, np.ndarray] | None = None) -> list[Hypothesis]:
     voxel = config.voxel * scale
     src = _cloud(source, voxel, config.normal_radius * scale)
     dst = _cloud(target, voxel, config.normal_radius * scale)
     src_pts, dst_pts = np.asarray(src.points), np.asarray(dst.points)
+    normals = (_facing(src, cameras[0]), _facing(dst, cameras[1])) if cameras is not None else None
     feature = o3d.geometry.KDTreeSearchParamHybrid(radius=config.feature_radius * scale, max_nn=100)
     f_src = reg.compute_fpfh_feature(src, feature)
     f_dst = reg.compute_fpfh_feature(dst, feature)
@@ -208,13 +336,22 @@ def _hypotheses(source, target, config: RegistrationConfig, scale: float,
         if _tilt_deg(T0) > config.max_tilt_deg:
             continue
         result = reg.registration_icp(src, dst, config.icp_distance * scale, T0, icp, criteria)
-        T = np.asarray(result.transformation).copy()
-        if _tilt_deg(T) > config.max_tilt_deg:
-            continue
-        fitness, rmse = _overlap(src_pts, dst_pts, T, config.icp_distance)
-        free = _free_fraction(src_pts, T, seen_free)
-        out.append(Hypothesis(RigidTransform(T), fitness, rmse, method, free,
-                              fitness - config.free_weight * free))
+        refined = [(np.asarray(result.transformation).copy(), method)]
+        if normals is not None and method == "yaw_sweep":
+            T_v = _visible_icp(src_pts, dst_pts, *normals, T0, cameras,
+                               config.icp_distance * scale, config.icp_iterations,
+                               config.min_visible)
+            if T_v is not None:
+                refined.append((T_v, "yaw_sweep_visible"))
+        for T, how in refined:
+            if _tilt_deg(T) > config.max_tilt_deg:
+                continue
+            fitness, rmse = _overlap(src_pts, dst_pts, T, config.icp_distance)
+            free = _free_fraction(src_pts, T, seen_free)
+            visible = None if normals is None else _visible_overlap(
+                src_pts, dst_pts, *normals, T, cameras, config.icp_distance, config.min_visible)
+            out.append(Hypothesis(RigidTransform(T), fitness, rmse, how, free,
+                                  fitness - config.free_weight * free, visible))
     out.sort(key=lambda h: (-round(h.score, 6), h.rmse))
     return out
 

@@ -62,6 +62,9 @@ class PolicyConfig:
     free_space_registration: bool = True
     """Charge registrations for demo points put where the robot camera sees
     free space (False: overlap alone, as ORION's paper does)."""
+    visibility_registration: bool = True
+    """Judge a half-turned registration on what both cameras could have seen
+    (``policy.registration``; False: not)."""
     symmetric_tolerance: float = 0.01
     """Registrations within this score of the best count as equally good (a
     symmetric object); of those the pair (target, reference) that turns the
@@ -189,8 +192,14 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
         def seen_free(points_W):
             return scene.seen_free(points_W, config.registration.free_margin,
                                    config.registration.free_erode_px)
+    cameras = None
+    if config.visibility_registration and scene.X_WC is not None:
+        # The demo camera in the plan's W, the robot's in the world.
+        cameras = (np.asarray(plan.X_WC, float).reshape(4, 4)[:3, 3],
+                   np.asarray(scene.X_WC.translation(), float))
     try:
-        reg_t = register(demo_target, scene.cloud(step.target), config.registration, seen_free)
+        reg_t = register(demo_target, scene.cloud(step.target), config.registration, seen_free,
+                         cameras)
     except (RegistrationError, KeyError) as e:
         raise StepFailure(f"target {step.target}: {e}", MISSED_TRACKING) from None
     point_node = plan.oogs[k0].point_node(step.target)
@@ -203,7 +212,7 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
         demo_ref = plan.oogs[k1].object(step.reference).points_W
         try:
             reg_r = register(demo_ref, scene.cloud(step.reference), config.registration,
-                             seen_free)
+                             seen_free, cameras)
         except (RegistrationError, KeyError) as e:
             raise StepFailure(f"reference {step.reference}: {e}", MISSED_TRACKING) from None
         # Symmetric objects (a coaster, a plate, a box turned by half a turn)
