@@ -1,11 +1,15 @@
-"""Plan extraction on synthesized mug_on_coaster demos, scored against gt.json.
+"""Plan extraction on synthesized demos, scored against gt.json.
 
-    python -m benchmarks.plan_accuracy [--seeds 0-4] [--settings kitchen,office,outdoor]
+    python -m benchmarks.plan_accuracy [--tasks mug_on_coaster|all|T1,T2] [--seeds 0-4]
+                                       [--settings kitchen,office,outdoor]
                                        [--demos DIR] [--penalty P] [--tracker lk|dense]
 
-Demos are synthesized into --demos (kept, reused). Prints per demo: the
+Demos are synthesized into --demos, by default the plan cache's demo folder
+(kept, reused). Prints per demo: the
 keyframes against the gt motion start/end, extra keyframes, whether target and
-reference are right, the median 3D keypoint error; then the totals, the
+reference are right, the median 3D keypoint error, and per step whether the
+hand lets go and how far from the truth the target's tracked centroid is
+where the video ends (the goal the policy warps to); then the totals, the
 throughput (frames/s) and the share of each stage.
 """
 
@@ -17,9 +21,11 @@ from pathlib import Path
 import numpy as np
 
 from orion_drake.errors import OrionError
+from orion_drake.plan_cache import cached_demo
 from orion_drake.planning.build_plan import PlanConfig, build_plan
 from orion_drake.planning.scoring import TOLERANCE_FRAMES, score_plan
 from orion_drake.synth.demonstrator import DemoSpec, synthesize
+from orion_drake.tasks import TASKS
 from orion_drake.video import open_demo
 
 
@@ -34,49 +40,85 @@ def _seeds(text: str) -> list[int]:
     return out
 
 
-def ensure_demo(root: Path, setting: str, seed: int, noise: bool = False) -> Path:
-    path = root / f"{setting}_{seed}{'_noisy' if noise else ''}"
+def ensure_demo(root: Path, setting: str, seed: int, noise: bool = False,
+                task: str = "mug_on_coaster") -> Path:
+    prefix = "" if task == "mug_on_coaster" else f"{task}_"
+    path = root / f"{prefix}{setting}_{seed}{'_noisy' if noise else ''}"
     if not (path / "camera.json").is_file():
-        synthesize(DemoSpec(setting=setting, seed=seed, depth_noise=noise), path, overwrite=True,
-                   progress=False)
+        synthesize(DemoSpec(task=task, setting=setting, seed=seed, depth_noise=noise), path,
+                   overwrite=True, progress=False)
     return path
+
+
+def rest_errors(plan, art) -> list[tuple[str, bool, float]]:
+    """Per plan step (in order, against the gt steps): the gt target, whether
+    the hand lets go, and the distance (m) at the video's last frame between
+    the target's tracked keypoint centroid and where the truth puts it."""
+    demo = art.demo
+    X_WC = np.asarray(demo.camera.X_WC, float).reshape(4, 4)
+    T = demo.num_frames
+    out = []
+    for gt_step, step in zip(demo.gt["steps"], plan.steps):
+        k = art.relevant[int(step.target[1:])]
+        c0 = np.r_[art.tracks.p_C[0, art.tracks.object_index == k].mean(axis=0), 1.0]
+        X0, X1 = (np.asarray(demo.gt["objects"][gt_step["target"]]["X_WO"][f], float).reshape(4, 4)
+                  for f in (0, T - 1))
+        truth = X1 @ np.linalg.inv(X0) @ X_WC @ c0
+        tracked = X_WC @ art.tracks.X_C0C[k, T - 1] @ c0
+        out.append((gt_step["target"], step.release, float(np.linalg.norm(truth[:3] - tracked[:3]))))
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", default="mug_on_coaster",
+                        help="comma-separated task names, or all")
     parser.add_argument("--seeds", default="0-4")
     parser.add_argument("--settings", default="kitchen,office,outdoor")
-    parser.add_argument("--demos", type=Path, default=Path("/tmp/orion_demos"))
+    parser.add_argument("--demos", type=Path, default=None,
+                        help="where to synthesize demos (default: the plan cache's demos)")
+    parser.add_argument("--no-own-colours", action="store_true",
+                        help="re-localisation takes skin-test pixels of an object's own colour "
+                             "for the hand (PlanConfig.object_colours_not_hand off)")
     parser.add_argument("--penalty", type=float, default=None)
     parser.add_argument("--tracker", default="lk")
     parser.add_argument("--depth-noise", action="store_true", help="demos with depth noise")
     args = parser.parse_args()
-    config = PlanConfig(tracker=args.tracker)
+    config = PlanConfig(tracker=args.tracker, object_colours_not_hand=not args.no_own_colours)
     if args.penalty is not None:
         config.penalty = args.penalty
-    rows, totals = [], {"frames": 0}
-    for setting in args.settings.split(","):
-        for seed in _seeds(args.seeds):
-            path = ensure_demo(args.demos, setting, seed, args.depth_noise)
-            demo = open_demo(path)
-            gt = demo.gt["steps"][0]
-            try:
-                plan, art = build_plan(demo, config)
-            except OrionError as e:
-                print(f"{setting:8s} seed {seed}: FAILED: {e}", flush=True)
-                rows.append(None)
-                continue
-            score = score_plan(plan, art)
-            rows.append(score)
-            totals["frames"] += demo.num_frames
-            for k, v in art.timings_s.items():
-                totals[k] = totals.get(k, 0.0) + v
-            err = "n/a" if score.median_keypoint_error_m is None else f"{1000 * score.median_keypoint_error_m:.1f} mm"
-            print(f"{setting:8s} seed {seed}: keyframes {plan.keyframes} vs gt "
-                  f"[{gt['motion_start_frame']}, {gt['motion_end_frame']}]  event errors "
-                  f"{score.event_errors} extra {score.extra_keyframes}  target/reference "
-                  f"{'ok' if score.steps_correct else 'WRONG'} {score.object_map}  keypoint error {err}",
-                  flush=True)
+    tasks = list(TASKS) if args.tasks == "all" else args.tasks.split(",")
+    rows, totals, rests = [], {"frames": 0}, []
+    for task, setting, seed in ((t, s, n) for t in tasks for s in args.settings.split(",")
+                                for n in _seeds(args.seeds)):
+        if args.demos is None and not args.depth_noise:
+            path = cached_demo(task, setting, seed, progress=False)
+        else:
+            path = ensure_demo(args.demos or Path("/tmp/orion_demos"), setting, seed,
+                               args.depth_noise, task)
+        demo = open_demo(path)
+        gt = demo.gt["steps"][0]
+        try:
+            plan, art = build_plan(demo, config)
+        except OrionError as e:
+            print(f"{task} {setting:8s} seed {seed}: FAILED: {e}", flush=True)
+            rows.append(None)
+            continue
+        score = score_plan(plan, art)
+        rows.append(score)
+        totals["frames"] += demo.num_frames
+        for k, v in art.timings_s.items():
+            totals[k] = totals.get(k, 0.0) + v
+        err = "n/a" if score.median_keypoint_error_m is None else f"{1000 * score.median_keypoint_error_m:.1f} mm"
+        rest = rest_errors(plan, art) if plan.has_depth else []
+        rests += [e for _, _, e in rest]
+        rest_text = ", ".join(f"{name} {'let go' if release else 'held'} {100 * e:.1f} cm"
+                              for name, release, e in rest)
+        print(f"{task} {setting:8s} seed {seed}: keyframes {plan.keyframes} vs gt "
+              f"[{gt['motion_start_frame']}, {gt['motion_end_frame']}]  event errors "
+              f"{score.event_errors} extra {score.extra_keyframes}  target/reference "
+              f"{'ok' if score.steps_correct else 'WRONG'} {score.object_map}  keypoint error {err}"
+              f"  at rest: {rest_text}", flush=True)
     n = len(rows)
     failed = sum(r is None for r in rows)
     rows = [r for r in rows if r is not None]
@@ -89,6 +131,9 @@ def main() -> None:
           f"target and reference right: {ok_steps}/{n}; median 3D keypoint error: "
           f"{1000 * np.median(medians):.1f} mm (worst demo {1000 * max(medians):.1f} mm)"
           if medians else "")
+    if rests:
+        print(f"targets at the video's end: {len(rests)} steps, mean {100 * np.mean(rests):.1f} cm "
+              f"from the truth, {sum(e > 0.01 for e in rests)} over 1 cm, worst {100 * max(rests):.1f} cm")
     work = sum(v for k, v in totals.items() if k != "frames")
     print(f"throughput: {totals['frames'] / work:.1f} frames/s over {totals['frames']} frames of "
           f"640x480 RGB-D; stage shares: " + ", ".join(

@@ -28,7 +28,8 @@ other and its spout, the one cue, at the wrong end. Given both cameras'
 positions, the yaw sweep's starts are also refined on, and every hypothesis
 also scored by, the points each camera could have seen (normals facing it);
 a hypothesis turned by more than ``visible_turn_deg`` from the best replaces
-it only when that visible overlap is clearly higher (``visible_margin``):
+it only when the best one puts demo points in seen free space and the turned
+one does not, and its visible overlap is clearly higher (``visible_margin``):
 otherwise the ranking above stands.
 """
 
@@ -96,6 +97,10 @@ class RegistrationConfig:
     replaces it when its visible overlap (less the free-space charge) is
     higher by this."""
     visible_turn_deg: float = 90.0
+    visible_free_margin: float = 0.02
+    """... and only when the best one puts at least this much more of the
+    demo points in seen free space than it does (the evidence that the best
+    one is wrong: a small block fits its few visible points well at any turn)."""
 
 
 @dc.dataclass
@@ -178,7 +183,8 @@ def register(source: np.ndarray, target: np.ndarray,
                            cameras)
         if hyps:
             best_fitness = max(best_fitness or 0.0, max(h.fitness for h in hyps))
-        fit = [h for h in hyps if h.fitness >= config.min_fitness]
+        # Visible-subset refinements only stand in for a half turn (below).
+        fit = [h for h in hyps if h.fitness >= config.min_fitness and not _visible_only(h)]
         if fit:
             h = _visible_turn(fit, hyps, config)
             if h is None:
@@ -186,7 +192,8 @@ def register(source: np.ndarray, target: np.ndarray,
             else:
                 # What the visible overlap has ruled out does not come back
                 # as a symmetric equivalent (a bowl's other yaws do).
-                fit = [g for g in fit if g.visible is not None and
+                fit = [g for g in hyps if g.fitness >= config.min_fitness and
+                       g.visible is not None and
                        _judged(g, config) >= _judged(h, config) - config.visible_margin]
             return Registration(h.X, h.fitness, h.rmse, h.method, h.free, h.score,
                                 attempt + 1, [h] + [g for g in fit if g is not h])
@@ -198,10 +205,11 @@ def register(source: np.ndarray, target: np.ndarray,
 def _visible_turn(fit: list[Hypothesis], hyps: list[Hypothesis],
                   config: RegistrationConfig) -> Hypothesis | None:
     """The hypothesis that replaces the best one (``fit[0]``): one turned by
-    more than ``visible_turn_deg`` about z from it whose visible overlap, less
-    the free-space charge, beats the best one's by ``visible_margin`` (a box
-    seen from its two opposite faces: overlap alone lays the faces on each
-    other, a half turn off). None: keep the best."""
+    more than ``visible_turn_deg`` about z from it, putting less of the demo
+    in seen free space (by ``visible_free_margin``), whose visible overlap,
+    less the free-space charge, beats the best one's by ``visible_margin`` (a
+    box seen from its two opposite faces: overlap alone lays the faces on
+    each other, a half turn off). None: keep the best."""
     best = fit[0]
     if best.visible is None:
         return None
@@ -211,11 +219,20 @@ def _visible_turn(fit: list[Hypothesis], hyps: list[Hypothesis],
 
     turned = [h for h in hyps if h.visible is not None and
               max(h.fitness, h.visible) >= config.min_fitness and
-              _turn_deg(h, best) > config.visible_turn_deg]
+              _turn_deg(h, best) > config.visible_turn_deg and
+              best.free - h.free >= config.visible_free_margin]
     if not turned:
         return None
     h = max(turned, key=judged)
     return h if judged(h) >= judged(best) + config.visible_margin else None
+
+
+VISIBLE_ICP = "yaw_sweep_visible"
+"""The method name of hypotheses refined on the mutually visible points."""
+
+
+def _visible_only(h: Hypothesis) -> bool:
+    return h.method == VISIBLE_ICP
 
 
 def _judged(h: Hypothesis, config: RegistrationConfig) -> float:
@@ -342,7 +359,7 @@ def _hypotheses(source, target, config: RegistrationConfig, scale: float,
                                config.icp_distance * scale, config.icp_iterations,
                                config.min_visible)
             if T_v is not None:
-                refined.append((T_v, "yaw_sweep_visible"))
+                refined.append((T_v, VISIBLE_ICP))
         for T, how in refined:
             if _tilt_deg(T) > config.max_tilt_deg:
                 continue
