@@ -23,7 +23,7 @@ import numpy as np
 from orion_drake.errors import OrionError
 from orion_drake.plan_cache import cached_demo
 from orion_drake.planning.build_plan import PlanConfig, build_plan
-from orion_drake.planning.scoring import TOLERANCE_FRAMES, score_plan
+from orion_drake.planning.scoring import TOLERANCE_FRAMES, rest_errors, score_plan
 from orion_drake.synth.demonstrator import DemoSpec, synthesize
 from orion_drake.tasks import TASKS
 from orion_drake.video import open_demo
@@ -50,25 +50,6 @@ def ensure_demo(root: Path, setting: str, seed: int, noise: bool = False,
     return path
 
 
-def rest_errors(plan, art) -> list[tuple[str, bool, float]]:
-    """Per plan step (in order, against the gt steps): the gt target, whether
-    the hand lets go, and the distance (m) at the video's last frame between
-    the target's tracked keypoint centroid and where the truth puts it."""
-    demo = art.demo
-    X_WC = np.asarray(demo.camera.X_WC, float).reshape(4, 4)
-    T = demo.num_frames
-    out = []
-    for gt_step, step in zip(demo.gt["steps"], plan.steps):
-        k = art.relevant[int(step.target[1:])]
-        c0 = np.r_[art.tracks.p_C[0, art.tracks.object_index == k].mean(axis=0), 1.0]
-        X0, X1 = (np.asarray(demo.gt["objects"][gt_step["target"]]["X_WO"][f], float).reshape(4, 4)
-                  for f in (0, T - 1))
-        truth = X1 @ np.linalg.inv(X0) @ X_WC @ c0
-        tracked = X_WC @ art.tracks.X_C0C[k, T - 1] @ c0
-        out.append((gt_step["target"], step.release, float(np.linalg.norm(truth[:3] - tracked[:3]))))
-    return out
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", default="mug_on_coaster",
@@ -88,6 +69,9 @@ def main() -> None:
     if args.penalty is not None:
         config.penalty = args.penalty
     tasks = list(TASKS) if args.tasks == "all" else args.tasks.split(",")
+    unknown = [t for t in tasks if t not in TASKS]
+    if unknown:
+        parser.error(f"--tasks: unknown task {', '.join(unknown)} (one of: {', '.join(TASKS)}, or all)")
     rows, totals, rests = [], {"frames": 0}, []
     for task, setting, seed in ((t, s, n) for t in tasks for s in args.settings.split(",")
                                 for n in _seeds(args.seeds)):

@@ -1,8 +1,6 @@
 """complex_boat_assembly: both parts in their slots, the two-step demo, and
 the scripted upper bound doing both steps in physics."""
 
-import json
-
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
@@ -55,6 +53,7 @@ def test_plan_keeps_the_bottle_the_arm_passes_out_of_it(tmp_path):
     bottle is not carried off with the chimney, and the plan has the two
     steps of the video, both onto the boat."""
     from orion_drake.planning.build_plan import build_plan
+    from orion_drake.planning.scoring import rest_errors
     from orion_drake.synth.demonstrator import synthesize
 
     synthesize(DemoSpec(task="complex_boat_assembly", setting="kitchen", seed=0),
@@ -69,13 +68,7 @@ def test_plan_keeps_the_bottle_the_arm_passes_out_of_it(tmp_path):
     # chimney (orange: in shade it passes the skin test) is re-localised once
     # the hand has left it: 2.3 cm off before its own colour stopped counting
     # as the hand.
-    gt = json.loads((tmp_path / "demo" / "gt.json").read_text())
-    X_WC = np.asarray(art.demo.camera.X_WC, float).reshape(4, 4)
-    T = art.demo.num_frames
-    for step, name in zip(plan.steps, ("chimney", "toy_block")):
-        k = art.relevant[int(step.target[1:])]
-        c0 = art.tracks.p_C[0, art.tracks.object_index == k].mean(axis=0)
-        X0, X1 = (np.asarray(gt["objects"][name]["X_WO"][f], float).reshape(4, 4) for f in (0, T - 1))
-        truth = (X1 @ np.linalg.inv(X0) @ X_WC) @ np.r_[c0, 1.0]
-        tracked = X_WC @ art.tracks.X_C0C[k, T - 1] @ np.r_[c0, 1.0]
-        assert np.linalg.norm(truth[:3] - tracked[:3]) < 0.01, name
+    rests = rest_errors(plan, art)
+    assert [name for name, _, _ in rests] == ["chimney", "toy_block"]
+    for name, released, error in rests:
+        assert released and error < 0.01, (name, error)

@@ -84,6 +84,7 @@ class ObjectColours:
 
 
 def _chroma(rgb: np.ndarray) -> np.ndarray:
+    """(N, 2) chromaticity of (N, 3) uint8 colours."""
     c = np.asarray(rgb, float) + 1.0
     return c[:, :2] / c.sum(axis=1, keepdims=True)
 

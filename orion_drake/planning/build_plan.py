@@ -245,6 +245,10 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
                              f"{int(sel.sum())} keypoints in frame 0; filled from nearby readings")
 
     decode = {"t": 0.0}
+    # Colours of likely hand pixels, from frames the tracker decodes anyway
+    # (for re-localisation's ObjectColours).
+    hand_samples = set(np.linspace(0, demo.num_frames - 1, HAND_COLOUR_SAMPLES).astype(int).tolist())
+    hand_colours = []
 
     def frames():
         it = demo.frames()
@@ -255,6 +259,10 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
             except StopIteration:
                 return
             decode["t"] += time.perf_counter() - ts
+            i, rgb, depth = item
+            if use_depth and i in hand_samples and config.relocalise and \
+                    config.object_colours_not_hand:
+                hand_colours.append(_likely_hand_colours(rgb, depth, depth0, K, plane))
             yield item
 
     hand_fn = None
@@ -271,12 +279,10 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
         # Re-localisation asks whether the hand has left an object set down;
         # there skin of an object's own colour (an orange part in shade
         # passes the skin test) is the object, unless the hand has that
-        # colour too. (Tracking keeps the plain test: it has been tuned to
-        # it, and measured worse with this one.)
+        # colour too (``own_colours``, made once tracking has seen the hand).
+        # Tracking keeps the plain test: it has been tuned to it, and
+        # measured worse with this one.
         own_colours = None
-        if config.relocalise and config.object_colours_not_hand:
-            own_colours = ObjectColours.from_frame(rgb0, masks0,
-                                                   _likely_hand_colours(demo, depth0, K, plane))
 
         def hand_fn(rgb, depth, own_colours_excluded=False):
             exclude = [still & (np.abs(depth - depth0) < 0.015)]
@@ -352,6 +358,9 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
             clouds0.append((np.zeros((0, 3)), np.zeros((0, 3))))
 
     if use_depth and config.relocalise:
+        if config.object_colours_not_hand:
+            colours = np.concatenate(hand_colours) if hand_colours else np.zeros((0, 3), np.uint8)
+            own_colours = ObjectColours.from_frame(rgb0, masks0, colours)
         # An object carried hidden in the hand is tracked by the hand's motion,
         # which lags; once the hand has let go and left, the object is seen
         # again: its pose where it came to rest is corrected by fitting its
@@ -526,22 +535,22 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
     return plan, artifacts
 
 
-def _likely_hand_colours(demo, depth0: np.ndarray, K: np.ndarray, plane,
-                         samples: int = 12) -> np.ndarray:
-    """(N, 3) uint8 colours of skin-test pixels that are likely the hand: in
-    ``samples`` frames spread over the video, those above the table and
-    nearer than what the first frame saw there (something came in front:
-    mostly the hand, whose pixels far outnumber those of a moved object)."""
-    T = demo.num_frames
-    out = []
-    for f in np.unique(np.linspace(0, T - 1, samples).astype(int)):
-        rgb, depth = np.asarray(demo.rgb(int(f))), demo.depth(int(f))
-        new = skin_mask(rgb) & (depth > 0) & ((depth0 <= 0) | (depth < depth0 - 0.015))
-        p_C, vu = depth_to_points(depth, K, new, stride=2)
-        if len(p_C):
-            above = plane.heights(p_C) > 0.012
-            out.append(rgb[vu[above, 0], vu[above, 1]])
-    return np.concatenate(out) if out else np.zeros((0, 3), np.uint8)
+HAND_COLOUR_SAMPLES = 12
+"""Frames, spread over the video, whose likely hand pixels give its colours."""
+
+
+def _likely_hand_colours(rgb: np.ndarray, depth: np.ndarray, depth0: np.ndarray,
+                         K: np.ndarray, plane) -> np.ndarray:
+    """(N, 3) uint8 colours of one frame's skin-test pixels that are likely
+    the hand: above the table and nearer than what the first frame saw there
+    (something came in front: mostly the hand, whose pixels far outnumber
+    those of a moved object)."""
+    new = skin_mask(rgb) & (depth > 0) & ((depth0 <= 0) | (depth < depth0 - 0.015))
+    p_C, vu = depth_to_points(depth, K, new, stride=2)
+    if len(p_C) == 0:
+        return np.zeros((0, 3), np.uint8)
+    above = plane.heights(p_C) > 0.012
+    return rgb[vu[above, 0], vu[above, 1]]
 
 
 def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,

@@ -101,3 +101,23 @@ def score_plan(plan: ManipulationPlan, art: PlanArtifacts) -> PlanScore:
                 errs.append(np.linalg.norm(art.tracks.p_C[t, sel] - truth, axis=1))
         median = float(np.median(np.concatenate(errs))) if errs else None
     return PlanScore(errors, extra, bool(steps_ok), mapping, median)
+
+
+def rest_errors(plan: ManipulationPlan, art: PlanArtifacts) -> list[tuple[str, bool, float]]:
+    """Per plan step (in order, against the gt steps): the gt target, whether
+    the hand lets go, and the distance (m) at the video's last frame between
+    the target's tracked keypoint centroid and where the truth puts it (the
+    goal the policy warps to). Needs a plan with depth and gt.json."""
+    demo = art.demo
+    X_WC = np.asarray(demo.camera.X_WC, float).reshape(4, 4)
+    T = demo.num_frames
+    out = []
+    for gt_step, step in zip(demo.gt["steps"], plan.steps):
+        k = art.relevant[int(step.target[1:])]
+        c0 = np.r_[art.tracks.p_C[0, art.tracks.object_index == k].mean(axis=0), 1.0]
+        X0, X1 = (np.asarray(demo.gt["objects"][gt_step["target"]]["X_WO"][f], float).reshape(4, 4)
+                  for f in (0, T - 1))
+        truth = X1 @ np.linalg.inv(X0) @ X_WC @ c0
+        tracked = X_WC @ art.tracks.X_C0C[k, T - 1] @ c0
+        out.append((gt_step["target"], step.release, float(np.linalg.norm(truth[:3] - tracked[:3]))))
+    return out
