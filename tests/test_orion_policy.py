@@ -140,6 +140,37 @@ def test_a_part_resting_in_a_slot_is_in_contact():
     assert not rests_on(deck, part, REST_GAP)  # The deck is not on the part.
 
 
+def test_a_stack_is_split_with_distractors_in_view(kitchen_plan):
+    """The mug standing on the coaster comes out as one cluster, but a
+    distractor and a flat fragment (a piece of the coaster's rim cut off in
+    the image) make as many clusters as the plan has objects: the stack is
+    still split, the mug found on the coaster, and nothing else is split."""
+    plan, _ = kitchen_plan
+    mug, coaster = plan.oogs[0].object("o0"), plan.oogs[0].object("o1")
+    rng = np.random.default_rng(3)
+    at = np.array([0.5, 0.1, 0.0])
+    coaster_W = coaster.points_W - [*coaster.points_W[:, :2].mean(0), 0] + at
+    mug_W = mug.points_W - [*mug.points_W[:, :2].mean(0), mug.points_W[:, 2].min()] + \
+        at + [0, 0, coaster_W[:, 2].max() + 0.001]
+    stack = ObservedObject(np.vstack([coaster_W, mug_W]),
+                           np.vstack([coaster.colors, mug.colors]), None)
+    fragment = ObservedObject(np.c_[rng.uniform(0.6, 0.62, (60, 2)), np.full(60, 0.005)],
+                              np.tile(coaster.colors.mean(0), (60, 1)), None)
+    bottle = ObservedObject(np.c_[rng.uniform([0.3, -0.3], [0.34, -0.26], (300, 2)),
+                                  rng.uniform(0.0, 0.2, 300)],
+                            np.tile([0.2, 0.5, 0.3], (300, 1)), None)
+    scene = observed_oog(plan, [bottle, stack, fragment])
+    assert len(scene.objects) == 4
+    assert np.linalg.norm(scene.cloud("o0").mean(0)[:2] - at[:2]) < 0.02
+    assert scene.cloud("o0")[:, 2].min() > coaster_W[:, 2].max() - 0.003
+    assert scene.oog.object_contacts == [("o0", "o1")]
+    # Mug and coaster apart, with the same distractor: nothing is split.
+    apart = [bottle, ObservedObject(coaster_W, coaster.colors, None),
+             ObservedObject(mug_W - [0.2, 0, coaster_W[:, 2].max()], mug.colors, None)]
+    scene = observed_oog(plan, apart)
+    assert len(scene.objects) == 3 and scene.oog.object_contacts == []
+
+
 def test_novel_instance_still_corresponds(kitchen_plan):
     """A red, wider, shorter mug in the scene is still the plan's mug."""
     plan, _ = kitchen_plan

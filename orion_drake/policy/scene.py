@@ -355,15 +355,40 @@ def _components(points: np.ndarray, mask: np.ndarray, radius: float = 0.02) -> l
     return sorted(out, key=lambda m: -int(m.sum()))
 
 
+SPLIT_GAIN = 0.2
+"""With as many objects in view as the plan has (distractors, a fragment of a
+plate cut by what stands on it), a cluster is still split when its parts
+match two of the plan's objects and the correspondence costs this much less."""
+
+
+def _split_score(candidate: list[ObservedObject], expected: int,
+                 plan_objects: list[ObjectNode] | None) -> tuple[float, dict[str, int]]:
+    # More parts than the plan has objects: a wall or rim split off.
+    score = OVERSPLIT_COST * max(0, len(candidate) - expected)
+    if not plan_objects:
+        return score, {}
+    correspondence, costs = correspond(plan_objects, candidate)
+    return score - len(costs) * 100.0 + sum(costs.values()), correspondence
+
+
 def split_merged(objects: list[ObservedObject], expected: int,
                  plan_objects: list[ObjectNode] | None = None) -> list[ObservedObject]:
     """Objects in contact (a mug standing on a coaster, a can on a plate) come
-    out of the proposer as one cluster. While fewer objects are seen than the
-    plan has, a cluster is split, in two by colour (a 2-means of chromaticity)
-    or by support (what stands on what, at several heights); of the candidate
-    splits, the one whose parts best match the plan's objects (``plan_objects``) wins."""
+    out of the proposer as one cluster. A cluster is split, in two by colour
+    (a 2-means of chromaticity) or by support (what stands on what, at several
+    heights); of the candidate splits, the one whose parts best match the
+    plan's objects (``plan_objects``) wins. While fewer objects are seen than
+    the plan has, the best split is taken; once there are as many (with
+    distractors in view), only a split whose parts stand for two of the plan's
+    objects and lowers the correspondence cost by ``SPLIT_GAIN``."""
     objects = list(objects)
-    while len(objects) < expected:
+    for _ in range(2 * max(expected, 1)):
+        short = len(objects) < expected
+        if not short and not plan_objects:
+            break
+        # With as many in view, a split in two adds no extra part; a third is.
+        allowed = expected if short else len(objects) + 1
+        current, _ = _split_score(objects, allowed, plan_objects)
         best = None
         for i, obj in enumerate(objects):
             if len(obj.points_W) < 2 * MIN_SPLIT_POINTS:
@@ -374,11 +399,11 @@ def split_merged(objects: list[ObservedObject], expected: int,
                 new = [ObservedObject(obj.points_W[m], obj.colors[m], obj.mask, obj.name)
                        for m in parts]
                 candidate = objects[:i] + new + objects[i + 1:]
-                # More parts than the plan has objects: a wall or rim split off.
-                score = OVERSPLIT_COST * max(0, len(candidate) - expected)
-                if plan_objects:
-                    _, costs = correspond(plan_objects, candidate)
-                    score += -len(costs) * 100.0 + sum(costs.values())
+                score, correspondence = _split_score(candidate, allowed, plan_objects)
+                if not short:
+                    parts_matched = set(correspondence.values()) & set(range(i, i + len(new)))
+                    if len(parts_matched) < 2 or score > current - SPLIT_GAIN:
+                        continue
                 if best is None or score < best[0]:
                     best = (score, candidate)
         if best is None:
