@@ -11,13 +11,15 @@ from pydrake.systems.framework import DiagramBuilder
 from orion_drake.oog import GraspNode, ObjectNode, Oog
 from orion_drake.policy.ik import PandaKinematics
 from orion_drake.policy.matching import match_keyframe
-from orion_drake.policy.registration import RegistrationError, register
+from orion_drake.policy.registration import RegistrationConfig, RegistrationError, register
 from orion_drake.geometry import rests_on
 from orion_drake.policy.scene import (
     CONTACT_DISTANCE,
     REST_GAP,
     ObservedObject,
+    correspond,
     observed_oog,
+    registration_fit,
     split_merged,
 )
 from orion_drake.policy.step_planning import StepFailure, StepPlan, WarpedStep
@@ -169,6 +171,42 @@ def test_a_stack_is_split_with_distractors_in_view(kitchen_plan):
              ObservedObject(mug_W - [0.2, 0, coaster_W[:, 2].max()], mug.colors, None)]
     scene = observed_oog(plan, apart)
     assert len(scene.objects) == 3 and scene.oog.object_contacts == []
+
+
+def test_registration_decides_a_contested_correspondence(kitchen_plan):
+    """A thin board as tall and wide as the mug, in the demo mug's colour,
+    beats a red mug (a novel instance) on shape and colour descriptors alone;
+    registering the demo mug onto each gives it to the red mug."""
+    plan, _ = kitchen_plan
+    mug, coaster = plan.oogs[0].object("o0"), plan.oogs[0].object("o1")
+    rng = np.random.default_rng(4)
+    xy = mug.points_W[:, :2] - mug.points_W[:, :2].mean(0)
+    axis = np.linalg.eigh(np.cov(xy.T))[1][:, -1]  # The mug's major axis seen from above.
+    along = xy @ axis
+    u = rng.uniform(np.percentile(along, 2), np.percentile(along, 98), 600)
+    board = np.c_[np.outer(u, axis) + np.outer(rng.uniform(-0.004, 0.004, 600), [-axis[1], axis[0]]),
+                  rng.uniform(0.0, mug.points_W[:, 2].max(), 600)]
+    objects = [ObservedObject(coaster.points_W + [0.4, 0.1, 0], coaster.colors, None),
+               ObservedObject(board + [0.5, 0.25, 0], np.tile(mug.colors.mean(0), (600, 1)), None),
+               ObservedObject(mug.points_W + [0.5, -0.2, 0],
+                              np.tile([0.75, 0.12, 0.10], (len(mug.points_W), 1)), None)]
+    assert observed_oog(plan, objects).correspondence["o0"] == 1  # Descriptors: the board.
+    scene = observed_oog(plan, objects, fit_score=registration_fit(RegistrationConfig()))
+    assert scene.correspondence == {"o0": 2, "o1": 0}
+
+
+def test_memory_tells_twins_apart():
+    """Two red cubes alike, the one a shade nearer the demo's colour far from
+    where the policy put the plan's cube: memory picks the one it put there."""
+    rng = np.random.default_rng(5)
+    cube = rng.uniform([-0.02, -0.02, 0.0], [0.02, 0.02, 0.04], (300, 3))
+    plan_objects = [ObjectNode("o0", cube, np.tile([0.8, 0.15, 0.1], (300, 1)))]
+    near_colour = ObservedObject(cube + [0.6, 0.3, 0], np.tile([0.8, 0.15, 0.1], (300, 1)), None)
+    put_there = ObservedObject(cube + [0.45, -0.4, 0], np.tile([0.75, 0.18, 0.1], (300, 1)), None)
+    objects = [near_colour, put_there]
+    assert correspond(plan_objects, objects)[0] == {"o0": 0}
+    memory = {"o0": np.array([0.46, -0.41, 0.02])}
+    assert correspond(plan_objects, objects, memory=memory)[0] == {"o0": 1}
 
 
 def test_novel_instance_still_corresponds(kitchen_plan):
@@ -427,7 +465,7 @@ def test_ablation_and_baselines_run(kitchen_plan, demos, policy, perception, tmp
 
 # --- the sequencer on its own ---------------------------------------------------------------
 
-def _run_sequencer(match, step_plan, q0, until=3.0):
+def _run_sequencer(match, step_plan, q0, until=3.0, positions=None):
     from orion_drake.systems.oog_matcher import MatchResult
     from orion_drake.systems.sequencer import OrionSequencer
 
@@ -435,7 +473,7 @@ def _run_sequencer(match, step_plan, q0, until=3.0):
     seq = OrionSequencer(q_home, max_steps=2)
     context = seq.CreateDefaultContext()
     seq.GetInputPort("panda.state").FixValue(context, np.r_[q0, np.zeros(7)])
-    seq.GetInputPort("keyframe_match").FixValue(context, MatchResult(match, [], {}))
+    seq.GetInputPort("keyframe_match").FixValue(context, MatchResult(match, [], {}, positions or {}))
     seq.GetInputPort("step_plan").FixValue(context, step_plan)
     simulator = Simulator(seq, context)
     simulator.Initialize()
@@ -463,9 +501,13 @@ def test_sequencer_reports_a_failed_decision():
 
     step = KeyframeMatch(False, 0, 0, "o0", "o1", True, "step 0")
     failure = StepFailure("target o0: registration failed", MISSED_TRACKING)
-    seq, context, _, _ = _run_sequencer(step, failure, np.zeros(7), until=6.0)
+    seen = {"o0": np.array([0.5, 0.1, 0.03]), "o1": np.array([0.4, -0.2, 0.01])}
+    seq, context, _, _ = _run_sequencer(step, failure, np.zeros(7), until=6.0, positions=seen)
     state = seq.GetOutputPort("mode").Eval(context)
     assert state.mode == "done" and state.status == MISSED_TRACKING
+    # What it saw is what it remembers (perception's prior at the next look).
+    memory = seq.GetOutputPort("object_memory").Eval(context)
+    assert set(memory) == {"o0", "o1"} and np.allclose(memory["o0"], seen["o0"])
     assert "registration failed" in state.reason
     assert seq.GetOutputPort("hand.position_command").Eval(context)[0] == 0.08
 

@@ -46,6 +46,9 @@ from scipy.spatial import cKDTree
 from orion_drake.errors import OrionError
 
 reg = o3d.pipelines.registration
+# RANSAC on a few correspondences says so on every call; its result is judged
+# here (fitness, free space), so its warnings only flood the output.
+o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
 
 
 class RegistrationError(OrionError):

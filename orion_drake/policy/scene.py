@@ -12,6 +12,9 @@ top is the world plane z = 0):
 3. correspondence of the plan's objects with the observed ones by geometry and
    appearance (height, footprint, chromaticity): what the paper asks a VLM to
    do, robust to a novel instance of the same kind (another colour or size);
+   where several observed objects contest a plan object (a distractor of the
+   demo object's colour, a novel instance of another), the registration of
+   the demo cloud onto each decides;
 4. the observed OOG: object nodes in W, object-object contact edges (the same
    tests as plan generation: 1 cm apart, or one resting on the other).
 """
@@ -19,6 +22,7 @@ top is the world plane z = 0):
 from __future__ import annotations
 
 import dataclasses as dc
+from collections.abc import Callable
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -34,6 +38,7 @@ from orion_drake.perception.objects import (
     TablePlane,
     chromaticity,
 )
+from orion_drake.policy.registration import RegistrationConfig, RegistrationError, register
 
 CONTACT_DISTANCE = 0.01
 """Two clouds closer than this (m) are in contact (as in plan generation)."""
@@ -227,10 +232,35 @@ mug and a coaster differ by a factor of 11: cost 2.4; a novel mug instance is
 within 0.3)."""
 
 
+CONTEST_MARGIN = 0.6
+"""Observed objects within this cost of a plan object's cheapest counterpart
+contest it (the colour cost's cap: a novel instance of another colour costs as
+much as a distractor of the demo object's colour)."""
+REGISTRATION_WEIGHT = 1.5
+"""Cost, for a contested pair, per unit of registration score (overlap less
+the free-space charge, clipped to [0, 1]) short of a perfect fit."""
+
+FitScore = Callable[[ObjectNode, ObservedObject], float]
+"""How well a plan object's demo cloud registers onto an observed one (1: fully)."""
+MEMORY_WEIGHT = 2.0
+MEMORY_DISTANCE = 0.10
+"""An observed object whose centroid is d (m, horizontal) from where the
+policy last knew the plan object to be costs ``MEMORY_WEIGHT * min(d /
+MEMORY_DISTANCE, 1)`` more: what the robot did not move stays where it was
+seen, and what it moved went where it was put (a distractor of the block's
+colour does not take the place of the block it has just put in the slot)."""
+
+
 def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
-               use_names: bool = False) -> tuple[dict[str, int], dict[str, float]]:
+               use_names: bool = False,
+               fit_score: FitScore | None = None,
+               memory: dict[str, np.ndarray] | None = None) -> tuple[dict[str, int], dict[str, float]]:
     """Plan object id -> observed index, by a minimum-cost assignment (or by
-    name, for the oracle back-end)."""
+    name, for the oracle back-end). The cost is the shape and colour
+    descriptors'; with ``fit_score``, where several observed objects contest a
+    plan object (a distractor as tall as the mug, a box of the demo box's
+    colour), registration decides between them. ``memory``: plan object id ->
+    where the policy last knew it to be (W, m; see ``MEMORY_WEIGHT``)."""
     if use_names:
         out = {}
         for node in plan_objects:
@@ -247,7 +277,11 @@ def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
     shape = np.array([[shape_cost(d, s) for s in seen] for d in demo])
     cost = shape + np.array([[colour_cost(d, s) for s in seen] for d in demo])
     # Impossible pairs cost more than any possible assignment.
+    if memory:
+        cost = cost + _memory_cost(plan_objects, observed, memory)
     cost = np.where(shape <= MAX_SHAPE_COST, cost, 1e3)
+    if fit_score is not None:
+        cost = _contested_by_registration(cost, shape, plan_objects, observed, fit_score)
     rows, cols = linear_sum_assignment(cost)
     out, costs = {}, {}
     for r, c in zip(rows, cols):
@@ -255,6 +289,49 @@ def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
             out[plan_objects[r].id] = int(c)
             costs[plan_objects[r].id] = float(cost[r, c])
     return out, costs
+
+
+def _memory_cost(plan_objects: list[ObjectNode], observed: list[ObservedObject],
+                 memory: dict[str, np.ndarray]) -> np.ndarray:
+    seen_xy = np.array([o.points_W[:, :2].mean(axis=0) for o in observed])
+    out = np.zeros((len(plan_objects), len(observed)))
+    for r, node in enumerate(plan_objects):
+        if node.id in memory:
+            d = np.linalg.norm(seen_xy - np.asarray(memory[node.id], float)[:2], axis=1)
+            out[r] = MEMORY_WEIGHT * np.minimum(d / MEMORY_DISTANCE, 1.0)
+    return out
+
+
+def _contested_by_registration(cost: np.ndarray, shape: np.ndarray,
+                               plan_objects: list[ObjectNode], observed: list[ObservedObject],
+                               fit_score: FitScore) -> np.ndarray:
+    """The cost matrix with the registration term added to each plan object's
+    contested pairs (and its full weight to the other possible pairs)."""
+    cost = cost.copy()
+    for r, node in enumerate(plan_objects):
+        possible = shape[r] <= MAX_SHAPE_COST
+        if possible.sum() < 2:
+            continue
+        contested = possible & (cost[r] <= cost[r, possible].min() + CONTEST_MARGIN)
+        if contested.sum() < 2:
+            continue
+        for c in np.flatnonzero(possible):
+            fit = float(np.clip(fit_score(node, observed[c]), 0.0, 1.0)) if contested[c] else 0.0
+            cost[r, c] += REGISTRATION_WEIGHT * (1.0 - fit)
+    return cost
+
+
+def registration_fit(config: RegistrationConfig, seen_free=None,
+                     cameras: tuple[np.ndarray, np.ndarray] | None = None) -> FitScore:
+    """A ``FitScore``: the score of ``policy.registration.register`` (0 when
+    nothing registers), with the robot camera's free space and both cameras'
+    positions as the policy registers with them."""
+    def fit(node: ObjectNode, obj: ObservedObject) -> float:
+        try:
+            return register(node.points_W, obj.points_W, config, seen_free, cameras).score
+        except RegistrationError:
+            return 0.0
+    return fit
 
 
 def _two_means(x: np.ndarray, iterations: int = 20) -> np.ndarray:
@@ -362,17 +439,19 @@ match two of the plan's objects and the correspondence costs this much less."""
 
 
 def _split_score(candidate: list[ObservedObject], expected: int,
-                 plan_objects: list[ObjectNode] | None) -> tuple[float, dict[str, int]]:
+                 plan_objects: list[ObjectNode] | None,
+                 memory: dict[str, np.ndarray] | None = None) -> tuple[float, dict[str, int]]:
     # More parts than the plan has objects: a wall or rim split off.
     score = OVERSPLIT_COST * max(0, len(candidate) - expected)
     if not plan_objects:
         return score, {}
-    correspondence, costs = correspond(plan_objects, candidate)
+    correspondence, costs = correspond(plan_objects, candidate, memory=memory)
     return score - len(costs) * 100.0 + sum(costs.values()), correspondence
 
 
 def split_merged(objects: list[ObservedObject], expected: int,
-                 plan_objects: list[ObjectNode] | None = None) -> list[ObservedObject]:
+                 plan_objects: list[ObjectNode] | None = None,
+                 memory: dict[str, np.ndarray] | None = None) -> list[ObservedObject]:
     """Objects in contact (a mug standing on a coaster, a can on a plate) come
     out of the proposer as one cluster. A cluster is split, in two by colour
     (a 2-means of chromaticity) or by support (what stands on what, at several
@@ -380,7 +459,8 @@ def split_merged(objects: list[ObservedObject], expected: int,
     plan's objects (``plan_objects``) wins. While fewer objects are seen than
     the plan has, the best split is taken; once there are as many (with
     distractors in view), only a split whose parts stand for two of the plan's
-    objects and lowers the correspondence cost by ``SPLIT_GAIN``."""
+    objects and lowers the correspondence cost by ``SPLIT_GAIN`` (``memory``:
+    see ``correspond``)."""
     objects = list(objects)
     for _ in range(2 * max(expected, 1)):
         short = len(objects) < expected
@@ -388,7 +468,7 @@ def split_merged(objects: list[ObservedObject], expected: int,
             break
         # With as many in view, a split in two adds no extra part; a third is.
         allowed = expected if short else len(objects) + 1
-        current, _ = _split_score(objects, allowed, plan_objects)
+        current, _ = _split_score(objects, allowed, plan_objects, memory)
         best = None
         for i, obj in enumerate(objects):
             if len(obj.points_W) < 2 * MIN_SPLIT_POINTS:
@@ -399,7 +479,7 @@ def split_merged(objects: list[ObservedObject], expected: int,
                 new = [ObservedObject(obj.points_W[m], obj.colors[m], obj.mask, obj.name)
                        for m in parts]
                 candidate = objects[:i] + new + objects[i + 1:]
-                score, correspondence = _split_score(candidate, allowed, plan_objects)
+                score, correspondence = _split_score(candidate, allowed, plan_objects, memory)
                 if not short:
                     parts_matched = set(correspondence.values()) & set(range(i, i + len(new)))
                     if len(parts_matched) < 2 or score > current - SPLIT_GAIN:
@@ -432,12 +512,15 @@ def _on(top: np.ndarray, below: np.ndarray, gripper_closed: bool) -> bool:
 
 
 def observed_oog(plan: ManipulationPlan, objects: list[ObservedObject],
-                 gripper_closed: bool = False, use_names: bool = False) -> SceneObservation:
-    """The scene's OOG with the plan's object ids."""
+                 gripper_closed: bool = False, use_names: bool = False,
+                 fit_score: FitScore | None = None,
+                 memory: dict[str, np.ndarray] | None = None) -> SceneObservation:
+    """The scene's OOG with the plan's object ids (``fit_score``, ``memory``:
+    see ``correspond``)."""
     plan_objects = plan.oogs[0].objects
     if not use_names:
-        objects = split_merged(objects, len(plan_objects), plan_objects)
-    correspondence, costs = correspond(plan_objects, objects, use_names)
+        objects = split_merged(objects, len(plan_objects), plan_objects, memory)
+    correspondence, costs = correspond(plan_objects, objects, use_names, fit_score, memory)
     nodes = [ObjectNode(pid, objects[i].points_W, objects[i].colors,
                         next(o.name for o in plan_objects if o.id == pid))
              for pid, i in sorted(correspondence.items())]

@@ -65,6 +65,13 @@ class PolicyConfig:
     visibility_registration: bool = True
     """Judge a half-turned registration on what both cameras could have seen
     (``policy.registration``; False: not)."""
+    registration_correspondence: bool = False
+    """Where several observed objects contest a plan object, let the
+    registration of its demo cloud onto each decide (``policy.scene``). Off:
+    over the first robot views of 10 tasks x 18 seeds, all four axes, it cut
+    the plan objects taken for distractors only from 11 to 9 (it mends boxes
+    and blocks, and breaks mugs, whose partial views register poorly), for
+    1-5 s a look."""
     symmetric_tolerance: float = 0.01
     """Registrations within this score of the best count as equally good (a
     symmetric object); of those the pair (target, reference) that turns the
@@ -174,6 +181,24 @@ def _index_of_frame(plan: ManipulationPlan, frame: int) -> int:
     raise OrionError(f"plan has no keyframe at frame {frame}")
 
 
+def registration_setting(plan: ManipulationPlan, scene: SceneObservation,
+                         config: PolicyConfig):
+    """(registration config, seen_free, cameras): what ``register`` is given
+    for a demo object of ``plan`` and one seen in ``scene``, as ``config`` asks
+    (the robot camera's free space; the demo camera's position in the plan's
+    W and the robot camera's in the world)."""
+    seen_free = None
+    if config.free_space_registration and scene.depth is not None:
+        def seen_free(points_W):
+            return scene.seen_free(points_W, config.registration.free_margin,
+                                   config.registration.free_erode_px)
+    cameras = None
+    if config.visibility_registration and scene.X_WC is not None:
+        cameras = (np.asarray(plan.X_WC, float).reshape(4, 4)[:3, 3],
+                   np.asarray(scene.X_WC.translation(), float))
+    return config.registration, seen_free, cameras
+
+
 def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservation,
               config: PolicyConfig | None = None) -> WarpedStep:
     """Registers the matched step's demo objects to the scene and warps the
@@ -187,16 +212,7 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
     k1 = _index_of_frame(plan, step.end_frame)
     t0 = time.perf_counter()
     demo_target = plan.oogs[k0].object(step.target).points_W
-    seen_free = None
-    if config.free_space_registration and scene.depth is not None:
-        def seen_free(points_W):
-            return scene.seen_free(points_W, config.registration.free_margin,
-                                   config.registration.free_erode_px)
-    cameras = None
-    if config.visibility_registration and scene.X_WC is not None:
-        # The demo camera in the plan's W, the robot's in the world.
-        cameras = (np.asarray(plan.X_WC, float).reshape(4, 4)[:3, 3],
-                   np.asarray(scene.X_WC.translation(), float))
+    _, seen_free, cameras = registration_setting(plan, scene, config)
     try:
         reg_t = register(demo_target, scene.cloud(step.target), config.registration, seen_free,
                          cameras)

@@ -1,14 +1,18 @@
 """``OogMatcher``: plan + observed OOG -> the matched keyframe pair.
 
 Input  ``observed_oog``   ``policy.scene.SceneObservation``.
-Output ``keyframe_match`` ``policy.matching.KeyframeMatch`` (complete / step /
-                          target / reference), with ``timings_s["matching"]``.
+Output ``keyframe_match`` ``MatchResult``: the ``policy.matching.KeyframeMatch``
+                          (complete / step / target / reference), the plan
+                          objects not seen, where the seen ones are, and
+                          ``timings_s["matching"]``.
 """
 
 from __future__ import annotations
 
 import dataclasses as dc
 import time
+
+import numpy as np
 
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
@@ -23,6 +27,8 @@ class MatchResult:
     unmatched: list[str]
     """Plan objects not seen in the scene (the step cannot be done)."""
     timings_s: dict[str, float]
+    positions_W: dict[str, np.ndarray] = dc.field(default_factory=dict)
+    """Plan object id -> the centroid (W, m) of its observed cloud."""
 
 
 class OogMatcher(LeafSystem):
@@ -38,4 +44,5 @@ class OogMatcher(LeafSystem):
         t0 = time.perf_counter()
         match = match_keyframe(self._plan, scene.oog)
         timings = dict(scene.timings_s, matching=time.perf_counter() - t0)
-        output.set_value(MatchResult(match, list(scene.unmatched), timings))
+        positions = {pid: scene.cloud(pid).mean(axis=0) for pid in scene.correspondence}
+        output.set_value(MatchResult(match, list(scene.unmatched), timings, positions))

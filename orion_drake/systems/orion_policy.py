@@ -47,7 +47,7 @@ def MakeOrionPolicy(plan: ManipulationPlan, K: np.ndarray, q_home: np.ndarray,
     kinematics = PandaKinematics(X_WBase)
     builder = DiagramBuilder()
     perceive = builder.AddNamedSystem("perception", OrionPerception(
-        plan, K, kinematics, perception, label_names, camera, config.seed))
+        plan, K, kinematics, perception, label_names, camera, config.seed, config))
     matcher = builder.AddNamedSystem("oog_matcher", OogMatcher(plan))
     warper = builder.AddNamedSystem("trajectory_warper", TrajectoryWarper(plan, config))
     optimizer = builder.AddNamedSystem("trajectory_optimizer",
@@ -72,6 +72,7 @@ def MakeOrionPolicy(plan: ManipulationPlan, K: np.ndarray, q_home: np.ndarray,
                     sequencer.GetInputPort("keyframe_match"))
     builder.Connect(warper.GetOutputPort("warped_step"), optimizer.GetInputPort("warped_step"))
     builder.Connect(optimizer.GetOutputPort("step_plan"), sequencer.GetInputPort("step_plan"))
+    builder.Connect(sequencer.GetOutputPort("object_memory"), perceive.GetInputPort("object_memory"))
 
     for name in ("panda.desired_state", "hand.position_command", "mode"):
         builder.ExportOutput(sequencer.GetOutputPort(name), name)

@@ -7,6 +7,9 @@ Inputs
   ``panda.state``          [q (7), v (7)]: to mask the robot out of the depth image.
   ``hand.state``           [w, dw/dt]: finger opening, m (the grasp node's grip).
   ``camera0.label_image``  ImageLabel16I, only with ``objects="oracle"`` (an ablation).
+  ``object_memory``        optional: plan object id -> where the policy last knew
+                           it to be (W, m), from the sequencer; a prior of the
+                           correspondence (``policy.scene.MEMORY_WEIGHT``).
 Output
   ``observed_oog``         ``policy.scene.SceneObservation``: the scene's OOG
                            with the plan's object ids.
@@ -33,8 +36,10 @@ from orion_drake.policy.scene import (
     observed_oog,
     oracle_objects,
     propose_objects,
+    registration_fit,
     robot_pixels,
 )
+from orion_drake.policy.step_planning import PolicyConfig, registration_setting
 
 PERCEPTION_BACKENDS = ("default", "oracle")
 GRIP_CLOSED_WIDTH = 0.075
@@ -44,7 +49,9 @@ GRIP_CLOSED_WIDTH = 0.075
 class OrionPerception(LeafSystem):
     def __init__(self, plan: ManipulationPlan, K: np.ndarray, kinematics: PandaKinematics,
                  objects: str = "default", label_names: dict[int, str] | None = None,
-                 camera: str = "camera0", seed: int = 0):
+                 camera: str = "camera0", seed: int = 0, config: PolicyConfig | None = None):
+        """``config``: the policy's settings (its registration decides contested
+        correspondences, ``PolicyConfig.registration_correspondence``)."""
         super().__init__()
         if objects not in PERCEPTION_BACKENDS:
             raise OrionError(f"unknown perception '{objects}' (known: {', '.join(PERCEPTION_BACKENDS)})")
@@ -56,6 +63,7 @@ class OrionPerception(LeafSystem):
         self._objects = objects
         self._label_names = label_names or {}
         self._seed = seed
+        self._config = config or PolicyConfig()
         self._rgb = self.DeclareAbstractInputPort(f"{camera}.rgb_image", AbstractValue.Make(ImageRgba8U()))
         self._depth = self.DeclareAbstractInputPort(f"{camera}.depth_image",
                                                     AbstractValue.Make(ImageDepth32F()))
@@ -66,6 +74,7 @@ class OrionPerception(LeafSystem):
         if objects == "oracle":
             self._label = self.DeclareAbstractInputPort(f"{camera}.label_image",
                                                         AbstractValue.Make(ImageLabel16I()))
+        self._memory = self.DeclareAbstractInputPort("object_memory", AbstractValue.Make({}))
         self.DeclareAbstractOutputPort("observed_oog", lambda: AbstractValue.Make(object()),
                                        self._calc)
 
@@ -84,8 +93,15 @@ class OrionPerception(LeafSystem):
                                    self._kin.link_origins(q))
             objects = propose_objects(rgb, depth, self._K, X_WC, exclude, self._seed)
         closed = float(self._hand.Eval(context)[0]) < GRIP_CLOSED_WIDTH
+        fit = None
+        if self._config.registration_correspondence and self._objects != "oracle":
+            fit = registration_fit(*registration_setting(
+                self._plan, SceneObservation(None, [], {}, [], depth=depth, K=self._K, X_WC=X_WC),
+                self._config))
+        memory = self._memory.Eval(context) if self._memory.HasValue(context) else None
         scene: SceneObservation = observed_oog(self._plan, objects, closed,
-                                               use_names=self._objects == "oracle")
+                                               use_names=self._objects == "oracle",
+                                               fit_score=fit, memory=memory or None)
         scene.depth, scene.K, scene.X_WC = depth, self._K, X_WC
         scene.timings_s = {"render": t_render, "perception": time.perf_counter() - t0 - t_render}
         output.set_value(scene)

@@ -12,7 +12,10 @@ Modes (kept in abstract state, with the current joint plan):
 
 Inputs  ``panda.state`` [q, v] (7 + 7), ``keyframe_match``, ``step_plan``.
 Outputs ``panda.desired_state`` [q_d, v_d] (rad, rad/s), ``hand.position_command``
-        [w] (m), ``mode`` (SequencerState: mode, phase, status, decision log).
+        [w] (m), ``mode`` (SequencerState: mode, phase, status, decision log),
+        ``object_memory`` (plan object id -> where the policy last knew it
+        to be, W, m: where it was seen at the last decision, or, for the
+        step's target, where the step puts it; perception's prior).
 """
 
 from __future__ import annotations
@@ -45,6 +48,8 @@ class SequencerState:
     """One dict per decision: time, match, timings (s), result."""
     max_joint_step: float = 0.0
     """Largest joint change between knots of any plan followed, rad."""
+    memory: dict = dc.field(default_factory=dict)
+    """Plan object id -> centroid (W, m) where the policy last knew it to be."""
 
 
 class _Trajectories:
@@ -74,6 +79,9 @@ class OrionSequencer(LeafSystem):
         self.DeclareVectorOutputPort("hand.position_command", 1, self._calc_hand, deps)
         self.DeclareAbstractOutputPort("mode", lambda: AbstractValue.Make(SequencerState()),
                                        self._calc_mode, deps)
+        self.DeclareAbstractOutputPort("object_memory", lambda: AbstractValue.Make({}),
+                                       self._calc_memory,
+                                       {self.abstract_state_ticket(self._state_index)})
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
@@ -130,6 +138,8 @@ class OrionSequencer(LeafSystem):
         result = self._match.Eval(context)
         t_match = time.perf_counter() - t0
         match = result.match
+        memory = dict(s.memory, **{k: np.asarray(v, float) for k, v in result.positions_W.items()})
+        s = dc.replace(s, memory=memory)
         record = {"time_s": round(t, 4), "match": match.reason, "complete": match.complete,
                   "step": match.step, "timings_s": dict(result.timings_s),
                   "decide_wall_s": t_match}
@@ -159,6 +169,9 @@ class OrionSequencer(LeafSystem):
             "plan_duration_s": round(step_plan.joint_plan.duration, 3),
         })
         plan = step_plan.joint_plan
+        # The step moves its target by the optimised motion.
+        X = step_plan.motion.transforms[-1] @ step_plan.motion.transforms[0].inverse()
+        memory[warped.step.target] = X.multiply(warped.target_points_W.mean(axis=0))
         self._set(state, dc.replace(
             s, mode="execute", plan=plan, t_start=t, decisions=s.decisions + (record,),
             max_joint_step=max(s.max_joint_step, plan.max_joint_step())))
@@ -190,6 +203,9 @@ class OrionSequencer(LeafSystem):
 
     def _calc_mode(self, context, output):
         output.set_value(self._state(context))
+
+    def _calc_memory(self, context, output):
+        output.set_value(self._state(context).memory)
 
     def phase(self, context) -> str:
         """The current phase label (``reset``, ``pre_grasp``, ..., ``done``)."""
