@@ -65,13 +65,14 @@ class PolicyConfig:
     visibility_registration: bool = True
     """Judge a half-turned registration on what both cameras could have seen
     (``policy.registration``; False: not)."""
-    registration_correspondence: bool = False
+    registration_correspondence: bool = True
     """Where several observed objects contest a plan object, let the
-    registration of its demo cloud onto each decide (``policy.scene``). Off:
-    over the first robot views of 10 tasks x 18 seeds, all four axes, it cut
-    the plan objects taken for distractors only from 11 to 9 (it mends boxes
-    and blocks, and breaks mugs, whose partial views register poorly), for
-    1-5 s a look."""
+    registration of its demo cloud onto each decide (``policy.scene``; False:
+    shape and colour descriptors alone). Over the first robot views of 10
+    tasks x seeds 0-19 on all four axes, the views with a plan object taken
+    for a distractor (or two for one object) went from 15 to 10: it mends
+    boxes and blocks and breaks some mugs, whose partial views register
+    poorly; 1-5 s a look."""
     symmetric_tolerance: float = 0.01
     """Registrations within this score of the best count as equally good (a
     symmetric object); of those the pair (target, reference) that turns the
