@@ -512,6 +512,26 @@ def test_sequencer_reports_a_failed_decision():
     assert seq.GetOutputPort("hand.position_command").Eval(context)[0] == 0.08
 
 
+def test_a_target_set_down_goes_down_its_last_centimetres_straight():
+    """A carry that comes down onto its goal sideways (a block coming in over
+    a slot's wall) ends in a straight descent of ``place_descent``; a short
+    slide that never rises that high is left as it is."""
+    from orion_drake.policy.step_planning import descend_onto_goal
+
+    goal = np.array([0.45, -0.43, 0.08])
+    path = [RigidTransform(goal + [-0.1 * (1 - s), 0.0, 0.12 * (1 - s)])
+            for s in np.linspace(0.0, 1.0, 11)]
+    out = descend_onto_goal(path, 0.03)
+    np.testing.assert_allclose(out[-1].translation(), goal)
+    np.testing.assert_allclose(out[-2].translation(), goal + [0, 0, 0.03])
+    # Nothing between the start and that pose dips below it.
+    assert all(X.translation()[2] >= goal[2] + 0.03 - 1e-9 for X in out[1:-1])
+    assert len(out) < len(path)
+    slide = [RigidTransform(goal + [-0.05 * (1 - s), 0.0, 0.01 * (1 - s)])
+             for s in np.linspace(0.0, 1.0, 6)]
+    assert descend_onto_goal(slide, 0.03) == slide
+
+
 def test_tilt_on_the_way_is_noise_a_tilt_at_the_end_is_kept():
     """A part hidden in the hand may seem to tip on the way and come back
     upright: set down, it is carried upright. A pour ends tilted: kept."""

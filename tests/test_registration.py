@@ -1,6 +1,8 @@
 """Registration of partial views: an object seen from opposite sides by the
 demo camera and the robot camera (rendered here by a z-buffer, no simulator)."""
 
+import dataclasses as dc
+
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
@@ -137,3 +139,26 @@ def test_a_box_seen_from_opposite_faces_is_not_half_turned():
     r = register(demo_points, observed, None, free, (demo_camera, X_WC.translation()))
     error, dyaw = _errors(r.X, X_true, demo_points)
     assert error < 0.01 and dyaw < 20.0, (error, dyaw, r.method)
+
+
+def test_a_half_turn_that_empties_seen_free_space_needs_no_margin():
+    """The boat seen from its two sides (complex boat, outdoor demo, all axes,
+    seed 2): end for end it overlaps better (0.86 vs 0.63) but puts 5.4 % of
+    the demo points where the robot camera sees through. A half turn that
+    puts none there and whose visible overlap is as high replaces it, though
+    not by ``visible_margin``; with a smaller free-space difference it still
+    needs the margin."""
+    from orion_drake.policy.registration import Hypothesis, RegistrationConfig, _visible_turn
+
+    config = RegistrationConfig()
+    turned = RigidTransform(RotationMatrix.MakeZRotation(np.pi), [0.0, 0.0, 0.0])
+    best = Hypothesis(RigidTransform(), 0.855, 0.003, "free_space_search", 0.054,
+                      0.855 - 4 * 0.054, 0.855)
+    other = Hypothesis(turned, 0.626, 0.003, "free_space_search", 0.0, 0.626, 0.677)
+    assert _visible_turn([best, other], [best, other], config) is other
+    # The same overlaps, 3 % of the points in free space: not decisive.
+    weaker = Hypothesis(RigidTransform(), 0.855, 0.003, "free_space_search", 0.03,
+                        0.855 - 4 * 0.03, 0.80)
+    assert _visible_turn([weaker, other], [weaker, other], config) is None
+    assert _visible_turn([best, other], [best, other],
+                         dc.replace(config, visible_free_decisive=1.0)) is None

@@ -104,6 +104,10 @@ class RegistrationConfig:
     """... and only when the best one puts at least this much more of the
     demo points in seen free space than it does (the evidence that the best
     one is wrong: a small block fits its few visible points well at any turn)."""
+    visible_free_decisive: float = 0.04
+    """When the best one puts this much more of the demo points in seen free
+    space, the turned one needs no margin: a visible overlap (less the
+    charge) as high is enough (a boat seen from its two sides, end for end)."""
 
 
 @dc.dataclass
@@ -212,7 +216,8 @@ def _visible_turn(fit: list[Hypothesis], hyps: list[Hypothesis],
     in seen free space (by ``visible_free_margin``), whose visible overlap,
     less the free-space charge, beats the best one's by ``visible_margin`` (a
     box seen from its two opposite faces: overlap alone lays the faces on
-    each other, a half turn off). None: keep the best."""
+    each other, a half turn off), or at all when the best one puts
+    ``visible_free_decisive`` more of them there. None: keep the best."""
     best = fit[0]
     if best.visible is None:
         return None
@@ -227,7 +232,8 @@ def _visible_turn(fit: list[Hypothesis], hyps: list[Hypothesis],
     if not turned:
         return None
     h = max(turned, key=judged)
-    return h if judged(h) >= judged(best) + config.visible_margin else None
+    margin = 0.0 if best.free - h.free >= config.visible_free_decisive else config.visible_margin
+    return h if judged(h) >= judged(best) + margin else None
 
 
 VISIBLE_ICP = "yaw_sweep_visible"

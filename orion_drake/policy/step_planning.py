@@ -113,6 +113,14 @@ class PolicyConfig:
     path as it is."""
     max_clearance_lift: float = 0.15
     """The most a carry waypoint is raised for that clearance, m."""
+    place_descent: float = 0.03
+    """A target that is set down goes down its last this-many metres straight
+    onto its goal (a block into a slot whose walls stand 1.5 cm above its
+    floor: coming in sideways, its edge catches on the wall's top); 0: the
+    warped path's own approach."""
+    place_settle: float = 0.5
+    """Wait (s) straight above the goal before that descent, so the arm has
+    caught up with its command; the descent is made at ``grasp_speed``."""
     action_source: str = "keypoints"
     """``keypoints`` (ORION) or ``hand`` (the Hand-motion-imitation baseline:
     the gripper follows the demo hand's warped path; needs ``hand_paths``)."""
@@ -400,6 +408,22 @@ def clear_obstacles(waypoints: list[RigidTransform], target_W: np.ndarray,
     return out + [last]
 
 
+def descend_onto_goal(waypoints: list[RigidTransform], height: float) -> list[RigidTransform]:
+    """The carry's tool poses X_WG ending in a straight descent of ``height`` m
+    onto the last (the release): the poses after the last one at least that
+    high above it are replaced by one straight above it. Unchanged when no
+    pose of the carry is that high (a short slide)."""
+    if len(waypoints) < 3:
+        return waypoints
+    last = waypoints[-1]
+    z_top = last.translation()[2] + height
+    high = [i for i in range(1, len(waypoints) - 1) if waypoints[i].translation()[2] >= z_top]
+    if not high:
+        return waypoints
+    above = RigidTransform(last.rotation(), [*last.translation()[:2], z_top])
+    return waypoints[:high[-1] + 1] + [above, last]
+
+
 def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray,
               q_home: np.ndarray, config: PolicyConfig | None = None) -> StepPlan:
     """Optimises the object motion (eq. 1), places the grasp, and builds the
@@ -444,6 +468,11 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
     if config.carry_clearance > 0 and warped.obstacles_W is not None and len(warped.obstacles_W):
         waypoints = clear_obstacles(waypoints, warped.target_points_W, warped.obstacles_W,
                                     config.carry_clearance, config.max_clearance_lift)
+    descending = False
+    if warped.release and config.place_descent > 0:
+        waypoints = descend_onto_goal(waypoints, config.place_descent)
+        descending = len(waypoints) >= 3 and np.allclose(
+            waypoints[-2].translation(), waypoints[-1].translation() + [0, 0, config.place_descent])
     if config.place_lift:
         waypoints[-1] = _above(waypoints[-1], config.place_lift)
 
@@ -459,8 +488,12 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
             b.grip(CLOSED_WIDTH, 0.8, "grasp")
             b.wait(0.4, "grasp")
         phase = "carry"
-        for X in waypoints[1:]:
+        for X in waypoints[1:-1]:
             b.move_linear(X, speed=config.carry_speed, label="carry")
+        if descending:
+            b.wait(config.place_settle, "carry")
+        b.move_linear(waypoints[-1], speed=config.grasp_speed if descending else config.carry_speed,
+                      label="carry")
         b.wait(0.3, "carry")
         if closed and not warped.release:
             b.wait(1.0, "hold")  # The demonstration ends holding: so does the robot.
