@@ -526,7 +526,15 @@ def test_a_target_set_down_goes_down_its_last_centimetres_straight():
     np.testing.assert_allclose(out[-2].translation(), goal + [0, 0, 0.03])
     # Nothing between the start and that pose dips below it.
     assert all(X.translation()[2] >= goal[2] + 0.03 - 1e-9 for X in out[1:-1])
-    assert len(out) < len(path)
+    # A path that comes down beside the goal and slides in along the deck
+    # (complex boat, kitchen demo) is kept above that height after its top.
+    dip = [RigidTransform(goal + d) for d in
+           ([-0.1, 0, 0.0], [-0.08, 0, 0.12], [-0.05, 0, 0.0], [-0.03, 0, 0.0], [-0.01, 0, 0.04],
+            [0, 0, 0])]
+    out = descend_onto_goal(dip, 0.03)
+    assert [round(X.translation()[2] - goal[2], 3) for X in out] == \
+        [0.0, 0.12, 0.03, 0.03, 0.04, 0.03, 0.0]
+    np.testing.assert_allclose(out[-2].translation(), goal + [0, 0, 0.03])
     slide = [RigidTransform(goal + [-0.05 * (1 - s), 0.0, 0.01 * (1 - s)])
              for s in np.linspace(0.0, 1.0, 6)]
     assert descend_onto_goal(slide, 0.03) == slide

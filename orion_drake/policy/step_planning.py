@@ -410,18 +410,24 @@ def clear_obstacles(waypoints: list[RigidTransform], target_W: np.ndarray,
 
 def descend_onto_goal(waypoints: list[RigidTransform], height: float) -> list[RigidTransform]:
     """The carry's tool poses X_WG ending in a straight descent of ``height`` m
-    onto the last (the release): the poses after the last one at least that
-    high above it are replaced by one straight above it. Unchanged when no
-    pose of the carry is that high (a short slide)."""
+    onto the last (the release): after the carry's highest pose, none is
+    lower than that above the release (a demo path that comes down beside the
+    goal and slides in is kept that high), and one straight above it is
+    added. Unchanged when no pose of the carry is that high (a short slide)."""
     if len(waypoints) < 3:
         return waypoints
     last = waypoints[-1]
     z_top = last.translation()[2] + height
-    high = [i for i in range(1, len(waypoints) - 1) if waypoints[i].translation()[2] >= z_top]
-    if not high:
+    z = np.array([X.translation()[2] for X in waypoints[1:-1]])
+    if z.max() < z_top:
         return waypoints
-    above = RigidTransform(last.rotation(), [*last.translation()[:2], z_top])
-    return waypoints[:high[-1] + 1] + [above, last]
+    apex = 1 + int(np.argmax(z))
+    out = list(waypoints[:apex + 1])
+    for X in waypoints[apex + 1:-1]:
+        p = X.translation()
+        out.append(X if p[2] >= z_top else RigidTransform(X.rotation(), [p[0], p[1], z_top]))
+    out.append(RigidTransform(last.rotation(), [*last.translation()[:2], z_top]))
+    return out + [last]
 
 
 def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray,
