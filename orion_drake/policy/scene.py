@@ -276,9 +276,9 @@ def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
     seen = [describe(o.points_W, o.colors) for o in observed]
     shape = np.array([[shape_cost(d, s) for s in seen] for d in demo])
     cost = shape + np.array([[colour_cost(d, s) for s in seen] for d in demo])
-    # Impossible pairs cost more than any possible assignment.
     if memory:
         cost = cost + _memory_cost(plan_objects, observed, memory)
+    # Impossible pairs cost more than any possible assignment.
     cost = np.where(shape <= MAX_SHAPE_COST, cost, 1e3)
     if fit_score is not None:
         cost = _contested_by_registration(cost, shape, plan_objects, observed, fit_score)
@@ -293,6 +293,7 @@ def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
 
 def _memory_cost(plan_objects: list[ObjectNode], observed: list[ObservedObject],
                  memory: dict[str, np.ndarray]) -> np.ndarray:
+    """(plan objects, observed) the memory term of the correspondence cost."""
     seen_xy = np.array([o.points_W[:, :2].mean(axis=0) for o in observed])
     out = np.zeros((len(plan_objects), len(observed)))
     for r, node in enumerate(plan_objects):

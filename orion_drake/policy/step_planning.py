@@ -498,8 +498,9 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
             b.move_linear(X, speed=config.carry_speed, label="carry")
         if descending:
             b.wait(config.place_settle, "carry")
-        b.move_linear(waypoints[-1], speed=config.grasp_speed if descending else config.carry_speed,
-                      label="carry")
+        if len(waypoints) > 1:
+            b.move_linear(waypoints[-1], label="carry",
+                          speed=config.grasp_speed if descending else config.carry_speed)
         b.wait(0.3, "carry")
         if closed and not warped.release:
             b.wait(1.0, "hold")  # The demonstration ends holding: so does the robot.

@@ -13,7 +13,6 @@ import dataclasses as dc
 import time
 
 import numpy as np
-
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
