@@ -113,11 +113,14 @@ class PolicyConfig:
     path as it is."""
     max_clearance_lift: float = 0.15
     """The most a carry waypoint is raised for that clearance, m."""
-    place_descent: float = 0.03
-    """A target that is set down goes down its last this-many metres straight
-    onto its goal (a block into a slot whose walls stand 1.5 cm above its
-    floor: coming in sideways, its edge catches on the wall's top); 0: the
-    warped path's own approach."""
+    place_descent: float = 0.0
+    """When > 0, a target that is set down goes down its last this-many
+    metres straight onto its goal (a block into a slot whose walls stand
+    1.5 cm above its floor: coming in sideways, its edge can catch on the
+    wall's top); 0 (default): the warped path's own approach. Off because,
+    at 0.03 over 5 trials a task on all axes, it mended complex boat
+    (2/5 -> 4/5, with the half-turn rule) but broke simple boat (4/5 -> 2/5)
+    and one prepare_breakfast trial: 86 % -> 84 % in all."""
     place_settle: float = 0.5
     """Wait (s) straight above the goal before that descent, so the arm has
     caught up with its command; the descent is made at ``grasp_speed``."""
