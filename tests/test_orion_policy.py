@@ -540,6 +540,46 @@ def test_a_target_set_down_goes_down_its_last_centimetres_straight():
     assert descend_onto_goal(slide, 0.03) == slide
 
 
+def test_a_carry_beyond_the_wrist_range_is_made_with_the_jaws_turned():
+    """A cream cheese box turned 175 deg on its way (rearrange_mug_box seed 3):
+    held as first chosen, the carry runs the wrist out of its range; the same
+    grasp turned a half turn about the approach axis makes the whole step."""
+    from orion_drake.oog import Step
+    from orion_drake.policy import step_planning as sp
+    from orion_drake.policy.registration import Registration
+
+    rng = np.random.default_rng(0)
+    half = np.array([0.0475, 0.0275, 0.02])
+    u = rng.uniform(-1, 1, (1500, 3)) * half
+    face = rng.integers(0, 3, len(u))
+    u[np.arange(len(u)), face] = np.sign(u[np.arange(len(u)), face]) * half[face]
+    start, goal = np.array([0.41, 0.21, 0.02]), np.array([0.51, -0.25, 0.02])
+    box = u @ RotationMatrix.MakeZRotation(np.pi / 2).matrix().T + start
+    keypoints = box[rng.choice(len(box), 20, replace=False)]
+    path = np.array([(keypoints - start) @ RotationMatrix.MakeZRotation(np.radians(175) * s).matrix().T
+                     + start + s * (goal - start) + [0, 0, 0.12 * np.sin(np.pi * s)]
+                     for s in np.linspace(0, 1, 30)])
+    fit = Registration(RigidTransform(), 1.0, 0.001, "test", 0.0, 1.0, 1, [])
+    warped = WarpedStep(Step("box", "plate", 0, 30, "closed"), path, np.ones(path.shape[:2]),
+                        fit, fit, None, box, box)
+    kinematics = PandaKinematics()
+    q_home = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+    first = sp.plan_grasp(box, None, kinematics.X_WBase.translation(), box)
+    motion = optimize_motion(path, np.ones(path.shape[:2]))
+    with pytest.raises(StepFailure) as failed:
+        sp._joint_plan(first, motion, warped, kinematics, q_home, q_home, sp.PolicyConfig())
+    assert failed.value.phase == "carry"
+
+    step = sp.plan_step(warped, kinematics, q_home, q_home)
+    x_first = first.X_WG.rotation().matrix()[:, 0]
+    np.testing.assert_allclose(step.grasp.X_WG.rotation().matrix()[:, 0], -x_first, atol=1e-9)
+    np.testing.assert_allclose(step.grasp.X_WG.translation(), first.X_WG.translation())
+    # The box's grasp point ends over the goal, and the arm ends at home.
+    p_end = step.tool_poses[-1].translation()
+    assert np.linalg.norm(p_end[:2] - goal[:2]) < 0.05
+    np.testing.assert_allclose(step.joint_plan.q[-1], q_home, atol=1e-9)
+
+
 def test_tilt_on_the_way_is_noise_a_tilt_at_the_end_is_kept():
     """A part hidden in the hand may seem to tip on the way and come back
     upright: set down, it is carried upright. A pour ends tilted: kept."""

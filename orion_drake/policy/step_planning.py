@@ -135,12 +135,14 @@ class PolicyConfig:
 class StepFailure(OrionError):
     """A decision that cannot be carried out; ``mode`` is the paper's failure mode."""
 
-    def __init__(self, message: str, mode: str):
+    def __init__(self, message: str, mode: str, phase: str | None = None):
         super().__init__(message)
         self.mode = mode
+        self.phase = phase
+        """The joint plan's phase that failed (``pre_grasp`` ... ``retreat``), if any."""
 
     def __reduce__(self):  # Copyable (Drake copies values on abstract ports).
-        return (StepFailure, (str(self), self.mode))
+        return (StepFailure, (str(self), self.mode, self.phase))
 
 
 @dc.dataclass
@@ -458,12 +460,34 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
 
     t1 = time.perf_counter()
     p_WBase = kinematics.X_WBase.translation()
-    closed = warped.step.grip == "closed"
     try:
         grasp = plan_grasp(warped.target_points_W, warped.contact_W, p_WBase,
                            warped.demo_target_W, config.grasp, config.seed, warped.seen_free)
     except GraspError as e:
         raise StepFailure(str(e), MISSED_GRASPING) from None
+    try:
+        built, waypoints = _joint_plan(grasp, motion, warped, kinematics, q_now, q_home, config)
+    except StepFailure as first:
+        if first.phase in ("pre_grasp", "grasp"):
+            raise
+        # The parallel jaws hold the object as well turned a half turn about
+        # the approach axis: the wrist then ends its carry elsewhere in its range.
+        turned = dc.replace(grasp, X_WG=grasp.X_WG @ RigidTransform(RotationMatrix.MakeZRotation(np.pi)))
+        try:
+            built, waypoints = _joint_plan(turned, motion, warped, kinematics, q_now, q_home, config)
+        except StepFailure:
+            raise first from None
+        grasp = turned
+    timings["ik"] = time.perf_counter() - t1
+    return StepPlan(built, waypoints, grasp, motion, warped, timings)
+
+
+def _joint_plan(grasp: Grasp, motion: ObjectMotion, warped: WarpedStep,
+                kinematics: PandaKinematics, q_now: np.ndarray, q_home: np.ndarray,
+                config: PolicyConfig) -> tuple[JointPlan, list[RigidTransform]]:
+    """The step's joint plan for ``grasp`` and its carry's tool poses X_WG.
+    Raises ``StepFailure`` (with the failing phase) when IK finds no solution."""
+    closed = warped.step.grip == "closed"
     # The grasp is made on the object where it stands now: the motion's first
     # transform maps the start keypoints to themselves (to within the fit).
     X_start = motion.transforms[0]
@@ -507,8 +531,7 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
         b.wait(0.3, "carry")
         if closed and not warped.release:
             b.wait(1.0, "hold")  # The demonstration ends holding: so does the robot.
-            timings["ik"] = time.perf_counter() - t1
-            return StepPlan(b.build(), waypoints, grasp, motion, warped, timings)
+            return b.build(), waypoints
         phase = "release"
         if closed:
             b.grip(OPEN_WIDTH, 0.6, "release")
@@ -520,6 +543,5 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
         b.wait(0.3, "retreat")
     except IkError as e:
         mode = MISSED_GRASPING if phase in ("pre_grasp", "grasp") else UNSATISFIED_CONTACTS
-        raise StepFailure(f"{phase}: {e}", mode) from None
-    timings["ik"] = time.perf_counter() - t1
-    return StepPlan(b.build(), waypoints, grasp, motion, warped, timings)
+        raise StepFailure(f"{phase}: {e}", mode, phase) from None
+    return b.build(), waypoints
