@@ -333,3 +333,30 @@ def test_an_objects_own_skin_like_colour_is_not_the_hand():
     # A hand the part's colour: ambiguous, left to the hand (no filter).
     same = ObjectColours.from_frame(frame0, [mask0], np.tile(orange, (500, 1)).astype(np.uint8))
     assert not same.mask(later).any()
+
+
+def test_meta_words_name_objects_by_their_roles_in_the_sentence():
+    """rearrange_mug_box's meta.json: a white box and a white plate, which
+    colour cannot tell apart; the sentence says which is put on which."""
+    from orion_drake.planning.build_plan import _assign_descriptions
+
+    objects = ["blue mug", "cork coaster", "white cream cheese box", "white plate"]
+    sentence = ("A person puts the blue mug on the cork coaster, then the white cream "
+                "cheese box on the white plate.")
+    # Plan ids 0-3: the mug, the coaster, the box, the plate (a whiter plate).
+    colours = {0: np.array([0.2, 0.3, 0.7]), 1: np.array([0.75, 0.55, 0.35]),
+               2: np.array([0.85, 0.85, 0.8]), 3: np.array([0.95, 0.95, 0.95])}
+    steps = [(0, 1), (2, 3)]
+    names = _assign_descriptions(objects, colours, [0, 1, 2, 3], sentence, steps)
+    assert names == {0: "blue mug", 1: "cork coaster", 2: "white cream cheese box",
+                     3: "white plate"}
+    # Colour alone takes the whiter plate for the first white word.
+    assert _assign_descriptions(objects, colours, [0, 1, 2, 3])[3] == "white cream cheese box"
+    # Short names in the sentence ("the mug") name the description holding them;
+    # a sentence telling another number of steps than the plan's is not used.
+    assert _assign_descriptions(["blue mug", "cork coaster"], {0: colours[1], 1: colours[0]},
+                                [0, 1], "A person puts the mug on the coaster.",
+                                [(0, 1)]) == {0: "blue mug", 1: "cork coaster"}
+    assert _assign_descriptions(["blue mug", "cork coaster"], {0: colours[1], 1: colours[0]},
+                                [0, 1], "A person puts the mug on the coaster.",
+                                [(0, 1), (1, 0)]) == {1: "blue mug", 0: "cork coaster"}

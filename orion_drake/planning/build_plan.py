@@ -18,6 +18,7 @@ of them the plan keeps the steps' targets and references. The others
 from __future__ import annotations
 
 import dataclasses as dc
+import re
 import time
 
 import cv2
@@ -159,13 +160,43 @@ _COLOURS = {"red": (200, 40, 40), "orange": (230, 130, 40), "yellow": (225, 200,
             "cork": (190, 140, 85)}
 
 
+_ROLE = re.compile(r"\bthe ([a-z][a-z ]*?) (?:on|onto|in|into|over|above|inside|next to) "
+                   r"(?:the |a )?([a-z][a-z ]*?)(?=,|\.|;|$| then\b| and\b)")
+
+
+def _step_roles(sentence: str, descriptions: list[str]) -> list[tuple[str | None, str | None]]:
+    """meta.json's description, "... puts the mug on the coaster, then the box
+    on the plate.", as (target, reference) descriptions per step in order;
+    a phrase names the description that holds all its words (None: none, or
+    several, do)."""
+    def named(phrase: str) -> str | None:
+        words = set(phrase.split())
+        hits = [d for d in descriptions if words <= set(d.lower().split())]
+        return hits[0] if len(hits) == 1 else None
+
+    return [(named(a), named(b)) for a, b in _ROLE.findall(sentence.lower())]
+
+
 def _assign_descriptions(descriptions: list[str], colours: dict[int, np.ndarray],
-                         order: list[int]) -> dict[int, str]:
-    """meta.json words to objects: a colour word picks the object of that colour,
-    the rest go in plan order (targets first)."""
+                         order: list[int], sentence: str = "",
+                         steps: list[tuple[int, int | None]] = ()) -> dict[int, str]:
+    """meta.json words to objects: the description sentence's roles first
+    (step by step, "the <target> on the <reference>"), then a colour word picks
+    the object of that colour, the rest go in plan order (targets first)."""
     out: dict[int, str] = {}
     left = list(descriptions)
-    for desc in descriptions:
+
+    def give(k, desc):
+        if k is not None and desc is not None and k not in out and desc in left:
+            out[k] = desc
+            left.remove(desc)
+
+    roles = _step_roles(sentence, descriptions) if sentence else []
+    if len(roles) == len(steps):  # A sentence that tells other steps is not used.
+        for (target, reference), (t_desc, r_desc) in zip(steps, roles):
+            give(target, t_desc)
+            give(reference, r_desc)
+    for desc in list(left):
         words = [w for w in desc.lower().split() if w in _COLOURS]
         if not words:
             continue
@@ -173,9 +204,7 @@ def _assign_descriptions(descriptions: list[str], colours: dict[int, np.ndarray]
         candidates = [k for k in order if k not in out]
         if not candidates:
             break
-        k = min(candidates, key=lambda k: np.linalg.norm(colours[k] * 255 - ref))
-        out[k] = desc
-        left.remove(desc)
+        give(min(candidates, key=lambda k: np.linalg.norm(colours[k] * 255 - ref)), desc)
     for k in order:
         if k not in out and left:
             out[k] = left.pop(0)
@@ -461,8 +490,10 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
     ids = {k: f"o{i}" for i, k in enumerate(order)}
     mean_colours = {k: (clouds0[k][1].mean(axis=0) if len(clouds0[k][1])
                         else rgb0[masks0[k]].mean(axis=0) / 255.0) for k in order}
-    descriptions = _assign_descriptions(list((demo.meta or {}).get("objects", [])),
-                                        mean_colours, order)
+    meta = demo.meta or {}
+    descriptions = _assign_descriptions(list(meta.get("objects", [])), mean_colours, order,
+                                        str(meta.get("description", "")),
+                                        [(t, r) for _, t, r in raw_steps])
     for k in order:  # Names given with first-frame boxes win.
         if proposals[k].name:
             descriptions[k] = proposals[k].name
