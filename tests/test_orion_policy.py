@@ -537,7 +537,7 @@ def test_a_target_set_down_goes_down_its_last_centimetres_straight():
     np.testing.assert_allclose(out[-2].translation(), goal + [0, 0, 0.03])
     slide = [RigidTransform(goal + [-0.05 * (1 - s), 0.0, 0.01 * (1 - s)])
              for s in np.linspace(0.0, 1.0, 6)]
-    assert descend_onto_goal(slide, 0.03) == slide
+    assert descend_onto_goal(slide, 0.03) is slide
 
 
 def test_a_carry_beyond_the_wrist_range_is_made_with_the_jaws_turned():

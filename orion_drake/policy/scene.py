@@ -515,9 +515,12 @@ def _on(top: np.ndarray, below: np.ndarray, gripper_closed: bool) -> bool:
 def observed_oog(plan: ManipulationPlan, objects: list[ObservedObject],
                  gripper_closed: bool = False, use_names: bool = False,
                  fit_score: FitScore | None = None,
-                 memory: dict[str, np.ndarray] | None = None) -> SceneObservation:
+                 memory: dict[str, np.ndarray] | None = None,
+                 view: SceneObservation | None = None) -> SceneObservation:
     """The scene's OOG with the plan's object ids (``fit_score``, ``memory``:
-    see ``correspond``)."""
+    see ``correspond``). ``view``: an observation holding only the camera's
+    view the objects were seen in (``depth``, ``K``, ``X_WC``); the result
+    takes it over, with the free-space filtering already done on it."""
     plan_objects = plan.oogs[0].objects
     if not use_names:
         objects = split_merged(objects, len(plan_objects), plan_objects, memory)
@@ -536,4 +539,8 @@ def observed_oog(plan: ManipulationPlan, objects: list[ObservedObject],
     oog = Oog(frame=-1, objects=nodes, grasp=GraspNode(None, bool(gripper_closed)), points=[],
               object_contacts=sorted(contacts), hand_contacts=[])
     unmatched = [o.id for o in plan_objects if o.id not in ids]
-    return SceneObservation(oog, objects, correspondence, unmatched, costs)
+    out = SceneObservation(oog, objects, correspondence, unmatched, costs)
+    if view is not None:
+        out.depth, out.K, out.X_WC = view.depth, view.K, view.X_WC
+        out._eroded = view._eroded
+    return out

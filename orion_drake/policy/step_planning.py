@@ -418,7 +418,8 @@ def descend_onto_goal(waypoints: list[RigidTransform], height: float) -> list[Ri
     onto the last (the release): after the carry's highest pose, none is
     lower than that above the release (a demo path that comes down beside the
     goal and slides in is kept that high), and one straight above it is
-    added. Unchanged when no pose of the carry is that high (a short slide)."""
+    added. The very list given when no pose of the carry is that high (a
+    short slide): no descent."""
     if len(waypoints) < 3:
         return waypoints
     last = waypoints[-1]
@@ -503,9 +504,9 @@ def _joint_plan(grasp: Grasp, motion: ObjectMotion, warped: WarpedStep,
                                     config.carry_clearance, config.max_clearance_lift)
     descending = False
     if warped.release and config.place_descent > 0:
-        waypoints = descend_onto_goal(waypoints, config.place_descent)
-        descending = len(waypoints) >= 3 and np.allclose(
-            waypoints[-2].translation(), waypoints[-1].translation() + [0, 0, config.place_descent])
+        descended = descend_onto_goal(waypoints, config.place_descent)
+        descending = descended is not waypoints
+        waypoints = descended
     if config.place_lift:
         waypoints[-1] = _above(waypoints[-1], config.place_lift)
 

@@ -93,15 +93,13 @@ class OrionPerception(LeafSystem):
                                    self._kin.link_origins(q))
             objects = propose_objects(rgb, depth, self._K, X_WC, exclude, self._seed)
         closed = float(self._hand.Eval(context)[0]) < GRIP_CLOSED_WIDTH
+        view = SceneObservation(None, [], {}, [], depth=depth, K=self._K, X_WC=X_WC)
         fit = None
         if self._config.registration_correspondence and self._objects != "oracle":
-            fit = registration_fit(*registration_setting(
-                self._plan, SceneObservation(None, [], {}, [], depth=depth, K=self._K, X_WC=X_WC),
-                self._config))
+            fit = registration_fit(*registration_setting(self._plan, view, self._config))
         memory = self._memory.Eval(context) if self._memory.HasValue(context) else None
         scene: SceneObservation = observed_oog(self._plan, objects, closed,
                                                use_names=self._objects == "oracle",
-                                               fit_score=fit, memory=memory or None)
-        scene.depth, scene.K, scene.X_WC = depth, self._K, X_WC
+                                               fit_score=fit, memory=memory or None, view=view)
         scene.timings_s = {"render": t_render, "perception": time.perf_counter() - t0 - t_render}
         output.set_value(scene)
