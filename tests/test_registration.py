@@ -162,3 +162,22 @@ def test_a_half_turn_that_empties_seen_free_space_needs_no_margin():
     assert _visible_turn([weaker, other], [weaker, other], config) is None
     assert _visible_turn([best, other], [best, other],
                          dc.replace(config, visible_free_decisive=1.0)) is None
+
+
+def test_a_quarter_turn_on_what_both_cameras_saw_replaces_the_best():
+    """A novel juice box, its long face laid onto the demo's short one (pour
+    juice seed 2, all axes): the best overlap (0.69) puts 3.7 % of the demo
+    in seen free space; refined on what both cameras could see, a pose a
+    quarter turn (87 deg) from it puts none there and sees 0.94 of it."""
+    from orion_drake.policy.registration import Hypothesis, RegistrationConfig, _visible_turn
+
+    config = RegistrationConfig()
+    best = Hypothesis(RigidTransform(RotationMatrix.MakeZRotation(np.radians(116.5))), 0.690,
+                      0.003, "free_space_search", 0.037, 0.690 - 4 * 0.037, 0.698)
+    quarter = Hypothesis(RigidTransform(RotationMatrix.MakeZRotation(np.radians(-156.3))), 0.622,
+                         0.003, "yaw_sweep_visible", 0.0, 0.622, 0.937)
+    assert _visible_turn([best], [best, quarter], config) is quarter
+    assert _visible_turn([best], [best, quarter], dc.replace(config, visible_turn_deg=90.0)) is None
+    # A slide of a few degrees is the ranking's business, not this rule's.
+    near = dc.replace(quarter, X=RigidTransform(RotationMatrix.MakeZRotation(np.radians(146.5))))
+    assert _visible_turn([best], [best, near], config) is None

@@ -27,8 +27,8 @@ robot's the other) fits best turned by half a turn, the faces laid on each
 other and its spout, the one cue, at the wrong end. Given both cameras'
 positions, the yaw sweep's starts are also refined on, and every hypothesis
 also scored by, the points each camera could have seen (normals facing it);
-a hypothesis turned by more than ``visible_turn_deg`` from the best replaces
-it only when the best one puts demo points in seen free space and the turned
+a hypothesis turned by more than ``visible_turn_deg`` from the best (a half
+turn, or a quarter turn for a box of other proportions) replaces it only when the best one puts demo points in seen free space and the turned
 one does not, and its visible overlap is clearly higher (``visible_margin``):
 otherwise the ranking above stands.
 """
@@ -99,7 +99,10 @@ class RegistrationConfig:
     """A hypothesis turned by more than ``visible_turn_deg`` from the best one
     replaces it when its visible overlap (less the free-space charge) is
     higher by this."""
-    visible_turn_deg: float = 90.0
+    visible_turn_deg: float = 60.0
+    """deg. Not only half turns: a box of other proportions than the demo's
+    (a novel juice box) also fits its long face onto the demo's short one, a
+    quarter turn off."""
     visible_free_margin: float = 0.02
     """... and only when the best one puts at least this much more of the
     demo points in seen free space than it does (the evidence that the best
