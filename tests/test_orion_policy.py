@@ -580,6 +580,34 @@ def test_a_carry_beyond_the_wrist_range_is_made_with_the_jaws_turned():
     np.testing.assert_allclose(step.joint_plan.q[-1], q_home, atol=1e-9)
 
 
+def test_a_square_block_is_grasped_at_the_centre_of_its_flat_top():
+    """The red block as the robot saw it and its demo cloud registered onto it
+    (complex boat seed 4, all axes; block centre (0.532, 0.028) m): its two
+    seen sides also lie on a circle of 3.9 cm, whose centre is 1.7 cm off,
+    and the block pivoted out of the off-centre grasp. Its flat square top,
+    all of it seen, gives the centre. A can stays a cylinder."""
+    from pathlib import Path
+
+    from orion_drake.policy.grasping import plan_grasp
+
+    views = np.load(Path(__file__).parent / "data" / "block_seen_and_registered.npz",
+                    allow_pickle=False)
+    grasp = plan_grasp(views["observed_W"].astype(float), None, np.zeros(3),
+                       views["demo_W"].astype(float))
+    assert grasp.centre_method == "rectangle"
+    assert np.linalg.norm(grasp.X_WG.translation()[:2] - [0.532, 0.028]) < 0.003
+
+    rng = np.random.default_rng(1)
+    angle = rng.uniform(-0.6 * np.pi, 0.6 * np.pi, 800)   # the side the camera sees
+    side = np.c_[0.03 * np.cos(angle), 0.03 * np.sin(angle), rng.uniform(0, 0.075, 800)]
+    r, a = 0.03 * np.sqrt(rng.uniform(0, 1, 300)), rng.uniform(0, 2 * np.pi, 300)
+    lid = np.c_[r * np.cos(a), r * np.sin(a), np.full(300, 0.075)]
+    can = np.vstack([side, lid]) + [0.4, -0.1, 0.0]
+    grasp = plan_grasp(can, None, np.zeros(3))
+    assert grasp.centre_method == "circle"
+    assert np.linalg.norm(grasp.X_WG.translation()[:2] - [0.4, -0.1]) < 0.002
+
+
 def test_tilt_on_the_way_is_noise_a_tilt_at_the_end_is_kept():
     """A part hidden in the hand may seem to tip on the way and come back
     upright: set down, it is carried upright. A pour ends tilted: kept."""

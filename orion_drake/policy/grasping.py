@@ -7,7 +7,9 @@ cloud (with the registered demo cloud, seen from another side, filling in):
 
 - the object's vertical axis from a RANSAC circle fit of its horizontal
   section (cylinders: mugs, cans, pots), else the centre of the smallest
-  rectangle around that section (boxes);
+  rectangle around its top where that is flat and rectangular, or around that
+  section (boxes). The camera sees all of a top, only two of the sides: a
+  square block's two sides also lie on a wide circle;
 - the height: the mapped contact height, kept between ``top - max_depth`` and
   ``top - min_depth`` so the finger pads hold the object below its rim;
 - the closing direction: of the yaws whose jaw slab holds the object within
@@ -55,6 +57,36 @@ class Grasp:
     width: float
     """Object width between the jaws, m."""
     centre_method: str
+
+
+FLAT_TOP_DEPTH = 0.006
+"""Points this far below the top make up the object's top surface, m."""
+FLAT_TOP_COVER = 0.5
+"""A top covering this much of the object's footprint (rectangle areas) is
+flat: a box's or a can's, not a pillow's or a plant's."""
+SQUARE_TOP_FILL = 0.9
+"""A flat top filling this much of its smallest rectangle (convex hull area)
+is a box's; a disc fills pi / 4 of its square."""
+CYLINDER_TOP_RATIO = 0.75
+"""A circle fit whose radius exceeds the flat top's half side by more than
+1 / this is no cylinder."""
+
+
+def _flat_top(pts: np.ndarray, top: float):
+    """The object's top surface when it is flat (see ``FLAT_TOP_COVER``):
+    (cv2's smallest rectangle ((cx, cy), (w, h), angle) around it, the
+    fraction of that rectangle its convex hull fills), else None."""
+    import cv2
+
+    cap = pts[pts[:, 2] > top - FLAT_TOP_DEPTH][:, :2].astype(np.float32)
+    if len(cap) < 20:
+        return None
+    rect = cv2.minAreaRect(cap)
+    _, (w, h), _ = cv2.minAreaRect(pts[:, :2].astype(np.float32))
+    area = rect[1][0] * rect[1][1]
+    if area < FLAT_TOP_COVER * w * h or area <= 0:
+        return None
+    return rect, float(cv2.contourArea(cv2.convexHull(cap)) / area)
 
 
 CYLINDER_INLIERS = 0.6
@@ -131,7 +163,13 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
 
     band = union[(union[:, 2] > 0.3 * top) & (union[:, 2] < 0.9 * top)]
     fit = _circle_fit(band[:, :2], np.random.default_rng(seed))
-    if fit is not None and fit[2] > CYLINDER_INLIERS:
+    flat = _flat_top(pts, top)
+    if flat is not None and (flat[1] >= SQUARE_TOP_FILL or
+                             CYLINDER_TOP_RATIO * (fit[1] if fit else 0.0) > 0.25 * sum(flat[0][1])):
+        # A box's flat top (all of it seen, unlike its sides), or a circle
+        # wider than the top: the seen sides of a box laid on a wide circle.
+        centre, method = np.array(flat[0][0], float), "rectangle"
+    elif fit is not None and fit[2] > CYLINDER_INLIERS:
         centre, method = fit[0], "circle"
     elif np.count_nonzero(own := (pts[:, 2] > 0.3 * top) & (pts[:, 2] < 0.9 * top)) >= 10:
         # A box: the centre of the smallest rectangle around its seen section.
