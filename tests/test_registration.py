@@ -178,6 +178,15 @@ def test_a_quarter_turn_on_what_both_cameras_saw_replaces_the_best():
                          0.003, "yaw_sweep_visible", 0.0, 0.622, 0.937)
     assert _visible_turn([best], [best, quarter], config) is quarter
     assert _visible_turn([best], [best, quarter], dc.replace(config, visible_turn_deg=90.0)) is None
+    # The boat end for end (complex boat seed 5, outdoor demo): 1.5 % in free
+    # space against none, its visible overlap 0.09 lower.
+    end_for_end = Hypothesis(RigidTransform(RotationMatrix.MakeZRotation(np.radians(172.8))),
+                             0.796, 0.003, "free_space_search", 0.015, 0.796 - 4 * 0.015, 0.833)
+    upright = Hypothesis(RigidTransform(RotationMatrix.MakeZRotation(np.radians(-6.3))), 0.525,
+                         0.003, "yaw_sweep_visible", 0.0, 0.525, 0.862)
+    assert _visible_turn([end_for_end], [end_for_end, upright], config) is upright
+    assert _visible_turn([end_for_end], [end_for_end, upright],
+                         dc.replace(config, visible_free_margin=0.02)) is None
     # A slide of a few degrees is the ranking's business, not this rule's.
     near = dc.replace(quarter, X=RigidTransform(RotationMatrix.MakeZRotation(np.radians(146.5))))
     assert _visible_turn([best], [best, near], config) is None

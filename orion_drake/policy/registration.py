@@ -103,10 +103,11 @@ class RegistrationConfig:
     """deg. Not only half turns: a box of other proportions than the demo's
     (a novel juice box) also fits its long face onto the demo's short one, a
     quarter turn off."""
-    visible_free_margin: float = 0.02
+    visible_free_margin: float = 0.01
     """... and only when the best one puts at least this much more of the
     demo points in seen free space than it does (the evidence that the best
-    one is wrong: a small block fits its few visible points well at any turn)."""
+    one is wrong: a small block fits its few visible points well at any turn).
+    A boat end for end put 1.5 % there (complex boat seed 5, outdoor demo)."""
     visible_free_decisive: float = 0.04
     """When the best one puts this much more of the demo points in seen free
     space, the turned one needs no margin: a visible overlap (less the
