@@ -618,11 +618,16 @@ def test_tilt_on_the_way_is_noise_a_tilt_at_the_end_is_kept():
             np.radians(deg)), [0.1, 0.0, 0.05])
 
     noisy = [tilted(0), tilted(30), tilted(10)]
-    out = _upright_if_noise(noisy, 28.0)
+    p_WC = np.array([0.45, -0.2, 0.04])   # the keypoints' centroid, half a metre out
+    out = _upright_if_noise(noisy, 28.0, p_WC)
     assert all(_tilt_deg(X.rotation().matrix()) < 1e-9 for X in out)
-    np.testing.assert_allclose(out[1].translation(), noisy[1].translation())
+    # The centroid goes where the demo took it (cheese_on_plate seed 6, all
+    # axes: with the transforms' translations kept instead, the box was
+    # dragged along the table into the plate).
+    for X, Y in zip(out, noisy):
+        np.testing.assert_allclose(X.multiply(p_WC), Y.multiply(p_WC), atol=1e-12)
     pour = [tilted(0), tilted(20), tilted(34)]
-    assert _upright_if_noise(pour, 28.0) is pour
+    assert _upright_if_noise(pour, 28.0, p_WC) is pour
 
 
 def test_the_carry_clears_an_object_in_its_way():

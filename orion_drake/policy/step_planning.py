@@ -344,17 +344,22 @@ def _tilt_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(R[2, 2], -1.0, 1.0))))
 
 
-def _upright_if_noise(transforms: list[RigidTransform], max_tilt_deg: float) -> list[RigidTransform]:
-    """The transforms with their tilt removed (rotation about z kept, the
-    keypoint centroid's motion kept) when the motion does not end tilted by
-    more than ``max_tilt_deg`` (a tilt on the way that is gone at the end is
-    tracking noise); unchanged otherwise."""
+def _upright_if_noise(transforms: list[RigidTransform], max_tilt_deg: float,
+                      p_WC: np.ndarray) -> list[RigidTransform]:
+    """The transforms with their tilt removed (rotation about z kept, the path
+    of the point ``p_WC``, the start keypoints' centroid, kept) when the motion
+    does not end tilted by more than ``max_tilt_deg`` (a tilt on the way that
+    is gone at the end is tracking noise); unchanged otherwise."""
     if _tilt_deg(transforms[-1].rotation().matrix()) > max_tilt_deg:
         return transforms
+    p_WC = np.asarray(p_WC, float)
     out = []
     for X in transforms:
-        out.append(RigidTransform(RotationMatrix.MakeZRotation(_yaw_part(X.rotation().matrix())),
-                                  X.translation()))
+        R = RotationMatrix.MakeZRotation(_yaw_part(X.rotation().matrix()))
+        # The transforms turn about W's origin, half a metre away: keeping
+        # their translation with the tilt gone would move the target by
+        # tilt x 0.5 m (a 15 deg tilt on the way: 13 cm down into the table).
+        out.append(RigidTransform(R, X.multiply(p_WC) - R.multiply(p_WC)))
     return out
 
 
@@ -453,8 +458,8 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
         if warped.release:
             # A target set down stands as it stood: a small tilt is tracking
             # noise. One still held at the end (pouring) keeps its tilt.
-            motion = dc.replace(motion, transforms=_upright_if_noise(motion.transforms,
-                                                                      config.max_noise_tilt_deg))
+            motion = dc.replace(motion, transforms=_upright_if_noise(
+                motion.transforms, config.max_noise_tilt_deg, warped.warped_W[0].mean(axis=0)))
     timings["optimization"] = time.perf_counter() - t0
     if not motion.success:
         raise StepFailure(f"eq. (1) did not solve ({motion.solver})", UNSATISFIED_CONTACTS)
