@@ -164,11 +164,13 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
     band = union[(union[:, 2] > 0.3 * top) & (union[:, 2] < 0.9 * top)]
     fit = _circle_fit(band[:, :2], np.random.default_rng(seed))
     flat = _flat_top(pts, top)
-    if flat is not None and (flat[1] >= SQUARE_TOP_FILL or
-                             CYLINDER_TOP_RATIO * (fit[1] if fit else 0.0) > 0.25 * sum(flat[0][1])):
+    if flat is not None:
+        (flat_centre, flat_size, _), fill = flat
+        wider = fit is not None and CYLINDER_TOP_RATIO * fit[1] > 0.25 * sum(flat_size)
+    if flat is not None and (fill >= SQUARE_TOP_FILL or wider):
         # A box's flat top (all of it seen, unlike its sides), or a circle
         # wider than the top: the seen sides of a box laid on a wide circle.
-        centre, method = np.array(flat[0][0], float), "rectangle"
+        centre, method = np.array(flat_centre, float), "rectangle"
     elif fit is not None and fit[2] > CYLINDER_INLIERS:
         centre, method = fit[0], "circle"
     elif np.count_nonzero(own := (pts[:, 2] > 0.3 * top) & (pts[:, 2] < 0.9 * top)) >= 10:

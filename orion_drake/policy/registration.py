@@ -28,8 +28,9 @@ other and its spout, the one cue, at the wrong end. Given both cameras'
 positions, the yaw sweep's starts are also refined on, and every hypothesis
 also scored by, the points each camera could have seen (normals facing it);
 a hypothesis turned by more than ``visible_turn_deg`` from the best (a half
-turn, or a quarter turn for a box of other proportions) replaces it only when the best one puts demo points in seen free space and the turned
-one does not, and its visible overlap is clearly higher (``visible_margin``):
+turn, or a quarter turn for a box of other proportions) replaces it only
+when the best one puts demo points in seen free space and the turned one
+does not, and its visible overlap is clearly higher (``visible_margin``):
 otherwise the ranking above stands.
 """
 

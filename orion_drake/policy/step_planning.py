@@ -478,9 +478,11 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
             raise
         # The parallel jaws hold the object as well turned a half turn about
         # the approach axis: the wrist then ends its carry elsewhere in its range.
-        turned = dc.replace(grasp, X_WG=grasp.X_WG @ RigidTransform(RotationMatrix.MakeZRotation(np.pi)))
+        half_turn = RigidTransform(RotationMatrix.MakeZRotation(np.pi))
+        turned = dc.replace(grasp, X_WG=grasp.X_WG @ half_turn)
         try:
-            built, waypoints = _joint_plan(turned, motion, warped, kinematics, q_now, q_home, config)
+            built, waypoints = _joint_plan(turned, motion, warped, kinematics, q_now, q_home,
+                                           config)
         except StepFailure:
             raise first from None
         grasp = turned
