@@ -682,3 +682,66 @@ def test_an_object_cut_by_the_image_border_is_still_proposed_to_the_robot():
     assert len(GeometricProposer(min_points=20).propose(frame)) == 1
     kept = GeometricProposer(min_points=20, keep_border_cut=True).propose(frame)
     assert len(kept) == 2 and any(m.mask[:, -1].any() for m in kept)
+
+
+def _pot_and_vase(rng):
+    """A pot (radius 3.2 cm, 8.8 cm high) as a camera sees it on the table
+    (one side and its top), and a vase whose opening (throat 3.8 cm, rim
+    4.7 cm high, floor 8 mm) the camera sees from above, centred at the origin."""
+    angle = rng.uniform(-0.6 * np.pi, 0.6 * np.pi, 800)
+    side = np.c_[0.032 * np.cos(angle), 0.032 * np.sin(angle), rng.uniform(0.004, 0.088, 800)]
+    r, a = 0.03 * np.sqrt(rng.uniform(0, 1, 300)), rng.uniform(0, 2 * np.pi, 300)
+    pot = np.vstack([side, np.c_[r * np.cos(a), r * np.sin(a), np.full(300, 0.088)]])
+    r, a = rng.uniform(0.038, 0.05, 1500), rng.uniform(0, 2 * np.pi, 1500)
+    chamfer = np.c_[r * np.cos(a), r * np.sin(a), 0.035 + (r - 0.038)]
+    r, a = 0.038 * np.sqrt(rng.uniform(0, 1, 600)), rng.uniform(0, 2 * np.pi, 600)
+    floor = np.c_[r * np.cos(a), r * np.sin(a), np.full(600, 0.008)]
+    return pot, np.vstack([chamfer, floor])
+
+
+def test_a_pot_goes_into_the_vase_straight_down_from_above_its_rim():
+    """The demo's pot comes down into the vase while still moving sideways,
+    and caught the rim (succulents seeds 3 and 4, all axes): a target set
+    into an opening goes in straight down from above the rim. Set on a plate
+    (its ribs 8 mm), it keeps the demo's own approach."""
+    from orion_drake.oog import Step
+    from orion_drake.policy import step_planning as sp
+    from orion_drake.policy.registration import Registration
+
+    rng = np.random.default_rng(5)
+    pot, vase = _pot_and_vase(rng)
+    start, opening = np.array([0.42, 0.18, 0.0]), np.array([0.50, -0.22, 0.0])
+    pot_W, vase_W = pot + start, vase + opening
+    goal_shift = opening - start + [0.0, 0.0, 0.008]     # bottom onto the inner floor
+    X_goal = RigidTransform(goal_shift)
+    rim = sp.rim_height(pot_W, X_goal, vase_W, 0.02)
+    assert abs(rim - 0.039) < 0.004
+    r, a = 0.1 * np.sqrt(rng.uniform(0, 1, 2000)), rng.uniform(0, 2 * np.pi, 2000)
+    plate_W = np.c_[r * np.cos(a), r * np.sin(a), np.full(2000, 0.012)] + opening
+    plate_W[:200, 0], plate_W[:200, 2] = opening[0] + 0.05, 0.02   # a rib
+    assert sp.rim_height(pot_W, RigidTransform(opening - start + [0, 0, 0.012]), plate_W,
+                         0.02) < 0.022
+
+    keypoints = pot_W[rng.choice(len(pot_W), 20, replace=False)]
+    # Up 15 cm, and down into the opening while still moving sideways.
+    s = np.linspace(0, 1, 30)[:, None, None]
+    path = keypoints + s * goal_shift + np.array([0, 0, 0.15])[None, None] * np.sin(np.pi * s)
+    fit = Registration(RigidTransform(), 1.0, 0.001, "test", 0.0, 1.0, 1, [])
+    kinematics = PandaKinematics()
+    q_home = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+    config = sp.PolicyConfig(place_lift=0.0)
+    into_vase = WarpedStep(Step("pot", "vase", 0, 30, "closed"), path, np.ones(path.shape[:2]),
+                           fit, fit, None, pot_W, pot_W, reference_points_W=vase_W)
+    poses = sp.plan_step(into_vase, kinematics, q_home, q_home, config).tool_poses
+    end = poses[-1].translation()
+    above = poses[-2].translation()
+    np.testing.assert_allclose(above[:2], end[:2], atol=1e-9)
+    height = rim + config.insertion_clearance
+    np.testing.assert_allclose(above[2] - end[2], height, atol=1e-9)
+    apex = int(np.argmax([X.translation()[2] for X in poses]))
+    assert all(X.translation()[2] >= end[2] + height - 1e-9 for X in poses[apex:-1])
+    # The demo's own sideways approach had poses below that.
+    onto_plate = dc.replace(into_vase, reference_points_W=plate_W)
+    own = sp.plan_step(onto_plate, kinematics, q_home, q_home, config).tool_poses
+    assert min(X.translation()[2] for X in own[apex:-1]) < end[2] + height - 0.01
+    assert np.linalg.norm(own[-2].translation()[:2] - end[:2]) > 1e-3

@@ -121,6 +121,19 @@ class PolicyConfig:
     at 0.03 over 5 trials a task on all axes, it mended complex boat
     (2/5 -> 4/5, with the half-turn rule) but broke simple boat (4/5 -> 2/5)
     and one prepare_breakfast trial: 86 % -> 84 % in all."""
+    insertion_depth: float = 0.022
+    """A target set into an opening (the reference stands more than this
+    many metres above the target's goal bottom around its goal footprint:
+    a pot into a vase, 3.9 cm, seen as 2.8-3.4 cm) goes in straight down
+    from ``insertion_clearance`` above that rim: the demo's path, coming
+    down while still moving sideways, catches the rim (succulents seeds 3
+    and 4, all axes). A boat's slot (1.5 cm walls, seen as 0.7-1.5 cm) and a
+    plate's ribs are below it. 0: never."""
+    insertion_clearance: float = 0.015
+    """How far (m) above the opening's rim the straight insertion starts."""
+    insertion_band: float = 0.02
+    """The rim is the reference's points within this (m, in xy) of the
+    target's footprint at its goal."""
     place_settle: float = 0.5
     """Wait (s) straight above the goal before that descent, so the arm has
     caught up with its command; the descent is made at ``grasp_speed``."""
@@ -173,6 +186,8 @@ class WarpedStep:
     obstacles_W: np.ndarray | None = None
     """(N, 3) points of the other objects the robot sees (neither target nor
     reference), W, m: kept clear of on the carry."""
+    reference_points_W: np.ndarray | None = None
+    """(N, 3) the observed reference cloud, W, m (None: no reference)."""
 
 
 @dc.dataclass
@@ -304,7 +319,7 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
     return WarpedStep(step, warped, weights, reg_t, reg_r, contact,
                       scene.cloud(step.target), reg_t.apply(demo_target), timings, hand_path,
                       scene.seen_free if scene.depth is not None else None, step.release,
-                      obstacles)
+                      obstacles, scene.cloud(step.reference) if reg_r is not None else None)
 
 
 def _rest_on(S: np.ndarray, G: np.ndarray, target_W: np.ndarray, reference_W: np.ndarray,
@@ -418,6 +433,27 @@ def clear_obstacles(waypoints: list[RigidTransform], target_W: np.ndarray,
     return out + [last]
 
 
+def rim_height(target_W: np.ndarray, X_WGoal: RigidTransform, reference_W: np.ndarray,
+               band: float) -> float:
+    """How far (m) the reference's rim stands above the target's bottom at
+    its goal: ``target_W`` (the target's cloud where it stands on the table,
+    z = 0, now) moved by ``X_WGoal`` (its motion to the goal, W), and the
+    reference's points within ``band`` m of that footprint in xy (their 95th
+    height percentile). 0 when no reference point is that near."""
+    from scipy.spatial import cKDTree
+
+    if len(target_W) == 0 or reference_W is None or len(reference_W) == 0:
+        return 0.0
+    at_goal = X_WGoal.multiply(np.asarray(target_W, float).T).T
+    d, _ = cKDTree(at_goal[:, :2]).query(np.asarray(reference_W, float)[:, :2], k=1)
+    near = reference_W[d < band]
+    if len(near) < 10:
+        return 0.0
+    # The target's bottom is seldom seen: its lowest seen point's rise.
+    bottom = float(np.percentile(at_goal[:, 2], 1) - np.percentile(target_W[:, 2], 1))
+    return max(0.0, float(np.percentile(near[:, 2], 95)) - bottom)
+
+
 def descend_onto_goal(waypoints: list[RigidTransform], height: float) -> list[RigidTransform]:
     """The carry's tool poses X_WG ending in a straight descent of ``height`` m
     onto the last (the release): after the carry's highest pose, none is
@@ -510,8 +546,14 @@ def _joint_plan(grasp: Grasp, motion: ObjectMotion, warped: WarpedStep,
         waypoints = clear_obstacles(waypoints, warped.target_points_W, warped.obstacles_W,
                                     config.carry_clearance, config.max_clearance_lift)
     descending = False
-    if warped.release and config.place_descent > 0:
-        descended = descend_onto_goal(waypoints, config.place_descent)
+    descent = config.place_descent
+    if warped.release and config.insertion_depth > 0 and warped.reference_points_W is not None:
+        rim = rim_height(warped.target_points_W, waypoints[-1] @ waypoints[0].inverse(),
+                         warped.reference_points_W, config.insertion_band)
+        if rim > config.insertion_depth:
+            descent = max(descent, rim + config.insertion_clearance)
+    if warped.release and descent > 0:
+        descended = descend_onto_goal(waypoints, descent)
         descending = descended is not waypoints
         waypoints = descended
     if config.place_lift:
