@@ -145,6 +145,16 @@ def gap_above(top: np.ndarray, below: np.ndarray, X_WF: np.ndarray | None = None
     return bottom - float(np.percentile(under[:, 2], 90))
 
 
+CONTACT_DISTANCE = 0.01
+"""Two clouds closer than this (m) are in contact: in the plan's OOGs
+(``PlanConfig.contact_distance``) and in the robot's (``policy.scene``)."""
+REST_GAP = 0.03
+"""One cloud whose bottom is at most this far (m) above the other's top under
+it rests on it, a contact (``PlanConfig.rest_gap``, ``policy.scene``): a part
+in a slot touches only the slot's floor, hidden from the camera; tracking a
+small object hidden in the hand can leave it hovering a little."""
+
+
 def rests_on(top: np.ndarray, below: np.ndarray, gap: float, X_WF: np.ndarray | None = None,
              footprint: float = 0.01) -> bool:
     """Whether the cloud ``top`` stands on ``below`` (frames and ``footprint``

@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 
 from orion_drake.geometry import depth_to_points
+from orion_drake.perception.objects import chromaticity
 
 # Skin in YCrCb (a classic, illumination-tolerant chroma box).
 CR_RANGE = (135, 180)
@@ -68,7 +69,7 @@ class ObjectColours:
         hand = np.asarray(hand_colours).reshape(-1, 3)
         if len(hand) < 50:
             return cls(np.zeros((n, n), bool), bin)  # The hand unseen: no filter.
-        rg = _chroma(hand)
+        rg = chromaticity(hand, eps=1.0)
         centre = np.median(rg, axis=0)
         sigma = np.maximum(1.4826 * np.median(np.abs(rg - centre), axis=0), min_sigma)
         c = (np.arange(n) + 0.5) * bin
@@ -83,14 +84,8 @@ class ObjectColours:
         return self.table[ij[:, 0], ij[:, 1]].reshape(rgb.shape[:2])
 
 
-def _chroma(rgb: np.ndarray) -> np.ndarray:
-    """(N, 2) chromaticity of (N, 3) uint8 colours."""
-    c = np.asarray(rgb, float) + 1.0
-    return c[:, :2] / c.sum(axis=1, keepdims=True)
-
-
 def _bins(rgb: np.ndarray, bin: float, n: int) -> np.ndarray:
-    return np.clip((_chroma(rgb) / bin).astype(int), 0, n - 1)
+    return np.clip((chromaticity(rgb, eps=1.0) / bin).astype(int), 0, n - 1)
 
 
 @dc.dataclass

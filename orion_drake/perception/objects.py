@@ -248,7 +248,9 @@ def get_proposer(name: str, **kwargs) -> ObjectProposer:
         raise OrionError(f"unknown object back-end '{name}' (known: {', '.join(_PROPOSERS)})") from None
 
 
-def chromaticity(colours: np.ndarray) -> np.ndarray:
-    """(N, 2) r and g chromaticity of RGB colours in [0, 1] (brightness removed)."""
-    c = np.asarray(colours, float) + 1e-3
+def chromaticity(colours: np.ndarray, eps: float = 1e-3) -> np.ndarray:
+    """(N, 2) r and g chromaticity of (N, 3) RGB colours (brightness removed):
+    ``eps`` is added to each channel first (black has none), 1e-3 for colours
+    in [0, 1], 1 for uint8 ones."""
+    c = np.asarray(colours, float) + eps
     return c[:, :2] / c.sum(axis=1, keepdims=True)

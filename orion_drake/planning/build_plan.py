@@ -26,6 +26,8 @@ import numpy as np
 
 from orion_drake.errors import OrionError
 from orion_drake.geometry import (
+    CONTACT_DISTANCE,
+    REST_GAP,
     depth_to_points,
     gap_above,
     icp_point_to_point,
@@ -68,7 +70,7 @@ class PlanConfig:
     """First-frame boxes [(name, (x0, y0, x1, y1)), ...] px, instead of proposals."""
     penalty: float = DEFAULT_PENALTY
     min_size: int = DEFAULT_MIN_SIZE
-    contact_distance: float = 0.01
+    contact_distance: float = CONTACT_DISTANCE
     """Two clouds closer than this (m) are in contact (any image resolution)."""
     hand_contact_distance: float = 0.02
     """The hand touches an object closer than this, m."""
@@ -81,7 +83,7 @@ class PlanConfig:
     """Re-localisation: skin-test pixels of an object's own first-frame colour
     are not the hand when asking whether the hand has left it
     (``perception.hands.ObjectColours``)."""
-    rest_gap: float = 0.03
+    rest_gap: float = REST_GAP
     """An object whose bottom is at most this far (m) above another's top,
     their footprints overlapping, rests on it (a contact): tracking a small
     object hidden in the hand can leave it hovering a little."""

@@ -30,7 +30,7 @@ from scipy.ndimage import minimum_filter
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
-from orion_drake.geometry import depth_to_points, gap_above, rests_on
+from orion_drake.geometry import CONTACT_DISTANCE, REST_GAP, depth_to_points, gap_above, rests_on
 from orion_drake.oog import GraspNode, ManipulationPlan, ObjectNode, Oog
 from orion_drake.perception.objects import (
     FirstFrame,
@@ -40,12 +40,6 @@ from orion_drake.perception.objects import (
 )
 from orion_drake.policy.registration import RegistrationConfig, RegistrationError, register
 
-CONTACT_DISTANCE = 0.01
-"""Two clouds closer than this (m) are in contact (as in plan generation)."""
-REST_GAP = 0.03
-"""One cloud whose bottom is at most this far (m) above the other's top under
-it rests on it, a contact (as in plan generation): a part in a slot touches
-only the slot's floor, hidden from the camera."""
 ELEVATED = 0.02
 """An object whose visible bottom is this high (m) stands on something."""
 REST_FOOTPRINT = 0.02
