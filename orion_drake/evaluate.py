@@ -19,7 +19,9 @@ RESULTS_DIR gets
   ``trials.jsonl``   one JSON line per finished trial (task, seed, demo setting,
                      axes values, success, failure mode, timings, safety);
   ``summary.json``   {"policy", "tasks": {task: {"trials", "successes", "rate",
-                     "ci95": [lo, hi], "failure_modes": {mode: count}}}, "average_rate"};
+                     "ci95": [lo, hi], "failure_modes": {mode: count}}}, "average_rate",
+                     "demo_settings"} (the last: success by demo setting, with a
+                     chi-squared test; when the demos came from two settings or more);
   ``summary.md``     the same as a table; ``success.png`` (success stacked with
                      failure modes per task) and ``axes.png`` (success per axis value).
 An interrupted run resumes: finished trials are read back, not redone.
@@ -141,7 +143,44 @@ def summarize(rows: list[dict], policy: str) -> dict:
                        "ci95": [round(lo, 4), round(hi, 4)],
                        "failure_modes": {m: modes.get(m, 0) for m in FAILURE_MODES}}
     average = sum(t["rate"] for t in tasks.values()) / len(tasks) if tasks else 0.0
-    return {"policy": policy, "tasks": tasks, "average_rate": round(average, 4)}
+    summary = {"policy": policy, "tasks": tasks, "average_rate": round(average, 4)}
+    comparison = demo_setting_comparison(rows)
+    if comparison is not None:
+        summary["demo_settings"] = comparison
+    return summary
+
+
+def demo_setting_comparison(rows: list[dict]) -> dict | None:
+    """Success by the setting the demo video came from (the video-diversity
+    question), over all tasks: per setting {"trials", "successes", "rate",
+    "ci95"}, per task and setting the same counts, and Pearson's chi-squared
+    test of independence of success and setting (``"chi2"``, ``"dof"``,
+    ``"p_value"``; p = 1 when every trial or none succeeded). None when the
+    trials come from fewer than two settings."""
+    settings = sorted({r.get("demo_setting") for r in rows if r.get("demo_setting")})
+    if len(settings) < 2:
+        return None
+    per, per_task = {}, {}
+    for setting in settings:
+        mine = [r for r in rows if r.get("demo_setting") == setting]
+        k = sum(r["success"] for r in mine)
+        lo, hi = wilson_interval(k, len(mine))
+        per[setting] = {"trials": len(mine), "successes": k, "rate": round(k / len(mine), 4),
+                        "ci95": [round(lo, 4), round(hi, 4)]}
+        for task in sorted({r["task"] for r in mine}):
+            n = [r for r in mine if r["task"] == task]
+            per_task.setdefault(task, {})[setting] = {"trials": len(n),
+                                                      "successes": sum(r["success"] for r in n)}
+    table = [[per[s]["successes"], per[s]["trials"] - per[s]["successes"]] for s in settings]
+    if all(row[0] == 0 for row in table) or all(row[1] == 0 for row in table):
+        chi2, dof, p = 0.0, len(settings) - 1, 1.0
+    else:
+        from scipy.stats import chi2_contingency
+
+        test = chi2_contingency(table, correction=False)
+        chi2, dof, p = float(test[0]), int(test[2]), float(test[1])
+    return {"settings": per, "tasks": per_task, "chi2": round(chi2, 4), "dof": dof,
+            "p_value": round(p, 4)}
 
 
 def summary_table(summary: dict) -> str:
@@ -154,6 +193,21 @@ def summary_table(summary: dict) -> str:
                      f"{t['ci95'][0]:.1%}-{t['ci95'][1]:.1%} | {fm['missed_tracking']} | "
                      f"{fm['missed_grasping']} | {fm['unsatisfied_contacts']} |")
     lines += ["", f"average success over tasks: {summary['average_rate']:.1%}"]
+    comparison = summary.get("demo_settings")
+    if comparison is not None:
+        settings = list(comparison["settings"])
+        lines += ["", "success by demo setting:", "",
+                  "| task | " + " | ".join(settings) + " |", "|---|" + "---|" * len(settings)]
+        for task, cells in comparison["tasks"].items():
+            lines.append(f"| {task} | " + " | ".join(
+                f"{cells[s]['successes']}/{cells[s]['trials']}" if s in cells else "-"
+                for s in settings) + " |")
+        lines.append("| all | " + " | ".join(
+            f"{c['successes']}/{c['trials']} ({c['rate']:.1%}, {c['ci95'][0]:.1%}-{c['ci95'][1]:.1%})"
+            for c in comparison["settings"].values()) + " |")
+        lines += ["", f"chi-squared test of independence of success and demo setting: "
+                      f"chi2 = {comparison['chi2']:.2f}, dof = {comparison['dof']}, "
+                      f"p = {comparison['p_value']:.3f}"]
     return "\n".join(lines) + "\n"
 
 

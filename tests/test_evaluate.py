@@ -109,3 +109,31 @@ def test_workers_give_the_same_results(demos, tmp_path):
         rows.append([{k: v for k, v in json.loads(line).items() if k != "timings_s"}
                      for line in (out / "trials.jsonl").read_text().splitlines()])
     assert rows[0] == rows[1]
+
+
+def test_success_by_demo_setting_is_tested_for_independence():
+    """The video-diversity question: does success depend on the setting the
+    demo came from? Pearson's chi-squared on the settings' success counts."""
+    from orion_drake.evaluate import summary_table
+
+    def rows(counts):
+        out = []
+        for setting, (k, n) in counts.items():
+            out += [{"task": "t", "demo_setting": setting, "success": i < k,
+                     "failure_mode": None if i < k else "missed_grasping"} for i in range(n)]
+        return out
+
+    s = summarize(rows({"kitchen": (35, 40), "office": (26, 30), "outdoor": (26, 30)}), "orion")
+    c = s["demo_settings"]
+    assert c["settings"]["office"] == {"trials": 30, "successes": 26, "rate": 0.8667,
+                                       "ci95": [0.7032, 0.9469]}
+    assert c["tasks"]["t"]["kitchen"] == {"trials": 40, "successes": 35}
+    assert c["dof"] == 2 and abs(c["chi2"] - 0.0147) < 1e-3 and c["p_value"] > 0.9
+    different = summarize(rows({"kitchen": (38, 40), "office": (15, 30), "outdoor": (26, 30)}),
+                          "orion")["demo_settings"]
+    assert different["p_value"] < 0.001
+    assert "p = 0.000" in summary_table(summarize(rows({"kitchen": (38, 40), "office": (15, 30),
+                                                        "outdoor": (26, 30)}), "orion"))
+    # All succeeded: no evidence of a difference; one setting: no comparison.
+    assert summarize(rows({"kitchen": (5, 5), "office": (4, 4)}), "o")["demo_settings"]["p_value"] == 1.0
+    assert "demo_settings" not in summarize(rows({"kitchen": (3, 5)}), "o")
