@@ -745,3 +745,50 @@ def test_a_pot_goes_into_the_vase_straight_down_from_above_its_rim():
     own = sp.plan_step(onto_plate, kinematics, q_home, q_home, config).tool_poses
     assert min(X.translation()[2] for X in own[apex:-1]) < end[2] + height - 0.01
     assert np.linalg.norm(own[-2].translation()[:2] - end[:2]) > 1e-3
+
+
+def test_a_goal_off_a_slot_is_moved_into_it():
+    """A boat's slot leaves a block 1.2 cm on each side; the warped goal can
+    be 1.4 cm off (complex boat seed 21, all axes: the block landed on the
+    slot's wall). The goal is moved the least that keeps the block's
+    footprint 4 mm clear of the walls; a goal already clear, or one over a
+    flat plate, stays."""
+    from orion_drake.policy.step_planning import fit_goal_shift, shift_goal
+
+    rng = np.random.default_rng(2)
+    # The block (4 x 4 x 6.5 cm) as the camera sees it: its top and two sides.
+    top = np.c_[rng.uniform(-0.02, 0.02, (400, 2)), np.full(400, 0.065)]
+    side_x = np.c_[np.full(200, 0.02), rng.uniform(-0.02, 0.02, 200), rng.uniform(0.003, 0.065, 200)]
+    side_y = np.c_[rng.uniform(-0.02, 0.02, 200), np.full(200, -0.02), rng.uniform(0.003, 0.065, 200)]
+    start = np.array([0.5, 0.3, 0.0])
+    block_W = np.vstack([top, side_x, side_y]) + start
+    # The slot: a deck at 3.5 cm, walls 6 mm thick round a 6.4 cm opening, 1.5 cm high.
+    slot = np.array([0.46, -0.16])
+    u = rng.uniform(-0.038, 0.038, (6000, 2))
+    ring = u[np.abs(u).max(axis=1) > 0.032]
+    walls = np.c_[ring + slot, rng.uniform(0.035, 0.05, len(ring))]
+    deck = np.c_[rng.uniform(-0.1, 0.1, (3000, 2)) + slot, np.full(3000, 0.035)]
+    deck = deck[np.abs(deck[:, :2] - slot).max(axis=1) > 0.038]
+    boat_W = np.vstack([walls, deck, np.c_[rng.uniform(-0.032, 0.032, (500, 2)) + slot,
+                                          np.full(500, 0.035)]])
+
+    def shift_for(goal_xy, reference):
+        X = RigidTransform(np.r_[goal_xy, 0.035] - start)
+        return fit_goal_shift(block_W, X, reference, 0.007, 0.02, 0.004)
+
+    off = slot + [0.014, 0.004]
+    s = shift_for(off, boat_W)
+    moved = off + s
+    # Clear of the walls by 4 mm (to the 2 mm grid): within 8 mm of the centre.
+    assert np.all(np.abs(moved - slot) <= 0.008 + 1e-9), moved - slot
+    assert np.linalg.norm(s) < 0.014
+    assert not shift_for(slot + [0.003, -0.002], boat_W).any()
+    plate = np.c_[rng.uniform(-0.1, 0.1, (3000, 2)) + slot, np.full(3000, 0.012)]
+    X = RigidTransform(np.r_[off, 0.012] - start)
+    assert not fit_goal_shift(block_W, X, plate, 0.007, 0.02, 0.004).any()
+
+    # The carry's poses move by the share of the path they have come.
+    path = [RigidTransform([0.1 * i, 0.0, 0.1]) for i in range(5)]
+    out = shift_goal(path, np.array([0.0, 0.01]))
+    assert [round(X.translation()[1], 4) for X in out] == [0.0, 0.0025, 0.005, 0.0075, 0.01]
+    assert out[0].IsExactlyEqualTo(path[0])

@@ -134,6 +134,22 @@ class PolicyConfig:
     insertion_band: float = 0.02
     """The rim is the reference's points within this (m, in xy) of the
     target's footprint at its goal."""
+    fit_goal: bool = False
+    """Where the reference has walls about the target's goal (a boat's slot,
+    the vase's opening: its seen points more than ``wall_height`` above the
+    target's goal bottom), the goal is moved, by at most ``fit_search`` m in
+    xy, the least that keeps the target's footprint ``fit_clearance`` m clear
+    of them (or as clear as can be): the warped goal can be a centimetre or
+    two off (registration, the demo's tracking), more than a slot leaves. A
+    goal already that clear is not moved. Off by default until measured
+    over a full evaluation: with ``insertion_depth`` 0.006 (a block goes into
+    a boat's slot straight down too) it mended 4 of 5 boat trials whose
+    block tipped over in its slot (complex boat seeds 10, 19, simple boat
+    seeds 4, 9, all axes), where the block came in low and sideways and
+    landed on the slot's wall."""
+    wall_height: float = 0.007
+    fit_search: float = 0.02
+    fit_clearance: float = 0.004
     place_settle: float = 0.5
     """Wait (s) straight above the goal before that descent, so the arm has
     caught up with its command; the descent is made at ``grasp_speed``."""
@@ -454,6 +470,61 @@ def rim_height(target_W: np.ndarray, X_WGoal: RigidTransform, reference_W: np.nd
     return max(0.0, float(np.percentile(near[:, 2], 95)) - bottom)
 
 
+def fit_goal_shift(target_W: np.ndarray, X_WGoal: RigidTransform, reference_W: np.ndarray,
+                   wall_height: float, search: float, clearance: float,
+                   step: float = 0.002) -> np.ndarray:
+    """The xy shift (m, W) of the goal that keeps the target's footprint at
+    its goal (``target_W``, its cloud standing on the table now, moved by
+    ``X_WGoal``; the convex hull of its points in xy) at least ``clearance``
+    m from the reference's walls there (its points more than ``wall_height``
+    m above the target's goal bottom, within ``search`` + ``clearance`` m of
+    the footprint), the smallest such shift on a ``step`` grid within
+    ``search`` m; where none is that clear, the clearest. Zero when the goal
+    is already that clear or there are no walls."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    zero = np.zeros(2)
+    if reference_W is None or len(reference_W) < 10 or len(target_W) < 10:
+        return zero
+    target_W = np.asarray(target_W, float)
+    at_goal = X_WGoal.multiply(target_W.T).T
+    bottom = float(np.percentile(at_goal[:, 2], 1) - np.percentile(target_W[:, 2], 1))
+    try:
+        hull = ConvexHull(at_goal[:, :2])
+    except QhullError:
+        return zero
+    # Rows (n, -b) of the hull's edges: n . p + c <= 0 inside; the largest
+    # row is the signed distance to the polygon (exact inside and off an edge).
+    N, c = hull.equations[:, :2], hull.equations[:, 2]
+    walls = np.asarray(reference_W, float)
+    walls = walls[walls[:, 2] > bottom + wall_height][:, :2]
+    if len(walls) == 0:
+        return zero
+    D = walls @ N.T + c
+    walls, D = walls[D.max(axis=1) < search + clearance], D[D.max(axis=1) < search + clearance]
+    if len(walls) < 10:
+        return zero
+    if D.max(axis=1).min() >= clearance:
+        return zero
+    g = np.arange(-search, search + step / 2, step)
+    shifts = np.array([(x, y) for x in g for y in g if np.hypot(x, y) <= search + 1e-12])
+    # A shift s of the footprint moves each wall by -s relative to it.
+    free = (D[None, :, :] - (shifts @ N.T)[:, None, :]).max(axis=2).min(axis=1)
+    score = np.minimum(free, clearance) - 1e-3 * np.linalg.norm(shifts, axis=1)
+    return shifts[int(np.argmax(score))]
+
+
+def shift_goal(waypoints: list[RigidTransform], shift_xy: np.ndarray) -> list[RigidTransform]:
+    """The carry's tool poses with the goal moved by ``shift_xy`` (m, W): each
+    pose moves by the share of the path's length it has come (the grasp not
+    at all, the release by all of it)."""
+    p = np.array([X.translation() for X in waypoints])
+    run = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
+    share = run / run[-1] if run[-1] > 0 else np.linspace(0.0, 1.0, len(p))
+    return [RigidTransform(X.rotation(), X.translation() + np.r_[w * np.asarray(shift_xy), 0.0])
+            for X, w in zip(waypoints, share)]
+
+
 def descend_onto_goal(waypoints: list[RigidTransform], height: float) -> list[RigidTransform]:
     """The carry's tool poses X_WG ending in a straight descent of ``height`` m
     onto the last (the release): after the carry's highest pose, none is
@@ -545,6 +616,12 @@ def _joint_plan(grasp: Grasp, motion: ObjectMotion, warped: WarpedStep,
     if config.carry_clearance > 0 and warped.obstacles_W is not None and len(warped.obstacles_W):
         waypoints = clear_obstacles(waypoints, warped.target_points_W, warped.obstacles_W,
                                     config.carry_clearance, config.max_clearance_lift)
+    if warped.release and config.fit_goal and warped.reference_points_W is not None:
+        shift = fit_goal_shift(warped.target_points_W, waypoints[-1] @ waypoints[0].inverse(),
+                               warped.reference_points_W, config.wall_height, config.fit_search,
+                               config.fit_clearance)
+        if shift.any():
+            waypoints = shift_goal(waypoints, shift)
     descending = False
     descent = config.place_descent
     if warped.release and config.insertion_depth > 0 and warped.reference_points_W is not None:
