@@ -148,8 +148,12 @@ class PolicyConfig:
     seeds 4, 9, all axes), where the block came in low and sideways and
     landed on the slot's wall."""
     wall_height: float = 0.007
+    """A wall for ``fit_goal`` stands this much (m) above the target's goal
+    bottom (a plate's 8 mm rib counts: a box is kept off it)."""
     fit_search: float = 0.02
+    """The most (m, in xy) ``fit_goal`` moves a goal."""
     fit_clearance: float = 0.004
+    """The clearance (m) ``fit_goal`` keeps between the footprint and the walls."""
     place_settle: float = 0.5
     """Wait (s) straight above the goal before that descent, so the arm has
     caught up with its command; the descent is made at ``grasp_speed``."""
@@ -493,16 +497,17 @@ def fit_goal_shift(target_W: np.ndarray, X_WGoal: RigidTransform, reference_W: n
         hull = ConvexHull(at_goal[:, :2])
     except QhullError:
         return zero
-    # Rows (n, -b) of the hull's edges: n . p + c <= 0 inside; the largest
-    # row is the signed distance to the polygon (exact inside and off an edge).
+    # The hull's edges (n, c), n outward and unit: n . p + c <= 0 inside. A
+    # point's largest n . p + c is its signed distance to the polygon (exact
+    # inside, and outside where the nearest feature is an edge).
     N, c = hull.equations[:, :2], hull.equations[:, 2]
     walls = np.asarray(reference_W, float)
     walls = walls[walls[:, 2] > bottom + wall_height][:, :2]
     if len(walls) == 0:
         return zero
     D = walls @ N.T + c
-    walls, D = walls[D.max(axis=1) < search + clearance], D[D.max(axis=1) < search + clearance]
-    if len(walls) < 10:
+    D = D[D.max(axis=1) < search + clearance]
+    if len(D) < 10:
         return zero
     if D.max(axis=1).min() >= clearance:
         return zero
