@@ -792,3 +792,29 @@ def test_a_goal_off_a_slot_is_moved_into_it():
     out = shift_goal(path, np.array([0.0, 0.01]))
     assert [round(X.translation()[1], 4) for X in out] == [0.0, 0.0025, 0.005, 0.0075, 0.01]
     assert out[0].IsExactlyEqualTo(path[0])
+
+
+def test_a_divided_plate_is_registered_by_its_rib():
+    """A round plate fits at any yaw, its 8 mm rib at one: of the equally
+    good registrations, those that lay the demo's rib on the observed one
+    are kept (prepare_breakfast seed 15, all axes: the plate was taken
+    115 deg off and the box set in its small area)."""
+    from orion_drake.policy.registration import Hypothesis
+    from orion_drake.policy.step_planning import PolicyConfig, _same_relief
+
+    rng = np.random.default_rng(4)
+    r, a = 0.13 * np.sqrt(rng.uniform(0, 1, 4000)), rng.uniform(0, 2 * np.pi, 4000)
+    top = np.c_[r * np.cos(a), r * np.sin(a), np.full(4000, 0.012)]
+    rib = np.c_[np.full(300, -0.025) + rng.uniform(-0.003, 0.003, 300),
+                rng.uniform(-0.11, 0.11, 300), np.full(300, 0.02)]
+    demo = np.vstack([top, rib])
+    X_true = RigidTransform(RotationMatrix.MakeZRotation(0.7), [0.45, -0.25, 0.0])
+    observed = X_true.multiply(demo.T).T + rng.normal(0, 0.0005, demo.shape)
+    about_centre = [X_true @ RigidTransform(RotationMatrix.MakeZRotation(t)) for t in
+                    np.radians([0.0, 115.0, 180.0, -90.0])]
+    hyps = [Hypothesis(X, 0.9, 0.001, "test", 0.0, 0.9) for X in about_centre]
+    kept = _same_relief(hyps, demo, observed, PolicyConfig(relief_symmetry=True))
+    assert [h.X.IsExactlyEqualTo(X_true) for h in kept] == [True]
+    # A coaster (no relief): every yaw stays.
+    flat = top[:, :] * [0.4, 0.4, 0.5]
+    assert len(_same_relief(hyps, flat, X_true.multiply(flat.T).T, PolicyConfig())) == 4

@@ -77,6 +77,18 @@ class PolicyConfig:
     """Registrations within this score of the best count as equally good (a
     symmetric object); of those the pair (target, reference) that turns the
     target least wins."""
+    relief_symmetry: bool = False
+    """Of those equally good registrations, only the ones that lay the demo
+    cloud's relief (its points more than ``relief_height`` above its median
+    height: a divided plate's 8 mm rib) on the observed cloud about as well
+    as the best of them (within ``relief_tolerance`` of the share within
+    ``relief_distance`` m) count: a round plate fits at any yaw, its rib
+    only at one (prepare_breakfast seed 15, all axes: the plate taken 115 deg
+    off, the box set in its small area). Off by default until measured over
+    a full evaluation."""
+    relief_height: float = 0.005
+    relief_distance: float = 0.004
+    relief_tolerance: float = 0.15
     symmetric_shift: float = 0.015
     """A near-best registration counts as a symmetry only if it puts the demo
     object's centroid within this of where the best one puts it (a symmetry
@@ -286,21 +298,25 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
         # least (the demo's own turn, yaw_D, kept).
         yaw_D = yaw_of(kabsch(P[0], P[-1]))
 
-        def near_best(r, demo_points):
+        def near_best(r, demo_points, observed):
             # A symmetric object fits as well turned about its own centre; a
             # hypothesis that fits as well shifted (one of two like slots onto
             # the other) is not a symmetry and is not taken.
             c = np.asarray(demo_points, float).mean(axis=0)
             c_best = r.X.multiply(c)
-            return [h for h in r.hypotheses if h.score >= r.score - config.symmetric_tolerance
+            near = [h for h in r.hypotheses if h.score >= r.score - config.symmetric_tolerance
                     and np.linalg.norm(h.X.multiply(c) - c_best) < config.symmetric_shift]
+            if config.relief_symmetry and len(near) > 1:
+                near = _same_relief(near, demo_points, observed, config)
+            return near
 
         def turn(pair):
             h_t, h_r = pair
             return abs(np.angle(np.exp(1j * (yaw_of(h_r.X) + yaw_D - yaw_of(h_t.X)))))
 
-        h_t, h_r = min(((a, b) for a in near_best(reg_t, demo_target)
-                        for b in near_best(reg_r, demo_ref)), key=turn)
+        h_t, h_r = min(((a, b) for a in near_best(reg_t, demo_target, scene.cloud(step.target))
+                        for b in near_best(reg_r, demo_ref, scene.cloud(step.reference))),
+                       key=turn)
         reg_t = dc.replace(reg_t, X=h_t.X, fitness=h_t.fitness, rmse=h_t.rmse, method=h_t.method,
                            free=h_t.free, score=h_t.score)
         reg_r = dc.replace(reg_r, X=h_r.X, fitness=h_r.fitness, rmse=h_r.rmse, method=h_r.method,
@@ -340,6 +356,25 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
                       scene.cloud(step.target), reg_t.apply(demo_target), timings, hand_path,
                       scene.seen_free if scene.depth is not None else None, step.release,
                       obstacles, scene.cloud(step.reference) if reg_r is not None else None)
+
+
+def _same_relief(hypotheses: list, demo_points: np.ndarray, observed_W: np.ndarray,
+                 config: PolicyConfig) -> list:
+    """Of equally good registration hypotheses, those that lay the demo
+    cloud's relief (its points ``config.relief_height`` m above its median
+    height) on ``observed_W`` nearly as well as the best of them (the share
+    within ``config.relief_distance`` m, less ``config.relief_tolerance``).
+    All of them when the cloud has no relief to speak of (under 20 points)."""
+    from scipy.spatial import cKDTree
+
+    demo_points = np.asarray(demo_points, float)
+    relief = demo_points[demo_points[:, 2] > np.median(demo_points[:, 2]) + config.relief_height]
+    if len(relief) < 20 or len(observed_W) == 0:
+        return hypotheses
+    tree = cKDTree(np.asarray(observed_W, float))
+    share = np.array([np.mean(tree.query(h.X.multiply(relief.T).T, k=1)[0] < config.relief_distance)
+                      for h in hypotheses])
+    return [h for h, f in zip(hypotheses, share) if f >= share.max() - config.relief_tolerance]
 
 
 def _rest_on(S: np.ndarray, G: np.ndarray, target_W: np.ndarray, reference_W: np.ndarray,
