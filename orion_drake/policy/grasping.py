@@ -164,10 +164,12 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
     band = union[(union[:, 2] > 0.3 * top) & (union[:, 2] < 0.9 * top)]
     fit = _circle_fit(band[:, :2], np.random.default_rng(seed))
     flat = _flat_top(pts, top)
+    rectangle = False
     if flat is not None:
         (flat_centre, flat_size, _), fill = flat
         wider = fit is not None and CYLINDER_TOP_RATIO * fit[1] > 0.25 * sum(flat_size)
-    if flat is not None and (fill >= SQUARE_TOP_FILL or wider):
+        rectangle = fill >= SQUARE_TOP_FILL or wider
+    if rectangle:
         # A box's flat top (all of it seen, unlike its sides), or a circle
         # wider than the top: the seen sides of a box laid on a wide circle.
         centre, method = np.array(flat_centre, float), "rectangle"

@@ -499,14 +499,21 @@ def rim_height(target_W: np.ndarray, X_WGoal: RigidTransform, reference_W: np.nd
 
     if len(target_W) == 0 or reference_W is None or len(reference_W) == 0:
         return 0.0
-    at_goal = X_WGoal.multiply(np.asarray(target_W, float).T).T
+    at_goal, bottom = _at_goal(target_W, X_WGoal)
     d, _ = cKDTree(at_goal[:, :2]).query(np.asarray(reference_W, float)[:, :2], k=1)
     near = reference_W[d < band]
     if len(near) < 10:
         return 0.0
-    # The target's bottom is seldom seen: its lowest seen point's rise.
-    bottom = float(np.percentile(at_goal[:, 2], 1) - np.percentile(target_W[:, 2], 1))
     return max(0.0, float(np.percentile(near[:, 2], 95)) - bottom)
+
+
+def _at_goal(target_W: np.ndarray, X_WGoal: RigidTransform) -> tuple[np.ndarray, float]:
+    """The target's cloud (standing on the table, z = 0, now) moved by
+    ``X_WGoal``, and the height (m, W) of its bottom there: the bottom is
+    seldom seen, so its lowest seen point's rise."""
+    target_W = np.asarray(target_W, float)
+    at_goal = X_WGoal.multiply(target_W.T).T
+    return at_goal, float(np.percentile(at_goal[:, 2], 1) - np.percentile(target_W[:, 2], 1))
 
 
 def fit_goal_shift(target_W: np.ndarray, X_WGoal: RigidTransform, reference_W: np.ndarray,
@@ -525,9 +532,7 @@ def fit_goal_shift(target_W: np.ndarray, X_WGoal: RigidTransform, reference_W: n
     zero = np.zeros(2)
     if reference_W is None or len(reference_W) < 10 or len(target_W) < 10:
         return zero
-    target_W = np.asarray(target_W, float)
-    at_goal = X_WGoal.multiply(target_W.T).T
-    bottom = float(np.percentile(at_goal[:, 2], 1) - np.percentile(target_W[:, 2], 1))
+    at_goal, bottom = _at_goal(target_W, X_WGoal)
     try:
         hull = ConvexHull(at_goal[:, :2])
     except QhullError:
