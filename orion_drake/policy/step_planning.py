@@ -77,15 +77,16 @@ class PolicyConfig:
     """Registrations within this score of the best count as equally good (a
     symmetric object); of those the pair (target, reference) that turns the
     target least wins."""
-    relief_symmetry: bool = False
+    relief_symmetry: bool = True
     """Of those equally good registrations, only the ones that lay the demo
     cloud's relief (its points more than ``relief_height`` above its median
     height: a divided plate's 8 mm rib) on the observed cloud about as well
     as the best of them (within ``relief_tolerance`` of the share within
     ``relief_distance`` m) count: a round plate fits at any yaw, its rib
     only at one (prepare_breakfast seed 15, all axes: the plate taken 115 deg
-    off, the box set in its small area). Off by default until measured over
-    a full evaluation."""
+    off, the box set in its small area; also seeds 16 and 21, and
+    cheese_on_plate seed 16). False: the least turn of all equally good
+    ones."""
     relief_height: float = 0.005
     relief_distance: float = 0.004
     relief_tolerance: float = 0.15
@@ -133,32 +134,33 @@ class PolicyConfig:
     at 0.03 over 5 trials a task on all axes, it mended complex boat
     (2/5 -> 4/5, with the half-turn rule) but broke simple boat (4/5 -> 2/5)
     and one prepare_breakfast trial: 86 % -> 84 % in all."""
-    insertion_depth: float = 0.022
+    insertion_depth: float = 0.006
     """A target set into an opening (the reference stands more than this
     many metres above the target's goal bottom around its goal footprint:
-    a pot into a vase, 3.9 cm, seen as 2.8-3.4 cm) goes in straight down
-    from ``insertion_clearance`` above that rim: the demo's path, coming
-    down while still moving sideways, catches the rim (succulents seeds 3
-    and 4, all axes). A boat's slot (1.5 cm walls, seen as 0.7-1.5 cm) and a
-    plate's ribs are below it. 0: never."""
+    a pot into a vase, 3.9 cm, seen as 2.8-3.4 cm; a block into a boat's
+    slot, 1.5 cm walls, seen as 0.7-1.5 cm) goes in straight down from
+    ``insertion_clearance`` above that rim: the demo's path, coming down
+    while still moving sideways, catches the rim (succulents seeds 3 and 4,
+    all axes) or lands the block on the slot's wall. A divided plate's 8 mm
+    rib beside the goal counts too: the box goes straight down onto its
+    area. 0: never."""
     insertion_clearance: float = 0.015
     """How far (m) above the opening's rim the straight insertion starts."""
     insertion_band: float = 0.02
     """The rim is the reference's points within this (m, in xy) of the
     target's footprint at its goal."""
-    fit_goal: bool = False
+    fit_goal: bool = True
     """Where the reference has walls about the target's goal (a boat's slot,
     the vase's opening: its seen points more than ``wall_height`` above the
     target's goal bottom), the goal is moved, by at most ``fit_search`` m in
     xy, the least that keeps the target's footprint ``fit_clearance`` m clear
     of them (or as clear as can be): the warped goal can be a centimetre or
     two off (registration, the demo's tracking), more than a slot leaves. A
-    goal already that clear is not moved. Off by default until measured
-    over a full evaluation: with ``insertion_depth`` 0.006 (a block goes into
-    a boat's slot straight down too) it mended 4 of 5 boat trials whose
-    block tipped over in its slot (complex boat seeds 10, 19, simple boat
-    seeds 4, 9, all axes), where the block came in low and sideways and
-    landed on the slot's wall."""
+    goal already that clear is not moved. With ``insertion_depth`` 0.006 (a
+    block goes into a boat's slot straight down too) it mended 4 of 5 boat
+    trials whose block tipped over in its slot (complex boat seeds 10, 19,
+    simple boat seeds 4, 9, all axes), where the block came in low and
+    sideways and landed on the slot's wall."""
     wall_height: float = 0.007
     """A wall for ``fit_goal`` stands this much (m) above the target's goal
     bottom (a plate's 8 mm rib counts: a box is kept off it)."""
