@@ -303,7 +303,7 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
     config_path = out / "config.json"
     if config_path.is_file():
         old = json.loads(config_path.read_text())
-        if old != config:
+        if _comparable(old) != _comparable(config):
             raise OrionError(f"{out}: holds results of another configuration ({config_path}); "
                              "use another --out")
     else:
@@ -339,6 +339,12 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
     if figures:
         _figures(rows, summary, out)
     return summary
+
+
+def _comparable(config: dict) -> dict:
+    """A configuration with its task list as a set: a trial's result does not
+    depend on the order tasks were run in."""
+    return {**config, "tasks": sorted(config.get("tasks", []))}
 
 
 def _execute(jobs: list[dict], workers: int, ray_address: str | None):

@@ -137,3 +137,30 @@ def test_success_by_demo_setting_is_tested_for_independence():
     # All succeeded: no evidence of a difference; one setting: no comparison.
     assert summarize(rows({"kitchen": (5, 5), "office": (4, 4)}), "o")["demo_settings"]["p_value"] == 1.0
     assert "demo_settings" not in summarize(rows({"kitchen": (3, 5)}), "o")
+
+
+def test_a_run_resumes_with_its_tasks_named_in_another_order(tmp_path):
+    # Trials are independent: a results folder made with the tasks in one order
+    # is resumed with them in another, its finished trials read back, not redone;
+    # another policy into it is still refused.
+    from orion_drake.errors import OrionError
+    from orion_drake.evaluate import evaluate
+
+    out = tmp_path / "r"
+    out.mkdir()
+    config = {"tasks": ["pour_juice", "mug_on_coaster"], "policy": "scripted",
+              "axes": ["layout"], "perception": "default",
+              "demo_settings": ["kitchen", "office", "outdoor"], "first_seed": 0}
+    (out / "config.json").write_text(json.dumps(config))
+    rows = [{"task": t, "seed": s, "policy": "scripted", "demo_setting": None,
+             "success": s == 0, "failure_mode": None if s == 0 else "missed_grasping"}
+            for t in config["tasks"] for s in range(2)]
+    (out / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    summary = evaluate(["mug_on_coaster", "pour_juice"], 2, out, policy="scripted",
+                       progress=False, figures=False)
+    assert {t: (v["trials"], v["successes"]) for t, v in summary["tasks"].items()} == {
+        "mug_on_coaster": (2, 1), "pour_juice": (2, 1)}
+    assert len((out / "trials.jsonl").read_text().splitlines()) == 4
+    with pytest.raises(OrionError, match="another configuration"):
+        evaluate(["mug_on_coaster", "pour_juice"], 2, out, policy="hand-motion",
+                 progress=False, figures=False)
