@@ -389,6 +389,7 @@ def test_orion_policy_in_a_hand_built_diagram(kitchen_plan, scenario):
     """The user's view: a station and the policy in one DiagramBuilder."""
     from orion_drake.station import MakeStation, camera_intrinsics, station_plant
     from orion_drake.tasks import get_task
+    from orion_drake.tasks.base import body_pose
 
     plan, _ = kitchen_plan
     task = get_task("mug_on_coaster")
@@ -421,6 +422,19 @@ def test_orion_policy_in_a_hand_built_diagram(kitchen_plan, scenario):
     state = policy.GetOutputPort("mode").Eval(policy_context)
     assert state.status == "complete", state.reason
     assert state.steps_done == 1
+    # The step's reference (the coaster, not moved) is remembered as it was
+    # registered, the warper's starting point at a later step; its target
+    # (the mug, moved) is not.
+    step = plan.steps[0]
+    sequencer = policy.GetSubsystemByName("sequencer")
+    remembered = sequencer.GetOutputPort("registration_memory").Eval(
+        sequencer.GetMyContextFromRoot(context))
+    assert set(remembered) == {step.reference}
+    X_WD = remembered[step.reference]
+    coaster = body_pose(plant, plant_context, "coaster").translation()
+    start = next(g for g in plan.oogs if g.frame == step.start_frame)  # the coaster bare
+    demo_coaster = start.object(step.reference).points_W.mean(axis=0)
+    assert np.linalg.norm((X_WD.multiply(demo_coaster) - coaster)[:2]) < 0.01
     simulator.AdvanceTo(t + 1.0)
     station_context = station.GetMyContextFromRoot(context)
     outcome = task.evaluate(plant, plant_context,
@@ -818,3 +832,31 @@ def test_a_divided_plate_is_registered_by_its_rib():
     # A coaster (no relief): every yaw stays.
     flat = top[:, :] * [0.4, 0.4, 0.5]
     assert len(_same_relief(hyps, flat, X_true.multiply(flat.T).T, PolicyConfig())) == 4
+
+
+def test_a_plate_half_hidden_is_registered_as_it_was_seen_before():
+    """With the box standing on the divided plate, the plate's cloud fits
+    about as well at many yaws; the registration started from the policy's
+    earlier one (of the plate bare) is taken when it scores near the best,
+    and not when the plate has since been moved away from it."""
+    from orion_drake.policy.registration import PRIOR, yaw_of
+    from orion_drake.policy.step_planning import remembered_hypothesis
+
+    rng = np.random.default_rng(5)
+    r, a = 0.13 * np.sqrt(rng.uniform(0, 1, 1500)), rng.uniform(0, 2 * np.pi, 1500)
+    top = np.c_[r * np.cos(a), r * np.sin(a), np.full(1500, 0.012)]
+    rib = np.c_[np.full(100, -0.025) + rng.uniform(-0.003, 0.003, 100),
+                rng.uniform(-0.11, 0.11, 100), np.full(100, 0.02)]
+    demo = np.vstack([top, rib])
+    # The box hides the rib and the middle of the large area from the camera.
+    hidden = (demo[:, 0] > -0.05) & (demo[:, 0] < 0.1) & (np.abs(demo[:, 1]) < 0.07)
+    X_true = RigidTransform(RotationMatrix.MakeZRotation(2.0), [0.45, 0.05, 0.0])
+    observed = X_true.multiply(demo[~hidden].T).T + rng.normal(0, 0.0005, (int((~hidden).sum()), 3))
+    reg = register(demo[~hidden], observed, priors=[X_true])
+    h = remembered_hypothesis(reg, 0.05)
+    assert h is not None and h.method == PRIOR
+    assert np.linalg.norm(h.X.translation() - X_true.translation()) < 0.005
+    assert abs(np.angle(np.exp(1j * (yaw_of(h.X) - 2.0)))) < np.radians(3.0)
+    # Moved 15 cm since: the prior refines to a poor fit and is not taken.
+    moved = observed + [0.15, 0.0, 0.0]
+    assert remembered_hypothesis(register(demo[~hidden], moved, priors=[X_true]), 0.05) is None

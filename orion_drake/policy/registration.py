@@ -177,13 +177,16 @@ SeenFree = Callable[[np.ndarray], np.ndarray]
 def register(source: np.ndarray, target: np.ndarray,
              config: RegistrationConfig | None = None,
              seen_free: SeenFree | None = None,
-             cameras: tuple[np.ndarray, np.ndarray] | None = None) -> Registration:
+             cameras: tuple[np.ndarray, np.ndarray] | None = None,
+             priors: list[RigidTransform] | None = None) -> Registration:
     """Registers the ``source`` cloud (N, 3) onto the ``target`` cloud (M, 3),
     charging hypotheses for points in the camera's free space when
     ``seen_free`` is given; with ``cameras`` (the source camera's position in
     the source frame, the target camera's in the target frame, m), a half
     turn is judged on what both cameras could have seen (see the module
-    docstring)."""
+    docstring). ``priors``: more ICP starting transforms (an earlier
+    registration of the same object); their hypotheses have method
+    ``PRIOR``."""
     config = config or RegistrationConfig()
     if len(source) < 10 or len(target) < 10:
         raise RegistrationError(f"too few points to register ({len(source)} demo, "
@@ -192,7 +195,7 @@ def register(source: np.ndarray, target: np.ndarray,
     for attempt in range(1 + config.retries):
         scale = 1.0 + 0.5 * attempt
         hyps = _hypotheses(source, target, config, scale, config.seed + attempt, seen_free,
-                           cameras)
+                           cameras, priors)
         if hyps:
             best_fitness = max(best_fitness or 0.0, max(h.fitness for h in hyps))
         # Visible-subset refinements only stand in for a half turn (below).
@@ -241,6 +244,8 @@ def _visible_turn(fit: list[Hypothesis], hyps: list[Hypothesis],
     return h if judged(h) >= judged(best) + margin else None
 
 
+PRIOR = "prior"
+"""The method name of hypotheses refined from a given prior transform."""
 VISIBLE_ICP = "yaw_sweep_visible"
 """The method name of hypotheses refined on the mutually visible points."""
 
@@ -322,7 +327,8 @@ def _visible_icp(src, dst, n_src, n_dst, T, cameras, distance, iterations, min_v
 
 def _hypotheses(source, target, config: RegistrationConfig, scale: float,
                 seed: int, seen_free: SeenFree | None,
-                cameras: tuple[np.ndarray, np.ndarray] | None = None) -> list[Hypothesis]:
+                cameras: tuple[np.ndarray, np.ndarray] | None = None,
+                priors: list[RigidTransform] | None = None) -> list[Hypothesis]:
     voxel = config.voxel * scale
     src = _cloud(source, voxel, config.normal_radius * scale)
     dst = _cloud(target, voxel, config.normal_radius * scale)
@@ -358,6 +364,7 @@ def _hypotheses(source, target, config: RegistrationConfig, scale: float,
         initial.append((T, "yaw_sweep"))
     if seen_free is not None:
         initial += _free_space_search(src_pts, dst_pts, config, seen_free)
+    initial += [(np.asarray(X.GetAsMatrix4(), float), PRIOR) for X in priors or ()]
 
     # Point-to-point: point-to-plane slides freely over flat objects (a coaster).
     icp = reg.TransformationEstimationPointToPoint(False)

@@ -31,6 +31,7 @@ from orion_drake.policy.joint_plan import (
 )
 from orion_drake.policy.matching import KeyframeMatch
 from orion_drake.policy.registration import (
+    PRIOR,
     Registration,
     RegistrationConfig,
     RegistrationError,
@@ -90,6 +91,17 @@ class PolicyConfig:
     relief_height: float = 0.005
     relief_distance: float = 0.004
     relief_tolerance: float = 0.15
+    registration_memory: bool = True
+    """A reference that no plan step moves (a plate the box, then the can, is
+    set on) is registered with the policy's earlier registration of it as one
+    more starting point, and that hypothesis is taken when it scores within
+    ``memory_tolerance`` of the best: once the box stands on the plate, the
+    demo's and the robot's views of the plate are both half hidden and fit
+    equally well at many yaws (prepare_breakfast seed 6, all axes: the can
+    set in the large area), while the first view, of the plate bare, fit at
+    one (prepare_breakfast seeds 5, 6, 14 and 17, all axes: failures ->
+    successes; complex_boat_assembly seeds 0-14 unchanged)."""
+    memory_tolerance: float = 0.05
     symmetric_shift: float = 0.015
     """A near-best registration counts as a symmetry only if it puts the demo
     object's centroid within this of where the best one puts it (a symmetry
@@ -263,9 +275,12 @@ def registration_setting(plan: ManipulationPlan, scene: SceneObservation,
 
 
 def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservation,
-              config: PolicyConfig | None = None) -> WarpedStep:
+              config: PolicyConfig | None = None,
+              registrations: dict[str, RigidTransform] | None = None) -> WarpedStep:
     """Registers the matched step's demo objects to the scene and warps the
-    target's keypoint trajectory to the new start and goal."""
+    target's keypoint trajectory to the new start and goal. ``registrations``:
+    plan object id -> the policy's earlier registration of it (X_WD: plan's W
+    to the world), used as ``PolicyConfig.registration_memory`` says."""
     config = config or PolicyConfig()
     if match.step is None:
         raise StepFailure(f"no step to warp: {match.reason}", MISSED_TRACKING)
@@ -289,9 +304,13 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
     reg_r = None
     if step.reference is not None:
         demo_ref = plan.oogs[k1].object(step.reference).points_W
+        prior = None
+        if config.registration_memory and registrations and step.reference in registrations \
+                and not any(s.target == step.reference for s in plan.steps):
+            prior = registrations[step.reference]
         try:
             reg_r = register(demo_ref, scene.cloud(step.reference), config.registration,
-                             seen_free, cameras)
+                             seen_free, cameras, None if prior is None else [prior])
         except (RegistrationError, KeyError) as e:
             raise StepFailure(f"reference {step.reference}: {e}", MISSED_TRACKING) from None
         # Symmetric objects (a coaster, a plate, a box turned by half a turn)
@@ -300,7 +319,11 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
         # least (the demo's own turn, yaw_D, kept).
         yaw_D = yaw_of(kabsch(P[0], P[-1]))
 
-        def near_best(r, demo_points, observed):
+        def near_best(r, demo_points, observed, remembered=False):
+            if remembered:
+                h = remembered_hypothesis(r, config.memory_tolerance)
+                if h is not None:
+                    return [h]
             # A symmetric object fits as well turned about its own centre; a
             # hypothesis that fits as well shifted (one of two like slots onto
             # the other) is not a symmetry and is not taken.
@@ -317,7 +340,8 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
             return abs(np.angle(np.exp(1j * (yaw_of(h_r.X) + yaw_D - yaw_of(h_t.X)))))
 
         h_t, h_r = min(((a, b) for a in near_best(reg_t, demo_target, scene.cloud(step.target))
-                        for b in near_best(reg_r, demo_ref, scene.cloud(step.reference))),
+                        for b in near_best(reg_r, demo_ref, scene.cloud(step.reference),
+                                           prior is not None)),
                        key=turn)
         reg_t = dc.replace(reg_t, X=h_t.X, fitness=h_t.fitness, rmse=h_t.rmse, method=h_t.method,
                            free=h_t.free, score=h_t.score)
@@ -358,6 +382,14 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
                       scene.cloud(step.target), reg_t.apply(demo_target), timings, hand_path,
                       scene.seen_free if scene.depth is not None else None, step.release,
                       obstacles, scene.cloud(step.reference) if reg_r is not None else None)
+
+
+def remembered_hypothesis(r: Registration, tolerance: float):
+    """The best of ``r``'s hypotheses refined from a prior (an earlier
+    registration of the object) if it scores within ``tolerance`` of the best
+    of all, else None (the object was moved, or the prior was poor)."""
+    kept = [h for h in r.hypotheses if h.method == PRIOR and h.score >= r.score - tolerance]
+    return max(kept, key=lambda h: h.score) if kept else None
 
 
 def _same_relief(hypotheses: list, demo_points: np.ndarray, observed_W: np.ndarray,

@@ -73,6 +73,8 @@ def MakeOrionPolicy(plan: ManipulationPlan, K: np.ndarray, q_home: np.ndarray,
     builder.Connect(warper.GetOutputPort("warped_step"), optimizer.GetInputPort("warped_step"))
     builder.Connect(optimizer.GetOutputPort("step_plan"), sequencer.GetInputPort("step_plan"))
     builder.Connect(sequencer.GetOutputPort("object_memory"), perceive.GetInputPort("object_memory"))
+    builder.Connect(sequencer.GetOutputPort("registration_memory"),
+                    warper.GetInputPort("registration_memory"))
 
     for name in ("panda.desired_state", "hand.position_command", "mode"):
         builder.ExportOutput(sequencer.GetOutputPort(name), name)

@@ -15,7 +15,10 @@ Outputs ``panda.desired_state`` [q_d, v_d] (rad, rad/s), ``hand.position_command
         [w] (m), ``mode`` (SequencerState: mode, phase, status, decision log),
         ``object_memory`` (plan object id -> where the policy last knew it
         to be, W, m: where it was seen at the last decision, or, for the
-        step's target, where the step puts it; perception's prior).
+        step's target, where the step puts it; perception's prior),
+        ``registration_memory`` (plan object id -> the registration X_WD of
+        the last step that had it for reference; dropped when a step moves
+        it; the warper's prior).
 """
 
 from __future__ import annotations
@@ -50,6 +53,9 @@ class SequencerState:
     """Largest joint change between knots of any plan followed, rad."""
     memory: dict = dc.field(default_factory=dict)
     """Plan object id -> centroid (W, m) where the policy last knew it to be."""
+    registrations: dict = dc.field(default_factory=dict)
+    """Plan object id -> RigidTransform X_WD, its last step's registration as
+    reference (the plan's W to the world)."""
 
 
 class _Trajectories:
@@ -81,6 +87,10 @@ class OrionSequencer(LeafSystem):
                                        self._calc_mode, deps)
         self.DeclareAbstractOutputPort("object_memory", lambda: AbstractValue.Make({}),
                                        self._calc_memory,
+                                       {self.abstract_state_ticket(self._state_index)})
+        self.DeclareAbstractOutputPort("registration_memory", lambda: AbstractValue.Make({}),
+                                       lambda context, output: output.set_value(
+                                           dict(self._state(context).registrations)),
                                        {self.abstract_state_ticket(self._state_index)})
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
@@ -172,8 +182,12 @@ class OrionSequencer(LeafSystem):
         # The step moves its target by the optimised motion.
         X = step_plan.motion.transforms[-1] @ step_plan.motion.transforms[0].inverse()
         memory[warped.step.target] = X.multiply(warped.target_points_W.mean(axis=0))
+        registrations = {k: v for k, v in s.registrations.items() if k != warped.step.target}
+        if warped.reference_registration is not None:
+            registrations[warped.step.reference] = warped.reference_registration.X
         self._set(state, dc.replace(
             s, mode="execute", plan=plan, t_start=t, decisions=s.decisions + (record,),
+            registrations=registrations,
             max_joint_step=max(s.max_joint_step, plan.max_joint_step())))
 
     # -- outputs -------------------------------------------------------------

@@ -1,7 +1,9 @@
 """``TrajectoryWarper``: registration of the demo objects to the scene (FPFH +
 RANSAC, ICP) and warping of the demo trajectory (Algorithms 3 and 4).
 
-Inputs  ``observed_oog`` (SceneObservation), ``keyframe_match`` (MatchResult).
+Inputs  ``observed_oog`` (SceneObservation), ``keyframe_match`` (MatchResult),
+        ``registration_memory`` (optional: plan object id -> the policy's
+        earlier registration of it, X_WD; see PolicyConfig.registration_memory).
 Output  ``warped_step``  ``policy.step_planning.WarpedStep``, or a
         ``StepFailure`` (with the paper's failure mode) when it cannot warp.
 """
@@ -23,6 +25,8 @@ class TrajectoryWarper(LeafSystem):
         self._config = config or PolicyConfig()
         self._scene = self.DeclareAbstractInputPort("observed_oog", AbstractValue.Make(object()))
         self._match = self.DeclareAbstractInputPort("keyframe_match", AbstractValue.Make(object()))
+        self._registrations = self.DeclareAbstractInputPort("registration_memory",
+                                                            AbstractValue.Make({}))
         self.DeclareAbstractOutputPort("warped_step", lambda: AbstractValue.Make(object()),
                                        self._calc)
 
@@ -36,8 +40,10 @@ class TrajectoryWarper(LeafSystem):
             output.set_value(StepFailure(f"plan object(s) {missing} not found in the scene",
                                          MISSED_TRACKING))
             return
+        registrations = self._registrations.Eval(context) \
+            if self._registrations.HasValue(context) else None
         try:
             output.set_value(warp_step(self._plan, result.match, self._scene.Eval(context),
-                                       self._config))
+                                       self._config, registrations or None))
         except StepFailure as e:
             output.set_value(e)
