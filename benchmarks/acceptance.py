@@ -2,6 +2,7 @@
 
     python -m benchmarks.acceptance --out DIR [--trials 50] [--workers 2]
         [--tasks all] [--orion-layout] [--no-scaling] [--scaling-trials 6]
+        [--check-finished K]
 
 Runs (or resumes: each part is an ``orion_drake.evaluate`` results folder
 under DIR, whose finished trials are read back, not redone)
@@ -20,16 +21,32 @@ hand-motion baseline on layout (>= 2x), the chi-squared test of success
 against the demo video's setting (no significant difference: p >= 0.05), and
 the wall time of two workers over one (<= 0.6). Hours of CPU at 50 trials a
 task: a benchmark, not a test.
+
+A run that spans sessions (and commits) resumes only if the code still
+behaves as the code that made its finished trials: ``--check-finished K``
+first runs K of each results folder's finished trials again (the highest
+seeds, taken from each task in turn) and stops, exit status 2, naming them,
+if a trial's success or trajectory digest differs.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
+import sys
 import time
 from pathlib import Path
 
-from orion_drake.evaluate import _prepare_plans, _task_names, evaluate, summary_table
+from orion_drake.errors import OrionError
+from orion_drake.evaluate import (
+    _prepare_plans,
+    _read_finished,
+    _task_names,
+    evaluate,
+    run_trial,
+    summary_table,
+)
 from orion_drake.variation import AXES
 
 MIN_TASK_RATE = 0.70
@@ -59,6 +76,38 @@ def scaling_ratio(out: Path, trials: int) -> tuple[float, float]:
     return walls[0], walls[1]
 
 
+def check_finished(folder: Path, count: int) -> list[str]:
+    """Runs ``count`` of the results folder's finished trials again (its
+    tasks in turn, highest seed first) and returns one line for each whose
+    success or trajectory digest differs from the one recorded."""
+    rows = _read_finished(folder / "trials.jsonl")
+    if count < 1 or not rows:
+        return []
+    config = json.loads((folder / "config.json").read_text())
+    by_task: dict[str, list[dict]] = {}
+    for r in sorted(rows, key=lambda r: -r["seed"]):
+        by_task.setdefault(r["task"], []).append(r)
+    chosen = []
+    while len(chosen) < count and any(by_task.values()):
+        for task in sorted(by_task):
+            if by_task[task] and len(chosen) < count:
+                chosen.append(by_task[task].pop(0))
+    plans = _prepare_plans(sorted({r["task"] for r in chosen}), config["demo_settings"],
+                           config["policy"], progress=False)
+    differ = []
+    for r in chosen:
+        again = run_trial({"task": r["task"], "seed": r["seed"], "policy": config["policy"],
+                           "perception": config["perception"], "axes": config["axes"],
+                           "demo_setting": r.get("demo_setting"),
+                           "plan": plans.get((r["task"], r.get("demo_setting")))})
+        for key in ("success", "trajectory_digest"):
+            if again[key] != r.get(key):
+                differ.append(f"{folder.name}: {r['task']} seed {r['seed']}: {key} "
+                              f"{r.get(key)!r} recorded, {again[key]!r} now")
+                break
+    return differ
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True)
@@ -69,8 +118,21 @@ def main(argv: list[str] | None = None) -> None:
                         help="also run ORION on layout alone for the baseline comparison")
     parser.add_argument("--no-scaling", action="store_true")
     parser.add_argument("--scaling-trials", type=int, default=6)
+    parser.add_argument("--check-finished", type=int, default=0, metavar="K",
+                        help="first run K finished trials of each results folder again; "
+                             "stop if any differs (the code changed)")
     args = parser.parse_args(argv)
     tasks = _task_names(args.tasks)
+    for name in ("orion-all-axes", "hand-motion-layout", "orion-layout"):
+        folder = args.out / name
+        if args.check_finished and (folder / "config.json").is_file():
+            differ = check_finished(folder, args.check_finished)
+            if differ:
+                print("\n".join(differ), file=sys.stderr)
+                print(f"{folder}: its finished trials were made by code that behaves "
+                      "differently; use another --out", file=sys.stderr)
+                raise SystemExit(2)
+            print(f"{folder}: {args.check_finished} finished trial(s) run again: identical")
     run = dict(workers=args.workers, progress=True, figures=True)
 
     orion = evaluate(tasks, args.trials, args.out / "orion-all-axes", axes=AXES, **run)
@@ -110,4 +172,8 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except OrionError as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None

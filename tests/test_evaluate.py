@@ -164,3 +164,23 @@ def test_a_run_resumes_with_its_tasks_named_in_another_order(tmp_path):
     with pytest.raises(OrionError, match="another configuration"):
         evaluate(["mug_on_coaster", "pour_juice"], 2, out, policy="hand-motion",
                  progress=False, figures=False)
+
+
+def test_a_resumed_acceptance_run_checks_its_finished_trials_first(tmp_path):
+    # A results folder carried across commits is resumed only while the code
+    # still behaves the same: its finished trials, run again, must match.
+    from benchmarks.acceptance import check_finished, main
+    from orion_drake.evaluate import evaluate
+
+    out = tmp_path / "acc"
+    evaluate(["mug_on_coaster"], 1, out / "orion-all-axes", policy="scripted",
+             progress=False, figures=False)
+    assert check_finished(out / "orion-all-axes", 1) == []
+    trials = out / "orion-all-axes" / "trials.jsonl"
+    row = json.loads(trials.read_text())
+    assert row["trajectory_digest"]
+    trials.write_text(json.dumps(dict(row, trajectory_digest="0" * 16)) + "\n")
+    with pytest.raises(SystemExit) as stop:
+        main(["--out", str(out), "--tasks", "mug_on_coaster", "--trials", "1",
+              "--check-finished", "1", "--no-scaling"])
+    assert stop.value.code == 2
