@@ -2,13 +2,15 @@
 
     python -m benchmarks.acceptance --out DIR [--trials 50] [--workers 2]
         [--tasks all] [--orion-layout] [--no-scaling] [--scaling-trials 6]
-        [--check-finished K]
+        [--baseline-trials N] [--check-finished K]
 
 Runs (or resumes: each part is an ``orion_drake.evaluate`` results folder
 under DIR, whose finished trials are read back, not redone)
 
   DIR/orion-all-axes      ORION, the tasks x ``--trials`` seeds, all four axes;
-  DIR/hand-motion-layout  the hand-motion baseline, the same seeds, layout only;
+  DIR/hand-motion-layout  the hand-motion baseline, layout only, the first
+                          ``--baseline-trials`` of the same seeds (default:
+                          ``--trials``; the paper ran 15 a task);
   DIR/orion-layout        (``--orion-layout``) ORION, layout only. Without it
                           the baseline is compared with ORION on all four axes,
                           which vary the layout and three axes more;
@@ -118,6 +120,8 @@ def main(argv: list[str] | None = None) -> None:
                         help="also run ORION on layout alone for the baseline comparison")
     parser.add_argument("--no-scaling", action="store_true")
     parser.add_argument("--scaling-trials", type=int, default=6)
+    parser.add_argument("--baseline-trials", type=int, default=None, metavar="N",
+                        help="trials per task of the hand-motion baseline (default: --trials)")
     parser.add_argument("--check-finished", type=int, default=0, metavar="K",
                         help="first run K finished trials of each results folder again; "
                              "stop if any differs (the code changed)")
@@ -136,7 +140,7 @@ def main(argv: list[str] | None = None) -> None:
     run = dict(workers=args.workers, progress=True, figures=True)
 
     orion = evaluate(tasks, args.trials, args.out / "orion-all-axes", axes=AXES, **run)
-    baseline = evaluate(tasks, args.trials, args.out / "hand-motion-layout",
+    baseline = evaluate(tasks, args.baseline_trials or args.trials, args.out / "hand-motion-layout",
                         policy="hand-motion", axes=("layout",), **run)
     if args.orion_layout:
         layout = evaluate(tasks, args.trials, args.out / "orion-layout", axes=("layout",), **run)
@@ -157,7 +161,9 @@ def main(argv: list[str] | None = None) -> None:
           f"{_verdict(average >= MIN_AVERAGE_RATE)} |")
     hand = baseline["average_rate"]
     ratio = layout["average_rate"] / hand if hand > 0 else float("inf")
-    print(f"| {layout_name} / hand-motion, layout | {layout['average_rate']:.1%} / {hand:.1%} = "
+    hand_trials = sum(t["trials"] for t in baseline["tasks"].values())
+    print(f"| {layout_name} / hand-motion, layout ({hand_trials} trials) | "
+          f"{layout['average_rate']:.1%} / {hand:.1%} = "
           f"{ratio:.2f}x | >= {MIN_BASELINE_RATIO:.0f}x | {_verdict(ratio >= MIN_BASELINE_RATIO)} |")
     comparison = orion.get("demo_settings")
     if comparison is not None:
