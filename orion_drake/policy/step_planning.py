@@ -99,8 +99,9 @@ class PolicyConfig:
     demo's and the robot's views of the plate are both half hidden and fit
     equally well at many yaws (prepare_breakfast seed 6, all axes: the can
     set in the large area), while the first view, of the plate bare, fit at
-    one (prepare_breakfast seeds 5, 6, 14 and 17, all axes: failures ->
-    successes; complex_boat_assembly seeds 0-14 unchanged)."""
+    one (prepare_breakfast seeds 5, 6 and 17, all axes: failures ->
+    successes; seed 14 fails otherwise, the box set outside the large area;
+    complex_boat_assembly seeds 0-14 unchanged)."""
     memory_tolerance: float = 0.05
     symmetric_shift: float = 0.015
     """A near-best registration counts as a symmetry only if it puts the demo
