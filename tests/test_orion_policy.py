@@ -860,3 +860,27 @@ def test_a_plate_half_hidden_is_registered_as_it_was_seen_before():
     # Moved 15 cm since: the prior refines to a poor fit and is not taken.
     moved = observed + [0.15, 0.0, 0.0]
     assert remembered_hypothesis(register(demo[~hidden], moved, priors=[X_true]), 0.05) is None
+
+
+def test_a_bare_plate_seen_at_a_slant_is_registered_by_its_rib():
+    """Recorded from prepare_breakfast seed 7 (all axes), the box's step: the
+    bare divided plate's cloud fits within 0.02 at yaws 30 deg apart, and only
+    one of them lays the demo plate's rib on the observed rib as well as it
+    can be laid; the ones that lay an eighth of it fewer (a rib crossed at the
+    plate's centre) are not symmetries of the plate (taken, the box went into
+    the small area)."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from orion_drake.policy.registration import yaw_of
+    from orion_drake.policy.step_planning import PolicyConfig, _same_relief
+
+    rec = np.load(Path(__file__).parent / "data" / "plate_seen_bare_prepare_breakfast7.npz",
+                  allow_pickle=False)
+    hyps = [SimpleNamespace(X=RigidTransform(X), score=s)
+            for X, s in zip(rec["X_hypotheses"], rec["scores"])]
+    near = [h for h in hyps if h.score >= hyps[0].score - PolicyConfig().symmetric_tolerance]
+    assert len({round(np.degrees(yaw_of(h.X))) for h in near}) > 3  # many yaws fit
+    kept = _same_relief(near, rec["demo_plate_W"], rec["observed_plate_W"], PolicyConfig())
+    yaws = np.degrees([yaw_of(h.X) for h in kept])
+    assert len(kept) >= 1 and np.all(np.abs(yaws - -89.9) < 5.0), yaws

@@ -90,7 +90,11 @@ class PolicyConfig:
     ones."""
     relief_height: float = 0.005
     relief_distance: float = 0.004
-    relief_tolerance: float = 0.15
+    relief_tolerance: float = 0.05
+    """Of a bare plate seen at a slant, a yaw 30 deg off lays about a seventh
+    of the rib where it crosses the plate's centre, the right one a quarter
+    (0.15 kept both: prepare_breakfast seeds 7, 35, 37 and 38, all axes, the
+    box set in the small area)."""
     registration_memory: bool = True
     """A reference that no plan step moves (a plate the box, then the can, is
     set on) is registered with the policy's earlier registration of it as one
