@@ -716,8 +716,9 @@ def _pot_and_vase(rng):
 def test_a_pot_goes_into_the_vase_straight_down_from_above_its_rim():
     """The demo's pot comes down into the vase while still moving sideways,
     and caught the rim (succulents seeds 3 and 4, all axes): a target set
-    into an opening goes in straight down from above the rim. Set on a plate
-    (its ribs 8 mm), it keeps the demo's own approach."""
+    into an opening goes in straight down from above the rim. Set on a flat
+    dish (its lip under ``insertion_depth`` above the goal), it keeps the
+    demo's own approach."""
     from orion_drake.oog import Step
     from orion_drake.policy import step_planning as sp
     from orion_drake.policy.registration import Registration
@@ -732,9 +733,8 @@ def test_a_pot_goes_into_the_vase_straight_down_from_above_its_rim():
     assert abs(rim - 0.039) < 0.004
     r, a = 0.1 * np.sqrt(rng.uniform(0, 1, 2000)), rng.uniform(0, 2 * np.pi, 2000)
     plate_W = np.c_[r * np.cos(a), r * np.sin(a), np.full(2000, 0.012)] + opening
-    plate_W[:200, 0], plate_W[:200, 2] = opening[0] + 0.05, 0.02   # a rib
-    assert sp.rim_height(pot_W, RigidTransform(opening - start + [0, 0, 0.012]), plate_W,
-                         0.02) < 0.022
+    plate_W[:200, 0], plate_W[:200, 2] = opening[0] + 0.05, 0.013   # a low lip
+    assert sp.rim_height(pot_W, X_goal, plate_W, 0.02) < sp.PolicyConfig().insertion_depth
 
     keypoints = pot_W[rng.choice(len(pot_W), 20, replace=False)]
     # Up 15 cm, and down into the opening while still moving sideways.
