@@ -808,6 +808,16 @@ def test_a_goal_off_a_slot_is_moved_into_it():
     assert out[0].IsExactlyEqualTo(path[0])
 
 
+def _divided_plate(rng, n_top: int, n_rib: int):
+    """A divided plate's cloud in its own frame (m): its top (a 13 cm disc at
+    1.2 cm) and its rib (an 8 mm high line 2.5 cm off the centre)."""
+    r, a = 0.13 * np.sqrt(rng.uniform(0, 1, n_top)), rng.uniform(0, 2 * np.pi, n_top)
+    top = np.c_[r * np.cos(a), r * np.sin(a), np.full(n_top, 0.012)]
+    rib = np.c_[np.full(n_rib, -0.025) + rng.uniform(-0.003, 0.003, n_rib),
+                rng.uniform(-0.11, 0.11, n_rib), np.full(n_rib, 0.02)]
+    return top, rib
+
+
 def test_a_divided_plate_is_registered_by_its_rib():
     """A round plate fits at any yaw, its 8 mm rib at one: of the equally
     good registrations, those that lay the demo's rib on the observed one
@@ -817,10 +827,7 @@ def test_a_divided_plate_is_registered_by_its_rib():
     from orion_drake.policy.step_planning import PolicyConfig, _same_relief
 
     rng = np.random.default_rng(4)
-    r, a = 0.13 * np.sqrt(rng.uniform(0, 1, 4000)), rng.uniform(0, 2 * np.pi, 4000)
-    top = np.c_[r * np.cos(a), r * np.sin(a), np.full(4000, 0.012)]
-    rib = np.c_[np.full(300, -0.025) + rng.uniform(-0.003, 0.003, 300),
-                rng.uniform(-0.11, 0.11, 300), np.full(300, 0.02)]
+    top, rib = _divided_plate(rng, 4000, 300)
     demo = np.vstack([top, rib])
     X_true = RigidTransform(RotationMatrix.MakeZRotation(0.7), [0.45, -0.25, 0.0])
     observed = X_true.multiply(demo.T).T + rng.normal(0, 0.0005, demo.shape)
@@ -843,11 +850,7 @@ def test_a_plate_half_hidden_is_registered_as_it_was_seen_before():
     from orion_drake.policy.step_planning import remembered_hypothesis
 
     rng = np.random.default_rng(5)
-    r, a = 0.13 * np.sqrt(rng.uniform(0, 1, 1500)), rng.uniform(0, 2 * np.pi, 1500)
-    top = np.c_[r * np.cos(a), r * np.sin(a), np.full(1500, 0.012)]
-    rib = np.c_[np.full(100, -0.025) + rng.uniform(-0.003, 0.003, 100),
-                rng.uniform(-0.11, 0.11, 100), np.full(100, 0.02)]
-    demo = np.vstack([top, rib])
+    demo = np.vstack(_divided_plate(rng, 1500, 100))
     # The box hides the rib and the middle of the large area from the camera.
     hidden = (demo[:, 0] > -0.05) & (demo[:, 0] < 0.1) & (np.abs(demo[:, 1]) < 0.07)
     X_true = RigidTransform(RotationMatrix.MakeZRotation(2.0), [0.45, 0.05, 0.0])
