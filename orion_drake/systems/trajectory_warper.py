@@ -44,6 +44,6 @@ class TrajectoryWarper(LeafSystem):
             if self._registrations.HasValue(context) else None
         try:
             output.set_value(warp_step(self._plan, result.match, self._scene.Eval(context),
-                                       self._config, registrations or None))
+                                       self._config, registrations))
         except StepFailure as e:
             output.set_value(e)
