@@ -126,6 +126,12 @@ def main(argv: list[str] | None = None) -> None:
                         help="first run K finished trials of each results folder again; "
                              "stop if any differs (the code changed)")
     args = parser.parse_args(argv)
+    for name in ("trials", "workers", "scaling_trials", "baseline_trials"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            parser.error(f"--{name.replace('_', '-')} must be at least 1")
+    if args.check_finished < 0:
+        parser.error("--check-finished must not be negative")
     tasks = _task_names(args.tasks)
     for name in ("orion-all-axes", "hand-motion-layout", "orion-layout"):
         folder = args.out / name

@@ -1,6 +1,7 @@
 """The evaluation harness: trials, summary, resume, figures."""
 
 import json
+from pathlib import Path
 import shutil
 import subprocess
 import sys
@@ -184,3 +185,17 @@ def test_a_resumed_acceptance_run_checks_its_finished_trials_first(tmp_path):
         main(["--out", str(out), "--tasks", "mug_on_coaster", "--trials", "1",
               "--check-finished", "1", "--no-scaling"])
     assert stop.value.code == 2
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--tasks", "no_such_task"], "unknown task 'no_such_task'"),
+    (["--baseline-trials", "0"], "--baseline-trials must be at least 1"),
+    (["--check-finished", "-1"], "--check-finished must not be negative"),
+])
+def test_the_acceptance_benchmark_refuses_bad_arguments(tmp_path, args, message):
+    out = tmp_path / "acc"
+    run = subprocess.run([sys.executable, "-m", "benchmarks.acceptance", "--out", str(out), *args],
+                         capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
+    assert run.returncode == 2
+    assert message in run.stderr and "Traceback" not in run.stderr
+    assert not out.exists()
