@@ -297,6 +297,8 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
         raise OrionError("--workers must be at least 1")
     if out.exists() and not out.is_dir():
         raise OrionError(f"--out: {out} is not a directory")
+    if ray_address is not None:
+        _require_ray()
     config = {"tasks": tasks, "policy": policy, "axes": list(axes), "perception": perception,
               "demo_settings": list(demo_settings), "first_seed": first_seed}
     out.mkdir(parents=True, exist_ok=True)
@@ -347,13 +349,19 @@ def _comparable(config: dict) -> dict:
     return {**config, "tasks": sorted(config.get("tasks", []))}
 
 
+def _require_ray():
+    """The ``ray`` module, or a clear error saying how to install it."""
+    try:
+        import ray
+    except ImportError:
+        raise OrionError("--ray needs Ray: pip install 'orion_drake[ray]'") from None
+    return ray
+
+
 def _execute(jobs: list[dict], workers: int, ray_address: str | None):
     """Trial results in job order."""
     if ray_address is not None:
-        try:
-            import ray
-        except ImportError:
-            raise OrionError("--ray needs Ray: pip install 'orion_drake[ray]'") from None
+        ray = _require_ray()
         ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)
         remote = ray.remote(run_trial)
         refs = [remote.remote(job) for job in jobs]

@@ -1,5 +1,6 @@
 """The evaluation harness: trials, summary, resume, figures."""
 
+import importlib.util
 import json
 from pathlib import Path
 import shutil
@@ -10,6 +11,8 @@ import pytest
 
 from orion_drake.evaluate import summarize, wilson_interval
 from orion_drake.tasks import TASKS
+
+HAVE_RAY = importlib.util.find_spec("ray") is not None
 
 
 def test_wilson_interval_known_values():
@@ -93,6 +96,15 @@ def test_bad_arguments_exit_2(tmp_path, args, needle):
     assert proc.returncode == 2 and needle in proc.stderr and "Traceback" not in proc.stderr
 
 
+@pytest.mark.skipif(HAVE_RAY, reason="Ray is installed here")
+def test_ray_missing_is_one_clear_error_before_any_work(tmp_path):
+    out = tmp_path / "r"
+    proc = subprocess.run([sys.executable, "-m", "orion_drake.evaluate", "--ray", "local",
+                           "--out", str(out), "--no-progress"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "orion_drake[ray]" in proc.stderr
+    assert "Traceback" not in proc.stderr and not out.exists()
+
+
 @pytest.mark.slow
 def test_workers_give_the_same_results(demos, tmp_path):
     cache = tmp_path / "cache"
@@ -109,6 +121,28 @@ def test_workers_give_the_same_results(demos, tmp_path):
         assert proc.returncode == 0, proc.stderr[-2000:]
         rows.append([{k: v for k, v in json.loads(line).items() if k != "timings_s"}
                      for line in (out / "trials.jsonl").read_text().splitlines()])
+    assert rows[0] == rows[1]
+
+
+@pytest.mark.skipif(not HAVE_RAY, reason="needs the ray extra: pip install -e '.[ray]'")
+def test_ray_gives_the_same_results_as_the_local_run(demos, tmp_path):
+    """``--ray ADDRESS`` (here ``local``: a Ray cluster of this machine) runs
+    the same trials as the local loop, with identical results."""
+    cache = tmp_path / "cache"
+    shutil.copytree(demos["kitchen"], cache / "demos" / "mug_on_coaster_kitchen_seed0")
+    rows = []
+    for where in (["--workers", "1"], ["--ray", "local"]):
+        out = tmp_path / where[0].strip("-")
+        proc = subprocess.run(
+            [sys.executable, "-m", "orion_drake.evaluate", "--trials", "2", "--axes", "all",
+             "--demo-settings", "kitchen", *where, "--out", str(out),
+             "--no-progress", "--no-figures"],
+            capture_output=True, text=True, env={**__import__("os").environ,
+                                                 "ORION_DRAKE_CACHE": str(cache)})
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        rows.append([{k: v for k, v in json.loads(line).items() if k != "timings_s"}
+                     for line in (out / "trials.jsonl").read_text().splitlines()])
+    assert len(rows[0]) == 2
     assert rows[0] == rows[1]
 
 
