@@ -105,45 +105,39 @@ def test_ray_missing_is_one_clear_error_before_any_work(tmp_path):
     assert "Traceback" not in proc.stderr and not out.exists()
 
 
-@pytest.mark.slow
-def test_workers_give_the_same_results(demos, tmp_path):
+def _two_mug_trials(demos, tmp_path, *runs):
+    """The trial rows (timings left out) of 2 mug_on_coaster trials on all
+    axes, from the kitchen demo, run once per argument list in ``runs``."""
     cache = tmp_path / "cache"
     shutil.copytree(demos["kitchen"], cache / "demos" / "mug_on_coaster_kitchen_seed0")
     rows = []
-    for workers in (1, 2):
-        out = tmp_path / f"w{workers}"
+    for i, args in enumerate(runs):
+        out = tmp_path / f"run{i}"
         proc = subprocess.run(
             [sys.executable, "-m", "orion_drake.evaluate", "--trials", "2", "--axes", "all",
-             "--demo-settings", "kitchen", "--workers", str(workers), "--out", str(out),
+             "--demo-settings", "kitchen", *args, "--out", str(out),
              "--no-progress", "--no-figures"],
             capture_output=True, text=True, env={**__import__("os").environ,
                                                  "ORION_DRAKE_CACHE": str(cache)})
         assert proc.returncode == 0, proc.stderr[-2000:]
         rows.append([{k: v for k, v in json.loads(line).items() if k != "timings_s"}
                      for line in (out / "trials.jsonl").read_text().splitlines()])
-    assert rows[0] == rows[1]
+    return rows
+
+
+@pytest.mark.slow
+def test_workers_give_the_same_results(demos, tmp_path):
+    one, two = _two_mug_trials(demos, tmp_path, ["--workers", "1"], ["--workers", "2"])
+    assert one == two
 
 
 @pytest.mark.skipif(not HAVE_RAY, reason="needs the ray extra: pip install -e '.[ray]'")
 def test_ray_gives_the_same_results_as_the_local_run(demos, tmp_path):
     """``--ray ADDRESS`` (here ``local``: a Ray cluster of this machine) runs
     the same trials as the local loop, with identical results."""
-    cache = tmp_path / "cache"
-    shutil.copytree(demos["kitchen"], cache / "demos" / "mug_on_coaster_kitchen_seed0")
-    rows = []
-    for where in (["--workers", "1"], ["--ray", "local"]):
-        out = tmp_path / where[0].strip("-")
-        proc = subprocess.run(
-            [sys.executable, "-m", "orion_drake.evaluate", "--trials", "2", "--axes", "all",
-             "--demo-settings", "kitchen", *where, "--out", str(out),
-             "--no-progress", "--no-figures"],
-            capture_output=True, text=True, env={**__import__("os").environ,
-                                                 "ORION_DRAKE_CACHE": str(cache)})
-        assert proc.returncode == 0, proc.stderr[-2000:]
-        rows.append([{k: v for k, v in json.loads(line).items() if k != "timings_s"}
-                     for line in (out / "trials.jsonl").read_text().splitlines()])
-    assert len(rows[0]) == 2
-    assert rows[0] == rows[1]
+    local, ray = _two_mug_trials(demos, tmp_path, ["--workers", "1"], ["--ray", "local"])
+    assert len(local) == 2
+    assert local == ray
 
 
 def test_success_by_demo_setting_is_tested_for_independence():
