@@ -33,6 +33,7 @@ import argparse
 import json
 import math
 import os
+import socket
 import sys
 from collections import Counter
 from pathlib import Path
@@ -297,8 +298,7 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
         raise OrionError("--workers must be at least 1")
     if out.exists() and not out.is_dir():
         raise OrionError(f"--out: {out} is not a directory")
-    if ray_address is not None:
-        _require_ray()
+    ray = _connect_ray(ray_address) if ray_address is not None else None
     config = {"tasks": tasks, "policy": policy, "axes": list(axes), "perception": perception,
               "demo_settings": list(demo_settings), "first_seed": first_seed}
     out.mkdir(parents=True, exist_ok=True)
@@ -325,7 +325,7 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
                          "plan": plans.get((task, setting))})
     bar = tqdm(total=len(jobs), desc="trials", unit="trial", disable=not progress)
     with open(trials_path, "a") as sink:
-        for row in _execute(jobs, workers, ray_address):
+        for row in _execute(jobs, workers, ray):
             sink.write(json.dumps(row) + "\n")
             sink.flush()
             os.fsync(sink.fileno())
@@ -349,20 +349,31 @@ def _comparable(config: dict) -> dict:
     return {**config, "tasks": sorted(config.get("tasks", []))}
 
 
-def _require_ray():
-    """The ``ray`` module, or a clear error saying how to install it."""
+def _connect_ray(address: str):
+    """The ``ray`` module, connected to the cluster at ``address`` (``local``
+    starts one on this machine), or one clear error: Ray missing, or nothing
+    answering at a ``HOST:PORT`` address (Ray itself would retry for minutes)."""
     try:
         import ray
     except ImportError:
         raise OrionError("--ray needs Ray: pip install 'orion_drake[ray]'") from None
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if sep and port.isdigit():
+        try:
+            socket.create_connection((host, int(port)), timeout=5).close()
+        except OSError as e:
+            raise OrionError(f"--ray: no Ray cluster answers at {address} "
+                             f"({e.strerror or e})") from None
+    try:
+        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+    except (ConnectionError, ValueError) as e:
+        raise OrionError(f"--ray: cannot connect to a Ray cluster at {address}: {e}") from None
     return ray
 
 
-def _execute(jobs: list[dict], workers: int, ray_address: str | None):
-    """Trial results in job order."""
-    if ray_address is not None:
-        ray = _require_ray()
-        ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)
+def _execute(jobs: list[dict], workers: int, ray):
+    """Trial results in job order; on Ray when ``ray`` is the connected module."""
+    if ray is not None:
         remote = ray.remote(run_trial)
         refs = [remote.remote(job) for job in jobs]
         for ref in refs:
@@ -392,7 +403,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="demo video settings, used in turn by seed (default: %(default)s)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes")
     p.add_argument("--first-seed", type=int, default=0)
-    p.add_argument("--ray", metavar="ADDRESS", help="run the trials on a Ray cluster")
+    p.add_argument("--ray", metavar="ADDRESS",
+                   help="run the trials on the Ray cluster at ADDRESS (HOST:PORT, ray://HOST:PORT, "
+                        "auto; local starts one here)")
     p.add_argument("--out", type=Path, required=True, metavar="RESULTS_DIR")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--no-progress", action="store_true")

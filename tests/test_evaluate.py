@@ -105,6 +105,16 @@ def test_ray_missing_is_one_clear_error_before_any_work(tmp_path):
     assert "Traceback" not in proc.stderr and not out.exists()
 
 
+@pytest.mark.skipif(not HAVE_RAY, reason="needs the ray extra: pip install -e '.[ray]'")
+def test_an_unreachable_ray_cluster_is_one_clear_error_before_any_work(tmp_path):
+    out = tmp_path / "r"
+    proc = subprocess.run([sys.executable, "-m", "orion_drake.evaluate", "--ray", "127.0.0.1:1",
+                           "--out", str(out), "--no-progress"], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2 and "no Ray cluster answers at 127.0.0.1:1" in proc.stderr
+    assert "Traceback" not in proc.stderr and not out.exists()
+
+
 def _two_mug_trials(demos, tmp_path, *runs):
     """The trial rows (timings left out) of 2 mug_on_coaster trials on all
     axes, from the kitchen demo, run once per argument list in ``runs``."""
