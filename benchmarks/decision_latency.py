@@ -29,7 +29,8 @@ from orion_drake.plan_cache import cached_demo, plan_for_demo
 from orion_drake.policy.ik import PandaKinematics
 from orion_drake.policy.matching import match_keyframe
 from orion_drake.policy.scene import observed_oog, propose_objects, robot_pixels
-from orion_drake.policy.step_planning import PolicyConfig, plan_step, warp_step
+from orion_drake.policy.config import OrionPolicyConfig
+from orion_drake.policy.step_planning import plan_step, warp_step
 from orion_drake.policy.trajectory_optimization import (
     closed_form_motion,
     eq1_residual,
@@ -83,7 +84,7 @@ def main() -> None:
         for stage, dt in zip(STAGES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4,
                                       (t6 - t5) - (t5 - t4), (t6 - t0) - (t5 - t4))):
             times[stage].append(dt)
-        bent = warp_step(plan, match, scene, PolicyConfig(rotation_warping=False))
+        bent = warp_step(plan, match, scene, _translation_only())
         trajectories.append((warped.warped_W, warped.weights, "policy"))
         trajectories.append((bent.warped_W, bent.weights, "translation-only"))
     print(f"decision latency over {len(times['total'])} layouts (median / max, s):")
@@ -120,5 +121,13 @@ def main() -> None:
                   f"{ratio_t:.4f}, time {np.median(e['torch_t']) * 1000:.1f} ms")
 
 
+def _translation_only() -> OrionPolicyConfig:
+    """The policy's settings with Algorithm 4 off (translation warping only)."""
+    config = OrionPolicyConfig()
+    config.warping.rotation = False
+    return config
+
+
 if __name__ == "__main__":
     main()
+

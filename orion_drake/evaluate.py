@@ -83,7 +83,7 @@ def _prepare_plans(tasks, settings, policy, progress) -> dict:
             demo = cached_demo(task, setting, 0, progress=progress)
             plan, path = plan_for_demo(demo, progress=progress, tracker=tracker)
             if policy == "hand-motion":
-                from orion_drake.rollout import _hand_paths
+                from orion_drake.systems.policies import _hand_paths
 
                 _hand_paths(plan, path)  # measured once here, read by every trial
             plans[(task, setting)] = str(path)
@@ -94,10 +94,13 @@ def run_trial(job: dict) -> dict:
     """One trial (a plain function of plain data, for process pools and Ray)."""
     from orion_drake.rollout import run_episode
 
+    from orion_drake.policy.config import policy_config_from_yaml
+
     policy = job["policy"]
+    config = policy_config_from_yaml(job["policy_config"]) if job.get("policy_config") else None
     r = run_episode(job["task"], policy, job["seed"],
                     plan=job.get("plan"), perception=job["perception"], axes=tuple(job["axes"]),
-                    progress=False)
+                    policy_config=config, progress=False)
     return {
         "task": job["task"], "seed": job["seed"], "policy": policy,
         "perception": job["perception"], "demo_setting": job.get("demo_setting"),
@@ -286,8 +289,11 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
              axes: tuple[str, ...] = ("layout",), perception: str = "default",
              demo_settings: tuple[str, ...] = ("kitchen", "office", "outdoor"),
              workers: int = 1, first_seed: int = 0, ray_address: str | None = None,
-             progress: bool = True, figures: bool = True) -> dict:
-    """Runs (or resumes) an evaluation into ``out``; returns the summary."""
+             progress: bool = True, figures: bool = True,
+             policy_config: str | None = None) -> dict:
+    """Runs (or resumes) an evaluation into ``out``; returns the summary.
+    ``policy_config``: the policy's settings as YAML text (``OrionPolicyConfig``;
+    None: the shipped defaults), recorded in config.json."""
     from tqdm import tqdm
 
     if policy not in EVAL_POLICIES:
@@ -301,6 +307,11 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
     ray = _connect_ray(ray_address) if ray_address is not None else None
     config = {"tasks": tasks, "policy": policy, "axes": list(axes), "perception": perception,
               "demo_settings": list(demo_settings), "first_seed": first_seed}
+    if policy_config is not None:
+        from orion_drake.policy.config import policy_config_from_yaml
+
+        policy_config_from_yaml(policy_config)  # Refused here, before any work, when bad.
+        config["policy_config"] = policy_config
     out.mkdir(parents=True, exist_ok=True)
     config_path = out / "config.json"
     if config_path.is_file():
@@ -322,7 +333,7 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
             setting = demo_settings[seed % len(demo_settings)] if policy != "scripted" else None
             jobs.append({"task": task, "seed": seed, "policy": policy, "perception": perception,
                          "axes": list(axes), "demo_setting": setting,
-                         "plan": plans.get((task, setting))})
+                         "plan": plans.get((task, setting)), "policy_config": policy_config})
     bar = tqdm(total=len(jobs), desc="trials", unit="trial", disable=not progress)
     with open(trials_path, "a") as sink:
         for row in _execute(jobs, workers, ray):
@@ -406,6 +417,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray", metavar="ADDRESS",
                    help="run the trials on the Ray cluster at ADDRESS (HOST:PORT, ray://HOST:PORT, "
                         "auto; local starts one here)")
+    p.add_argument("--policy-config", type=Path, metavar="FILE",
+                   help="the ORION policy's settings (YAML; see diagrams/orion_policy.yaml)")
     p.add_argument("--out", type=Path, required=True, metavar="RESULTS_DIR")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--no-progress", action="store_true")
@@ -426,11 +439,16 @@ def main(argv: list[str] | None = None) -> int:
         if bad or not settings:
             raise OrionError(f"--demo-settings: unknown setting {bad[0]!r} (known: "
                              f"{', '.join(SETTINGS)})" if bad else "--demo-settings: none given")
+        policy_config = None
+        if args.policy_config is not None:
+            from orion_drake.policy.config import load_policy_config, policy_config_to_yaml
+
+            policy_config = policy_config_to_yaml(load_policy_config(args.policy_config))
         summary = evaluate(tasks, args.trials, args.out, policy=args.policy, axes=axes,
                            perception=args.perception, demo_settings=settings,
                            workers=args.workers, first_seed=args.first_seed,
                            ray_address=args.ray, progress=not args.no_progress,
-                           figures=not args.no_figures)
+                           figures=not args.no_figures, policy_config=policy_config)
         print(summary_table(summary), end="")
         print(f"results: {args.out}")
 

@@ -1,11 +1,17 @@
 """One episode of a task in the simulated station: sample a layout, run a
 policy in closed loop, judge the outcome from ground truth.
 
-Policies: ``orion`` (the ORION policy diagram, fed by the robot camera; its
-plan comes from a demo video), ``scripted`` (reads the true object poses:
-the upper-bound baseline), and the paper's baselines ``hand-motion`` and
-``dense-correspondence`` (the same diagram, other action source or tracker). Every episode is also checked for safety: the
-robot's lowest point against the table, joint limits, and joint steps.
+Policies: those of ``systems.policies`` (``orion``, the ORION policy
+diagram fed by the robot camera, its plan from a demo video; the paper's
+baselines ``hand-motion`` and ``dense-correspondence``), and ``scripted``
+(reads the true object poses: the upper-bound baseline). The judge maps the
+policy's own failures to the paper's failure modes. Every episode is also
+checked for safety: the robot's lowest point against the table, joint limits,
+and joint steps.
+
+One episode: build the station, build the policy by name, connect them,
+simulate until the policy's ``mode`` is ``done`` (and a settling time) or the
+time limit, judge.
 """
 
 from __future__ import annotations
@@ -15,15 +21,21 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.sensors import ImageDepth32F, ImageLabel16I, ImageRgba8U
 from pydrake.systems.primitives import TrajectorySource
 from tqdm import tqdm
 
 from orion_drake.errors import OrionError
 from orion_drake.files import write_atomically
 from orion_drake.oog import ManipulationPlan, load_plan
+from orion_drake.policy.config import OrionPolicyConfig
+from orion_drake.policy.failures import FailureKind
 from orion_drake.policy.ik import CLEARANCE_POINTS, PandaKinematics
+from orion_drake.policy.joint_plan import JointPlan
 from orion_drake.policy.scripted import plan_pick_and_place_steps
 from orion_drake.scenario import load_scenario
 from orion_drake.station import (
@@ -34,6 +46,8 @@ from orion_drake.station import (
     camera_intrinsics,
     station_plant,
 )
+from orion_drake.systems.policies import POLICIES as POLICY_BUILDERS
+from orion_drake.systems.policies import PolicyInputs, get_policy
 from orion_drake.tasks import get_task
 from orion_drake.tasks.base import (
     MISSED_GRASPING,
@@ -44,7 +58,7 @@ from orion_drake.tasks.base import (
     set_layout,
 )
 
-POLICIES = ("orion", "scripted", "hand-motion", "dense-correspondence")
+POLICIES = ("orion", "scripted", *(n for n in POLICY_BUILDERS if n != "orion"))
 """``orion``; ``scripted`` (true poses: the upper bound); the paper's baselines
 ``hand-motion`` (replays the warped demo hand path) and ``dense-correspondence``
 (the plan's keypoints tracked by dense optical flow)."""
@@ -93,24 +107,26 @@ class EpisodeResult:
 
 class CameraPoller(LeafSystem):
     """Renders the station's camera images periodically (at ``fps``), as a
-    perception system would, so that rendering cost shows up in timings."""
+    perception system would, so that rendering cost shows up in timings; the
+    number of frames rendered is its discrete state (``frames``)."""
 
     def __init__(self, fps: float, ports: list[str]):
         super().__init__()
         self._inputs = [self.DeclareAbstractInputPort(name, _image_value(name)) for name in ports]
-        self.DeclarePeriodicPublishEvent(1.0 / fps, 0.0, self._poll)
-        self.frames = 0
+        self._count = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(1.0 / fps, 0.0, self._poll)
 
-    def _poll(self, context):
+    def _poll(self, context, discrete_state):
         for port in self._inputs:
             port.Eval(context)
-        self.frames += 1
+        discrete_state.get_mutable_vector(self._count).SetAtIndex(0, self.frames(context) + 1)
+
+    def frames(self, context) -> int:
+        """Frames rendered so far."""
+        return int(context.get_discrete_state(self._count).GetAtIndex(0))
 
 
 def _image_value(name: str):
-    from pydrake.common.value import AbstractValue
-    from pydrake.systems.sensors import ImageDepth32F, ImageLabel16I, ImageRgba8U
-
     if name.endswith("rgb_image"):
         return AbstractValue.Make(ImageRgba8U())
     if name.endswith("depth_image"):
@@ -166,6 +182,10 @@ class _Monitor:
         return hashlib.sha256(np.round(np.array(self.q), 6).tobytes()).hexdigest()[:16]
 
 
+EPISODE_STEP = 0.05
+"""Simulated time (s) between the episode's checks and samples."""
+
+
 def run_episode(
     task_name: str = "mug_on_coaster",
     policy: str = "orion",
@@ -174,7 +194,7 @@ def run_episode(
     plan: ManipulationPlan | str | Path | None = None,
     demo: str | Path | None = None,
     perception: str = "default",
-    policy_config=None,
+    policy_config: OrionPolicyConfig | None = None,
     meshcat=None,
     record: Path | None = None,
     render_cameras: bool = False,
@@ -186,17 +206,18 @@ def run_episode(
 ) -> EpisodeResult:
     """Runs one episode and judges it with the task's success predicate.
 
-    ``policy``: one of ``POLICIES``. For all but ``scripted``: ``plan`` (a plan
-    or plan folder) or ``demo`` (a demo folder, planned and cached); by default
-    the task's cached synthetic kitchen demo. ``perception``: ``default``
-    (label-free) or ``oracle`` (label image: an ablation).
-    ``meshcat``: a Meshcat to draw in (``record`` makes one if not given);
-    ``record``: write the rollout as a standalone Meshcat HTML file;
-    ``render_cameras``: render the cameras at their fps during the rollout;
-    ``time_limit``: simulated seconds before the episode is cut (orion);
-    ``scenario``: a scenario file to use instead of the task's own;
-    ``axes``: generalisation axes varied in this trial (``variation.AXES``;
-    ``layout`` is always the seed's).
+    ``policy``: ``scripted`` or a name in ``systems.policies.POLICIES``. For
+    all but ``scripted``: ``plan`` (a plan or plan folder) or ``demo`` (a demo
+    folder, planned and cached); by default the task's cached synthetic
+    kitchen demo. ``perception``: ``default`` (label-free) or ``oracle``
+    (label image: an ablation). ``policy_config``: the policy's settings
+    (default: the shipped ones). ``meshcat``: a Meshcat to draw in
+    (``record`` makes one if not given); ``record``: write the rollout as a
+    standalone Meshcat HTML file; ``render_cameras``: render the cameras at
+    their fps during the rollout; ``time_limit``: simulated seconds before the
+    episode is cut; ``scenario``: a scenario file to use instead of the task's
+    own; ``axes``: generalisation axes varied in this trial
+    (``variation.AXES``; ``layout`` is always the seed's).
     """
     if policy not in POLICIES:
         raise OrionError(f"unknown policy '{policy}' (known: {', '.join(POLICIES)})")
@@ -205,21 +226,67 @@ def run_episode(
     wall_start = time.perf_counter()
     timings: dict[str, float] = {}
     task = get_task(task_name)
+    scenario = _task_scenario(task, scenario)
+    if policy != "scripted":
+        spec = get_policy(policy)
+        plan, plan_dir = _resolve_plan(task_name, plan, demo, progress, timings, spec.tracker)
+    if record is not None and meshcat is None:
+        meshcat = StartMeshcat()
+    layout, variation = _trial_layout(task, seed, axes)
+    station = MakeStation(scenario, meshcat=meshcat, variation=variation)
+    plant = station_plant(station)
+    X_WBase, q_home = _robot_base(station, plant, layout), np.asarray(scenario.panda.q_home)
+
+    builder = DiagramBuilder()
+    builder.AddSystem(station)
+    if policy == "scripted":
+        joint_plan = _add_scripted(builder, station, task, layout, X_WBase, q_home, timings)
+        policy_system, end_time = None, joint_plan.duration + settle_time
+    else:
+        from orion_drake.systems.orion_policy import connect_to_station
+
+        policy_system = builder.AddNamedSystem("policy", spec.build(PolicyInputs(
+            plan, plan_dir, camera_intrinsics(scenario), q_home, X_WBase,
+            policy_config or OrionPolicyConfig(), perception,
+            body_render_labels(station, task.objects) if perception == "oracle" else None)))
+        connect_to_station(builder, policy_system, station)
+        end_time = time_limit if time_limit is not None else 30.0 * (len(plan.steps) + 1)
+    poller = _add_camera_poller(builder, station, scenario) if render_cameras else None
+    simulator = Simulator(builder.Build())
+    context = simulator.get_mutable_context()
+    set_layout(plant, plant.GetMyMutableContextFromRoot(context), layout)
+    simulator.Initialize()
+    if meshcat is not None and record is not None:
+        meshcat.StartRecording(set_visualizations_while_recording=False)
+    rollout = _simulate(simulator, plant, policy_system, task, end_time, settle_time,
+                        progress and f"{task_name} {policy} seed {seed}")
+    result = _judge(task, station, plant, context, rollout, policy_system, timings)
+    if variation is not None:
+        result.details["variation"] = variation.to_json()
+    if policy_system is None:
+        result.max_joint_step_rad = joint_plan.max_joint_step()
+    if poller is not None:
+        result.details["camera_frames"] = poller.frames(poller.GetMyContextFromRoot(context))
+    if meshcat is not None and record is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        write_atomically(Path(record), meshcat.StaticHtml())
+    return dc.replace(result, task=task_name, policy=policy, seed=seed,
+                      wall_time_s=time.perf_counter() - wall_start)
+
+
+def _task_scenario(task, scenario):
+    """The scenario of the episode (the task's own by default), checked to hold the task's objects."""
     scenario = load_scenario(task.scenario if scenario is None else scenario)
     missing = [name for name in task.objects if name not in scenario.objects]
     if missing:
-        raise OrionError(f"scenario: objects: task '{task_name}' needs {missing}, "
+        raise OrionError(f"scenario: objects: task '{task.name}' needs {missing}, "
                          f"the scenario has {scenario.objects}")
-    if policy != "scripted":
-        plan, plan_dir = _resolve_plan(task_name, plan, demo, progress, timings,
-                                       tracker="dense" if policy == "dense-correspondence" else "lk")
-        if policy == "hand-motion":
-            from orion_drake.policy.step_planning import PolicyConfig
+    return scenario
 
-            policy_config = dc.replace(policy_config or PolicyConfig(), action_source="hand",
-                                       hand_paths=_hand_paths(plan, plan_dir))
-    if record is not None and meshcat is None:
-        meshcat = StartMeshcat()
+
+def _trial_layout(task, seed: int, axes: tuple[str, ...]):
+    """(layout: object name -> X_WO, the variation or None) of the trial."""
     layout = task.sample_layout(seed)
     variation = None
     if set(axes) - {"layout"}:
@@ -227,75 +294,77 @@ def run_episode(
 
         variation = sample_variation(task, seed, tuple(axes), layout)
         layout = dict(layout, **{d.name: d.X_WO for d in variation.distractors})
-    station = MakeStation(scenario, meshcat=meshcat, variation=variation)
+    return layout, variation
+
+
+def _robot_base(station, plant, layout) -> RigidTransform:
+    """X_WBase, the Panda's base pose in the world."""
+    plant_context = plant.GetMyMutableContextFromRoot(station.CreateDefaultContext())
+    set_layout(plant, plant_context, layout)
+    return plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName("panda_link0"))
+
+
+def _add_scripted(builder, station, task, layout, X_WBase, q_home, timings) -> JointPlan:
+    """The scripted upper bound: a joint plan from the simulator's true poses
+    (its privilege), played by trajectory sources; returns the plan."""
     plant = station_plant(station)
-    station_context = station.CreateDefaultContext()
-    plant_context = plant.GetMyMutableContextFromRoot(station_context)
+    plant_context = plant.GetMyMutableContextFromRoot(station.CreateDefaultContext())
     set_layout(plant, plant_context, layout)
-    X_WBase = plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName("panda_link0"))
-    q_home = np.asarray(scenario.panda.q_home)
+    t0 = time.perf_counter()
+    joint_plan = plan_pick_and_place_steps(PandaKinematics(X_WBase), q_home, [
+        (body_pose(plant, plant_context, st.target),
+         body_pose(plant, plant_context, st.reference), st.grasp_height,
+         np.asarray(st.place_offset), st.place_height, st.tilt, st.release,
+         st.target_point) for st in task.steps()])
+    timings["planning"] = time.perf_counter() - t0
+    q_source = builder.AddNamedSystem(
+        "arm_trajectory", TrajectorySource(joint_plan.q_trajectory(), output_derivative_order=1))
+    w_source = builder.AddNamedSystem("hand_trajectory",
+                                      TrajectorySource(joint_plan.width_trajectory()))
+    builder.Connect(q_source.get_output_port(), station.GetInputPort("panda.desired_state"))
+    builder.Connect(w_source.get_output_port(), station.GetInputPort("hand.position_command"))
+    return joint_plan
 
-    builder = DiagramBuilder()
-    builder.AddSystem(station)
-    sequencer = None
-    if policy == "scripted":
-        # Plan from the simulator's true poses (the scripted policy's privilege).
-        t0 = time.perf_counter()
-        kinematics = PandaKinematics(X_WBase)
-        joint_plan = plan_pick_and_place_steps(kinematics, q_home, [
-            (body_pose(plant, plant_context, st.target),
-             body_pose(plant, plant_context, st.reference), st.grasp_height,
-             np.asarray(st.place_offset), st.place_height, st.tilt, st.release,
-             st.target_point) for st in task.steps()])
-        timings["planning"] = time.perf_counter() - t0
-        q_source = builder.AddNamedSystem(
-            "arm_trajectory", TrajectorySource(joint_plan.q_trajectory(), output_derivative_order=1)
-        )
-        w_source = builder.AddNamedSystem("hand_trajectory",
-                                          TrajectorySource(joint_plan.width_trajectory()))
-        builder.Connect(q_source.get_output_port(), station.GetInputPort("panda.desired_state"))
-        builder.Connect(w_source.get_output_port(), station.GetInputPort("hand.position_command"))
-        end_time = joint_plan.duration + settle_time
-    else:
-        from orion_drake.systems.orion_policy import MakeOrionPolicy, connect_to_station
 
-        orion = builder.AddNamedSystem("orion_policy", MakeOrionPolicy(
-            plan, camera_intrinsics(scenario), q_home, X_WBase, perception=perception,
-            label_names=body_render_labels(station, task.objects) if perception == "oracle" else None,
-            config=policy_config))
-        connect_to_station(builder, orion, station)
-        sequencer = orion.GetSubsystemByName("sequencer")
-        end_time = time_limit if time_limit is not None else 30.0 * (len(plan.steps) + 1)
-    poller = None
-    if render_cameras:
-        ports = [station.get_output_port(i).get_name() for i in range(station.num_output_ports())]
-        image_ports = [p for p in ports if p.endswith(("rgb_image", "depth_image", "label_image"))]
-        fps = min(c.fps for c in scenario.cameras.values())
-        poller = builder.AddNamedSystem("camera_poller", CameraPoller(fps, image_ports))
-        for name in image_ports:
-            builder.Connect(station.GetOutputPort(name), poller.GetInputPort(name))
-    diagram = builder.Build()
+def _add_camera_poller(builder, station, scenario) -> CameraPoller:
+    ports = [station.get_output_port(i).get_name() for i in range(station.num_output_ports())]
+    image_ports = [p for p in ports if p.endswith(("rgb_image", "depth_image", "label_image"))]
+    fps = min(c.fps for c in scenario.cameras.values())
+    poller = builder.AddNamedSystem("camera_poller", CameraPoller(fps, image_ports))
+    for name in image_ports:
+        builder.Connect(station.GetOutputPort(name), poller.GetInputPort(name))
+    return poller
 
-    simulator = Simulator(diagram)
+
+@dc.dataclass
+class _Rollout:
+    monitor: _Monitor
+    elapsed_s: float
+    """Wall time of the simulation, s."""
+    diverged: str | None
+    """Why the simulation stopped early (contact forces blew up), or None."""
+
+
+def _policy_mode(policy_system, context):
+    """The policy's ``mode`` output (its SequencerState)."""
+    return policy_system.GetOutputPort("mode").Eval(policy_system.GetMyContextFromRoot(context))
+
+
+def _simulate(simulator, plant, policy_system, task, end_time: float, settle_time: float,
+              progress_label: str | bool) -> _Rollout:
+    """Advances the episode in ``EPISODE_STEP`` s until ``end_time`` or
+    ``settle_time`` after the policy's mode is ``done``, sampling the plant."""
     context = simulator.get_mutable_context()
-    station_context = station.GetMyMutableContextFromRoot(context)
     plant_context = plant.GetMyMutableContextFromRoot(context)
-    set_layout(plant, plant_context, layout)
-    simulator.Initialize()
-    if meshcat is not None and record is not None:
-        meshcat.StartRecording(set_visualizations_while_recording=False)
-
     t0 = time.perf_counter()
     monitor = _Monitor(plant, [st.target for st in task.steps()])
     monitor.sample(plant_context)
-    step = 0.05
-    done_at = None
-    bar = tqdm(total=end_time, desc=f"{task_name} {policy} seed {seed}", unit="sim s",
-               disable=not progress, leave=False, bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} s")
-    t = 0.0
-    diverged = None
+    bar = tqdm(total=end_time, desc=progress_label or "", unit="sim s",
+               disable=not progress_label, leave=False,
+               bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} s")
+    t, done_at, diverged = 0.0, None, None
     while t < end_time - 1e-9:
-        t = min(end_time, t + step)
+        t = min(end_time, t + EPISODE_STEP)
         try:
             simulator.AdvanceTo(t)
         except RuntimeError as e:
@@ -306,72 +375,75 @@ def run_episode(
             diverged = f"the simulation diverged at t = {context.get_time():.2f} s ({e})"
             break
         monitor.sample(plant_context)
-        bar.update(step)
-        if sequencer is not None and done_at is None:
-            s = sequencer.GetOutputPort("mode").Eval(sequencer.GetMyContextFromRoot(context))
-            if s.mode == "done":
-                done_at = t
-                end_time = min(end_time, t + settle_time)
+        bar.update(EPISODE_STEP)
+        if policy_system is not None and done_at is None \
+                and _policy_mode(policy_system, context).mode == "done":
+            done_at = t
+            end_time = min(end_time, t + settle_time)
     bar.close()
-    elapsed = time.perf_counter() - t0
-    sim_time = context.get_time()
+    return _Rollout(monitor, time.perf_counter() - t0, diverged)
 
-    if diverged is None:
+
+PAPER_FAILURE_MODES = {
+    FailureKind.NO_STEP: MISSED_TRACKING,
+    FailureKind.OBJECT_NOT_SEEN: MISSED_TRACKING,
+    FailureKind.NOT_REGISTERED: MISSED_TRACKING,
+    FailureKind.PLAN_WITHOUT_3D: MISSED_TRACKING,
+    FailureKind.NO_GRASP: MISSED_GRASPING,
+    FailureKind.GRASP_UNREACHABLE: MISSED_GRASPING,
+    FailureKind.MOTION_UNSOLVED: UNSATISFIED_CONTACTS,
+    FailureKind.CARRY_UNREACHABLE: UNSATISFIED_CONTACTS,
+}
+"""The judge's map of the policy's failures to the ORION paper's failure modes."""
+
+
+def _judge(task, station, plant, context, rollout: _Rollout, policy_system,
+           timings: dict) -> EpisodeResult:
+    """The episode's outcome from ground truth, with the policy's decision
+    log; a failure the policy reported is classified by ``PAPER_FAILURE_MODES``,
+    any other by whether the targets were lifted."""
+    station_context = station.GetMyContextFromRoot(context)
+    if rollout.diverged is None:
         outcome = task.evaluate(
-            plant, plant_context,
+            plant, plant.GetMyContextFromRoot(context),
             station.GetOutputPort("query_object").Eval(station_context),
-            station.GetOutputPort("contact_results").Eval(station_context),
-        )
+            station.GetOutputPort("contact_results").Eval(station_context))
     else:
-        outcome = TaskOutcome(False, diverged, {"simulation_diverged": True})
-    failure = None
+        outcome = TaskOutcome(False, rollout.diverged, {"simulation_diverged": True})
+    monitor = rollout.monitor
     details = dict(outcome.details, max_lift_m=float(monitor.max_lift),
                    trajectory_digest=monitor.digest())
-    if variation is not None:
-        details["variation"] = variation.to_json()
-    decisions: list = []
-    max_step = 0.0
-    if sequencer is not None:
-        s = sequencer.GetOutputPort("mode").Eval(sequencer.GetMyContextFromRoot(context))
-        decisions = [dict(d) for d in s.decisions]
-        max_step = s.max_joint_step
+    failure, reason, decisions, max_step = None, outcome.reason, [], 0.0
+    timings["simulation"] = rollout.elapsed_s
+    if policy_system is not None:
+        s = _policy_mode(policy_system, context)
+        decisions, max_step = [dict(d) for d in s.decisions], s.max_joint_step
         details.update(sequencer_status=s.status or "time_limit", sequencer_reason=s.reason,
                        steps_done=s.steps_done)
-        stages = ("render", "perception", "matching", "registration", "warping",
-                  "optimization", "ik")
-        for d in decisions:
-            for k in stages:
-                if k in d["timings_s"]:
-                    timings[k] = timings.get(k, 0.0) + d["timings_s"][k]
-        timings["simulation"] = elapsed - sum(d["decide_wall_s"] for d in decisions)
-        if not outcome.success and s.status in (MISSED_TRACKING, MISSED_GRASPING,
-                                                 UNSATISFIED_CONTACTS):
-            failure = s.status
-    else:
-        timings["simulation"] = elapsed
-        max_step = joint_plan.max_joint_step()
+        _add_decision_timings(timings, decisions, rollout.elapsed_s)
+        if not outcome.success and s.status in {k.value for k in PAPER_FAILURE_MODES}:
+            failure = PAPER_FAILURE_MODES[FailureKind(s.status)]
+        if not outcome.success and s.reason and details["sequencer_status"] != "complete":
+            reason = f"{outcome.reason} ({details['sequencer_status']}: {s.reason})"
     if not outcome.success and failure is None:
         failure = MISSED_GRASPING if monitor.max_lift < LIFT_THRESHOLD else UNSATISFIED_CONTACTS
-    if poller is not None:
-        details["camera_frames"] = poller.frames
-
-    if meshcat is not None and record is not None:
-        meshcat.StopRecording()
-        meshcat.PublishRecording()
-        write_atomically(Path(record), meshcat.StaticHtml())
-
-    reason = outcome.reason
-    if failure is not None and sequencer is not None and details.get("sequencer_reason") \
-            and details["sequencer_status"] not in ("complete",):
-        reason = f"{outcome.reason} ({details['sequencer_status']}: {details['sequencer_reason']})"
     return EpisodeResult(
-        task=task_name, policy=policy, seed=seed, success=outcome.success,
-        failure_mode=failure, sim_time_s=sim_time,
-        wall_time_s=time.perf_counter() - wall_start, reason=reason,
-        details=details, timings_s=timings, max_joint_step_rad=max_step,
+        task=task.name, policy="", seed=0, success=outcome.success, failure_mode=failure,
+        sim_time_s=context.get_time(), wall_time_s=0.0, reason=reason, details=details,
+        timings_s=timings, max_joint_step_rad=max_step,
         max_table_penetration_m=monitor.penetration,
-        joint_limit_violations=monitor.violations, decisions=decisions,
-    )
+        joint_limit_violations=monitor.violations, decisions=decisions)
+
+
+def _add_decision_timings(timings: dict, decisions: list, elapsed_s: float) -> None:
+    """Sums the decisions' stage timings into ``timings``; the simulation's
+    share is the wall time less the time spent deciding."""
+    for d in decisions:
+        for k in ("render", "perception", "matching", "registration", "warping",
+                  "optimization", "ik"):
+            if k in d["timings_s"]:
+                timings[k] = timings.get(k, 0.0) + d["timings_s"][k]
+    timings["simulation"] = elapsed_s - sum(d["decide_wall_s"] for d in decisions)
 
 
 def _resolve_plan(task_name, plan, demo, progress, timings,
@@ -392,20 +464,3 @@ def _resolve_plan(task_name, plan, demo, progress, timings,
     result, path = plan_for_demo(demo_dir, progress=progress, timings=timings, tracker=tracker)
     timings.setdefault("plan_loading", time.perf_counter() - t0)
     return result, path
-
-
-def _hand_paths(plan: ManipulationPlan, plan_dir: Path | None) -> dict:
-    """The demo hand's paths for the hand-motion baseline, kept next to the plan."""
-    from orion_drake.policy.hand_motion import (
-        HAND_PATHS_FILE,
-        demo_hand_paths,
-        load_hand_paths,
-        save_hand_paths,
-    )
-
-    if plan_dir is not None and (plan_dir / HAND_PATHS_FILE).is_file():
-        return load_hand_paths(plan_dir)
-    paths = demo_hand_paths(plan)
-    if plan_dir is not None:
-        save_hand_paths(paths, plan_dir)
-    return paths

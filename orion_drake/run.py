@@ -44,6 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--perception", default="default", choices=PERCEPTIONS,
                         help="'default': label-free; 'oracle': the simulator's label image "
                              "(an ablation) (default: %(default)s)")
+    parser.add_argument("--policy-config", type=Path, metavar="FILE",
+                        help="the policy's settings (YAML, OrionPolicyConfig; settings it does "
+                             "not name keep their defaults, diagrams/orion_policy.yaml)")
     parser.add_argument("--scenario", metavar="FILE",
                         help="scenario YAML to use instead of the task's own "
                              "(a path, or a name in diagrams/)")
@@ -66,8 +69,13 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
 
     def body():
-        if args.policy == "scripted" and (args.demo or args.plan or args.perception != "default"):
-            raise OrionError("--demo, --plan and --perception are for --policy orion")
+        if args.policy == "scripted" and (args.demo or args.plan or args.policy_config
+                                          or args.perception != "default"):
+            raise OrionError("--demo, --plan, --policy-config and --perception are not for "
+                             "--policy scripted")
+        from orion_drake.policy.config import load_policy_config
+
+        policy_config = load_policy_config(args.policy_config)
         if args.demo is not None and args.plan is not None:
             raise OrionError("give --demo or --plan, not both")
         if args.no_record:
@@ -88,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
             meshcat = StartMeshcat()
             print(f"Meshcat: {meshcat.web_url()}", flush=True)
         result = run_episode(args.task, args.policy, args.seed, plan=args.plan, demo=args.demo,
-                             perception=args.perception, meshcat=meshcat,
+                             perception=args.perception, policy_config=policy_config,
+                             meshcat=meshcat,
                              record=args.record, progress=not args.no_progress,
                              scenario=args.scenario)
         print(result.summary_line())

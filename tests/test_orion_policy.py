@@ -22,7 +22,9 @@ from orion_drake.policy.scene import (
     registration_fit,
     split_merged,
 )
-from orion_drake.policy.step_planning import StepFailure, StepPlan, WarpedStep
+from orion_drake.policy.config import OrionPolicyConfig, WarpingConfig
+from orion_drake.policy.failures import Failure, FailureKind, StepFailure
+from orion_drake.policy.step_planning import StepPlan, StepPlanResult, WarpedStep, WarpResult
 from orion_drake.policy.trajectory_optimization import (
     closed_form_motion,
     eq1_residual,
@@ -352,8 +354,10 @@ def test_warper_and_optimizer_systems_make_a_safe_joint_plan(kitchen_plan, robot
     wc = warper.CreateDefaultContext()
     warper.GetInputPort("observed_oog").FixValue(wc, scene)
     warper.GetInputPort("keyframe_match").FixValue(wc, match)
-    warped = warper.GetOutputPort("warped_step").Eval(wc)
-    assert isinstance(warped, WarpedStep), warped
+    result = warper.GetOutputPort("warped_step").Eval(wc)
+    assert isinstance(result, WarpResult) and result.failure is None, result.failure
+    warped = result.warped
+    assert isinstance(warped, WarpedStep)
     layout = robot_view["layout"]
     # The warped keypoints start on the mug and end over the coaster.
     assert np.linalg.norm(_centroid_xy(warped.warped_W[0]) - layout["mug"].translation()[:2]) < 0.04
@@ -362,10 +366,12 @@ def test_warper_and_optimizer_systems_make_a_safe_joint_plan(kitchen_plan, robot
 
     optimizer = TrajectoryOptimizer(PandaKinematics(), robot_view["q_home"])
     oc = optimizer.CreateDefaultContext()
-    optimizer.GetInputPort("warped_step").FixValue(oc, warped)
+    optimizer.GetInputPort("warped_step").FixValue(oc, result)
     optimizer.GetInputPort("panda.state").FixValue(oc, np.r_[robot_view["q_home"], np.zeros(7)])
-    step = optimizer.GetOutputPort("step_plan").Eval(oc)
-    assert isinstance(step, StepPlan), step
+    planned = optimizer.GetOutputPort("step_plan").Eval(oc)
+    assert isinstance(planned, StepPlanResult) and planned.failure is None, planned.failure
+    step = planned.plan
+    assert isinstance(step, StepPlan)
     jp = step.joint_plan
     assert jp.max_joint_step() <= 0.5
     assert set(jp.labels) >= {"pre_grasp", "grasp", "carry", "release", "retreat"}
@@ -375,12 +381,18 @@ def test_warper_and_optimizer_systems_make_a_safe_joint_plan(kitchen_plan, robot
     assert np.linalg.norm(p_grasp[:2] - layout["mug"].translation()[:2]) < 0.01
     np.testing.assert_allclose(jp.q[-1], robot_view["q_home"], atol=1e-9)  # ends at home
 
-    # Missing objects come out as a failure with the paper's mode, not an exception.
+    # Missing objects come out as a failure status on the port, not an
+    # exception, in the policy's own words; the judge calls it missed tracking.
+    from orion_drake.rollout import PAPER_FAILURE_MODES
+
     warper.GetInputPort("observed_oog").FixValue(wc, scene)
     lost = dc.replace(match, unmatched=["o1"])
     warper.GetInputPort("keyframe_match").FixValue(wc, lost)
-    failure = warper.GetOutputPort("warped_step").Eval(wc)
-    assert isinstance(failure, StepFailure) and failure.mode == MISSED_TRACKING
+    failed = warper.GetOutputPort("warped_step").Eval(wc)
+    assert failed.warped is None and failed.failure.kind == FailureKind.OBJECT_NOT_SEEN
+    assert PAPER_FAILURE_MODES[failed.failure.kind] == MISSED_TRACKING
+    optimizer.GetInputPort("warped_step").FixValue(oc, failed)
+    assert optimizer.GetOutputPort("step_plan").Eval(oc).failure == failed.failure
 
 
 # --- the closed loop, wired by hand -----------------------------------------------------
@@ -488,7 +500,7 @@ def _run_sequencer(match, step_plan, q0, until=3.0, positions=None):
     context = seq.CreateDefaultContext()
     seq.GetInputPort("panda.state").FixValue(context, np.r_[q0, np.zeros(7)])
     seq.GetInputPort("keyframe_match").FixValue(context, MatchResult(match, [], {}, positions or {}))
-    seq.GetInputPort("step_plan").FixValue(context, step_plan)
+    seq.GetInputPort("step_plan").FixValue(context, step_plan or StepPlanResult())
     simulator = Simulator(seq, context)
     simulator.Initialize()
     first = seq.GetOutputPort("panda.desired_state").Eval(context)[:7].copy()
@@ -514,11 +526,12 @@ def test_sequencer_reports_a_failed_decision():
     from orion_drake.policy.matching import KeyframeMatch
 
     step = KeyframeMatch(False, 0, 0, "o0", "o1", True, "step 0")
-    failure = StepFailure("target o0: registration failed", MISSED_TRACKING)
+    failure = StepPlanResult(failure=Failure(FailureKind.NOT_REGISTERED,
+                                             "target o0: registration failed"))
     seen = {"o0": np.array([0.5, 0.1, 0.03]), "o1": np.array([0.4, -0.2, 0.01])}
     seq, context, _, _ = _run_sequencer(step, failure, np.zeros(7), until=6.0, positions=seen)
     state = seq.GetOutputPort("mode").Eval(context)
-    assert state.mode == "done" and state.status == MISSED_TRACKING
+    assert state.mode == "done" and state.status == "not_registered"
     # What it saw is what it remembers (perception's prior at the next look).
     memory = seq.GetOutputPort("object_memory").Eval(context)
     assert set(memory) == {"o0", "o1"} and np.allclose(memory["o0"], seen["o0"])
@@ -530,7 +543,7 @@ def test_a_target_set_down_goes_down_its_last_centimetres_straight():
     """A carry that comes down onto its goal sideways (a block coming in over
     a slot's wall) ends in a straight descent of ``place_descent``; a short
     slide that never rises that high is left as it is."""
-    from orion_drake.policy.step_planning import descend_onto_goal
+    from orion_drake.policy.placement import descend_onto_goal
 
     goal = np.array([0.45, -0.43, 0.08])
     path = [RigidTransform(goal + [-0.1 * (1 - s), 0.0, 0.12 * (1 - s)])
@@ -581,7 +594,7 @@ def test_a_carry_beyond_the_wrist_range_is_made_with_the_jaws_turned():
     first = sp.plan_grasp(box, None, kinematics.X_WBase.translation(), box)
     motion = optimize_motion(path, np.ones(path.shape[:2]))
     with pytest.raises(StepFailure) as failed:
-        sp._joint_plan(first, motion, warped, kinematics, q_home, q_home, sp.PolicyConfig())
+        sp._joint_plan(first, motion, warped, kinematics, q_home, q_home, OrionPolicyConfig())
     assert failed.value.phase == "carry"
 
     step = sp.plan_step(warped, kinematics, q_home, q_home)
@@ -625,7 +638,8 @@ def test_a_square_block_is_grasped_at_the_centre_of_its_flat_top():
 def test_tilt_on_the_way_is_noise_a_tilt_at_the_end_is_kept():
     """A part hidden in the hand may seem to tip on the way and come back
     upright: set down, it is carried upright. A pour ends tilted: kept."""
-    from orion_drake.policy.step_planning import _tilt_deg, _upright_if_noise
+    from orion_drake.policy.placement import tilt_deg as _tilt_deg
+    from orion_drake.policy.step_planning import _upright_if_noise
 
     def tilted(deg):
         return RigidTransform(RotationMatrix.MakeZRotation(0.5) @ RotationMatrix.MakeYRotation(
@@ -648,7 +662,7 @@ def test_the_carry_clears_an_object_in_its_way():
     """A part in the boat's front slot stands under the straight carry to the
     back slot: the waypoints over it are raised so that the carried block
     passes 2 cm above it; the grasp and the release stay where they were."""
-    from orion_drake.policy.step_planning import clear_obstacles
+    from orion_drake.policy.placement import clear_obstacles
 
     rng = np.random.default_rng(3)
     block = rng.uniform([-0.02, -0.02, 0.0], [0.02, 0.02, 0.065], (300, 3))
@@ -720,6 +734,7 @@ def test_a_pot_goes_into_the_vase_straight_down_from_above_its_rim():
     dish (its lip under ``insertion_depth`` above the goal), it keeps the
     demo's own approach."""
     from orion_drake.oog import Step
+    from orion_drake.policy import placement
     from orion_drake.policy import step_planning as sp
     from orion_drake.policy.registration import Registration
 
@@ -729,12 +744,13 @@ def test_a_pot_goes_into_the_vase_straight_down_from_above_its_rim():
     pot_W, vase_W = pot + start, vase + opening
     goal_shift = opening - start + [0.0, 0.0, 0.008]     # bottom onto the inner floor
     X_goal = RigidTransform(goal_shift)
-    rim = sp.rim_height(pot_W, X_goal, vase_W, 0.02)
+    rim = placement.rim_height(pot_W, X_goal, vase_W, 0.02)
     assert abs(rim - 0.039) < 0.004
     r, a = 0.1 * np.sqrt(rng.uniform(0, 1, 2000)), rng.uniform(0, 2 * np.pi, 2000)
     plate_W = np.c_[r * np.cos(a), r * np.sin(a), np.full(2000, 0.012)] + opening
     plate_W[:200, 0], plate_W[:200, 2] = opening[0] + 0.05, 0.013   # a low lip
-    assert sp.rim_height(pot_W, X_goal, plate_W, 0.02) < sp.PolicyConfig().insertion_depth
+    descent = placement.StraightDescent()
+    assert placement.rim_height(pot_W, X_goal, plate_W, 0.02) < descent.insertion_depth
 
     keypoints = pot_W[rng.choice(len(pot_W), 20, replace=False)]
     # Up 15 cm, and down into the opening while still moving sideways.
@@ -743,14 +759,16 @@ def test_a_pot_goes_into_the_vase_straight_down_from_above_its_rim():
     fit = Registration(RigidTransform(), 1.0, 0.001, "test", 0.0, 1.0, 1, [])
     kinematics = PandaKinematics()
     q_home = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
-    config = sp.PolicyConfig(place_lift=0.0)
+    config = OrionPolicyConfig()
+    config.placement.rules = [r for r in config.placement.rules
+                              if not isinstance(r, placement.FinalLift)]
     into_vase = WarpedStep(Step("pot", "vase", 0, 30, "closed"), path, np.ones(path.shape[:2]),
                            fit, fit, None, pot_W, pot_W, reference_points_W=vase_W)
     poses = sp.plan_step(into_vase, kinematics, q_home, q_home, config).tool_poses
     end = poses[-1].translation()
     above = poses[-2].translation()
     np.testing.assert_allclose(above[:2], end[:2], atol=1e-9)
-    height = rim + config.insertion_clearance
+    height = rim + descent.insertion_clearance
     np.testing.assert_allclose(above[2] - end[2], height, atol=1e-9)
     apex = int(np.argmax([X.translation()[2] for X in poses]))
     assert all(X.translation()[2] >= end[2] + height - 1e-9 for X in poses[apex:-1])
@@ -767,7 +785,7 @@ def test_a_goal_off_a_slot_is_moved_into_it():
     slot's wall). The goal is moved the least that keeps the block's
     footprint 4 mm clear of the walls; a goal already clear, or one over a
     flat plate, stays."""
-    from orion_drake.policy.step_planning import fit_goal_shift, shift_goal
+    from orion_drake.policy.placement import fit_goal_shift, shift_goal
 
     rng = np.random.default_rng(2)
     # The block (4 x 4 x 6.5 cm) as the camera sees it: its top and two sides.
@@ -824,7 +842,7 @@ def test_a_divided_plate_is_registered_by_its_rib():
     are kept (prepare_breakfast seed 15, all axes: the plate was taken
     115 deg off and the box set in its small area)."""
     from orion_drake.policy.registration import Hypothesis
-    from orion_drake.policy.step_planning import PolicyConfig, _same_relief
+    from orion_drake.policy.step_planning import _same_relief
 
     rng = np.random.default_rng(4)
     top, rib = _divided_plate(rng, 4000, 300)
@@ -834,11 +852,11 @@ def test_a_divided_plate_is_registered_by_its_rib():
     about_centre = [X_true @ RigidTransform(RotationMatrix.MakeZRotation(t)) for t in
                     np.radians([0.0, 115.0, 180.0, -90.0])]
     hyps = [Hypothesis(X, 0.9, 0.001, "test", 0.0, 0.9) for X in about_centre]
-    kept = _same_relief(hyps, demo, observed, PolicyConfig(relief_symmetry=True))
+    kept = _same_relief(hyps, demo, observed, WarpingConfig(relief_symmetry=True))
     assert [h.X.IsExactlyEqualTo(X_true) for h in kept] == [True]
     # A coaster (no relief): every yaw stays.
     flat = top[:, :] * [0.4, 0.4, 0.5]
-    assert len(_same_relief(hyps, flat, X_true.multiply(flat.T).T, PolicyConfig())) == 4
+    assert len(_same_relief(hyps, flat, X_true.multiply(flat.T).T, WarpingConfig())) == 4
 
 
 def test_a_plate_half_hidden_is_registered_as_it_was_seen_before():
@@ -876,14 +894,14 @@ def test_a_bare_plate_seen_at_a_slant_is_registered_by_its_rib():
     from types import SimpleNamespace
 
     from orion_drake.policy.registration import yaw_of
-    from orion_drake.policy.step_planning import PolicyConfig, _same_relief
+    from orion_drake.policy.step_planning import _same_relief
 
     rec = np.load(Path(__file__).parent / "data" / "plate_seen_bare_prepare_breakfast7.npz",
                   allow_pickle=False)
     hyps = [SimpleNamespace(X=RigidTransform(X), score=s)
             for X, s in zip(rec["X_hypotheses"], rec["scores"])]
-    near = [h for h in hyps if h.score >= hyps[0].score - PolicyConfig().symmetric_tolerance]
+    near = [h for h in hyps if h.score >= hyps[0].score - WarpingConfig().symmetric_tolerance]
     assert len({round(np.degrees(yaw_of(h.X))) for h in near}) > 3  # many yaws fit
-    kept = _same_relief(near, rec["demo_plate_W"], rec["observed_plate_W"], PolicyConfig())
+    kept = _same_relief(near, rec["demo_plate_W"], rec["observed_plate_W"], WarpingConfig())
     yaws = np.degrees([yaw_of(h.X) for h in kept])
     assert len(kept) >= 1 and np.all(np.abs(yaws - -89.9) < 5.0), yaws

@@ -156,7 +156,7 @@ def test_scripted_policy_inserts_the_pot():
 def _rest_on_bottom(reference_W, goal_dz):
     """The goal bottom height that ``_rest_on`` sets for a pot standing on the
     table now, registered to stand ``goal_dz`` (m) above it at (0.3, 0.2)."""
-    from orion_drake.policy.step_planning import _rest_on
+    from orion_drake.policy.placement import rest_on as _rest_on
 
     rng = np.random.default_rng(0)
     a, h = rng.uniform(0, 2 * np.pi, 400), rng.uniform(0.0, POT_HEIGHT, 400)

@@ -31,24 +31,11 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from orion_drake.errors import OrionError
-
-MAX_OPENING = 0.08
+from orion_drake.policy.config import GraspConfig
 
 
 class GraspError(OrionError):
     """No top-down grasp fits the observed object."""
-
-
-@dc.dataclass
-class GraspConfig:
-    min_depth: float = 0.03
-    """Tool point at least this far below the object's top, m."""
-    max_depth: float = 0.05
-    jaw_clearance: float = 0.003
-    """Free space kept between each finger and the object when open, m."""
-    finger_half_width: float = 0.012
-    """Half the finger pad width along x_G plus a margin, m."""
-    yaw_samples: int = 24
 
 
 @dc.dataclass
@@ -59,43 +46,21 @@ class Grasp:
     centre_method: str
 
 
-FLAT_TOP_DEPTH = 0.006
-"""Points this far below the top make up the object's top surface, m."""
-FLAT_TOP_COVER = 0.5
-"""A top covering this much of the object's footprint (rectangle areas) is
-flat: a box's or a can's, not a pillow's or a plant's."""
-SQUARE_TOP_FILL = 0.9
-"""A flat top filling this much of its smallest rectangle (convex hull area)
-is a box's; a disc fills pi / 4 of its square."""
-CYLINDER_TOP_RATIO = 0.75
-"""A circle fit whose radius exceeds the flat top's half side by more than
-1 / this is no cylinder."""
-
-
-def _flat_top(pts: np.ndarray, top: float):
-    """The object's top surface when it is flat (see ``FLAT_TOP_COVER``):
+def _flat_top(pts: np.ndarray, top: float, config: GraspConfig):
+    """The object's top surface when it is flat (``config.flat_top_cover``):
     (cv2's smallest rectangle ((cx, cy), (w, h), angle) around it, the
     fraction of that rectangle its convex hull fills), else None."""
     import cv2
 
-    cap = pts[pts[:, 2] > top - FLAT_TOP_DEPTH][:, :2].astype(np.float32)
+    cap = pts[pts[:, 2] > top - config.flat_top_depth][:, :2].astype(np.float32)
     if len(cap) < 20:
         return None
     rect = cv2.minAreaRect(cap)
     _, (w, h), _ = cv2.minAreaRect(pts[:, :2].astype(np.float32))
     area = rect[1][0] * rect[1][1]
-    if area < FLAT_TOP_COVER * w * h or area <= 0:
+    if area < config.flat_top_cover * w * h or area <= 0:
         return None
     return rect, float(cv2.contourArea(cv2.convexHull(cap)) / area)
-
-
-CYLINDER_INLIERS = 0.6
-"""Fraction of the section within 3 mm of the fitted circle for a cylinder
-(mugs 0.75-0.85 with the handle off the circle, cans 1.0; a box's two seen
-faces fit a circle at about 0.45)."""
-HIDDEN_TOLERANCE = 0.15
-"""A finger path with more than this fraction out of the camera's sight is
-avoided when another is possible."""
 
 
 def _finger_samples(c: np.ndarray, x: np.ndarray, y: np.ndarray, z: float, top: float) -> np.ndarray:
@@ -142,6 +107,36 @@ def _circle_fit(xy: np.ndarray, rng: np.random.Generator, threshold: float = 0.0
     return centre, r, float(inl.mean())
 
 
+def _grasp_centre(pts: np.ndarray, union: np.ndarray, top: float,
+                  contact_W: np.ndarray | None, config: GraspConfig, seed: int):
+    """(the object's vertical axis in xy (W, m) or None, how it was found):
+    a box's flat top, a cylinder's circle, a box's seen section, else the
+    hand contact (None: centre on the object near it), else the footprint."""
+    band = union[(union[:, 2] > 0.3 * top) & (union[:, 2] < 0.9 * top)]
+    fit = _circle_fit(band[:, :2], np.random.default_rng(seed))
+    flat = _flat_top(pts, top, config)
+    rectangle = False
+    if flat is not None:
+        (flat_centre, flat_size, _), fill = flat
+        wider = fit is not None and config.cylinder_top_ratio * fit[1] > 0.25 * sum(flat_size)
+        rectangle = fill >= config.square_top_fill or wider
+    if rectangle:
+        # A box's flat top (all of it seen, unlike its sides), or a circle
+        # wider than the top: the seen sides of a box laid on a wide circle.
+        return np.array(flat_centre, float), "rectangle"
+    if fit is not None and fit[2] > config.cylinder_inliers:
+        return fit[0], "circle"
+    if np.count_nonzero(own := (pts[:, 2] > 0.3 * top) & (pts[:, 2] < 0.9 * top)) >= 10:
+        # A box: the centre of the smallest rectangle around its seen section.
+        import cv2
+
+        (cx, cy), _, _ = cv2.minAreaRect(pts[own, :2].astype(np.float32))
+        return np.array([cx, cy], float), "rectangle"
+    if contact_W is not None:
+        return None, "contact"
+    return union[:, :2].mean(axis=0), "footprint"
+
+
 def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.ndarray,
                extra_points_W: np.ndarray | None = None,
                config: GraspConfig | None = None, seed: int = 0,
@@ -161,36 +156,12 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
     z_hi = max(top - config.min_depth, 0.5 * top)
     z = float(np.clip(contact_W[2], z_lo, z_hi)) if contact_W is not None else z_hi
 
-    band = union[(union[:, 2] > 0.3 * top) & (union[:, 2] < 0.9 * top)]
-    fit = _circle_fit(band[:, :2], np.random.default_rng(seed))
-    flat = _flat_top(pts, top)
-    rectangle = False
-    if flat is not None:
-        (flat_centre, flat_size, _), fill = flat
-        wider = fit is not None and CYLINDER_TOP_RATIO * fit[1] > 0.25 * sum(flat_size)
-        rectangle = fill >= SQUARE_TOP_FILL or wider
-    if rectangle:
-        # A box's flat top (all of it seen, unlike its sides), or a circle
-        # wider than the top: the seen sides of a box laid on a wide circle.
-        centre, method = np.array(flat_centre, float), "rectangle"
-    elif fit is not None and fit[2] > CYLINDER_INLIERS:
-        centre, method = fit[0], "circle"
-    elif np.count_nonzero(own := (pts[:, 2] > 0.3 * top) & (pts[:, 2] < 0.9 * top)) >= 10:
-        # A box: the centre of the smallest rectangle around its seen section.
-        import cv2
-
-        (cx, cy), _, _ = cv2.minAreaRect(pts[own, :2].astype(np.float32))
-        centre, method = np.array([cx, cy], float), "rectangle"
-    elif contact_W is not None:
-        centre, method = None, "contact"
-    else:
-        centre, method = union[:, :2].mean(axis=0), "footprint"
-
+    centre, method = _grasp_centre(pts, union, top, contact_W, config, seed)
     upper = pts[pts[:, 2] > z - 0.005]
     radial = centre - p_WBase[:2] if centre is not None else contact_W[:2] - p_WBase[:2]
     radial_yaw = float(np.arctan2(radial[1], radial[0]))
     best = None
-    limit = MAX_OPENING - 2 * config.jaw_clearance
+    limit = config.max_opening - 2 * config.jaw_clearance
     for k in range(config.yaw_samples):
         yaw = radial_yaw + np.pi * k / config.yaw_samples   # yaw of x_G (palm axis)
         x = np.array([np.cos(yaw), np.sin(yaw)])
@@ -218,7 +189,7 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
         # see is judged by the free-space test below).
         rel_u = upper[:, :2] - c
         s_u = np.abs(rel_u @ y)[np.abs(rel_u @ x) < config.finger_half_width]
-        if np.count_nonzero((s_u > limit / 2 + 0.002) & (s_u < MAX_OPENING / 2 + 0.02)) > 3:
+        if np.count_nonzero((s_u > limit / 2 + 0.002) & (s_u < config.max_opening / 2 + 0.02)) > 3:
             continue
         hidden = 0.0
         if seen_free is not None:
@@ -227,7 +198,7 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
         # radial direction (either sign).
         off = abs(np.angle(np.exp(1j * (yaw - radial_yaw))))
         off = min(off, np.pi - off)
-        key = (hidden > HIDDEN_TOLERANCE, off, width)
+        key = (hidden > config.hidden_tolerance, off, width)
         if best is None or key < best[0]:
             best = (key, yaw, c, width)
     if best is None:

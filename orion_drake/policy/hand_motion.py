@@ -5,11 +5,12 @@ the person's (warped) hand trajectory instead of the object's keypoints.
 frame of each plan step (skin above the table that is not one of the plan's
 objects, as plan generation finds the hand; frames where the hand is not seen
 are interpolated). The hand's position in a frame is the median of its points within ``REACH``
-of the target. The policy (``PolicyConfig(action_source="hand")``) warps
+of the target. The baseline's policy diagram (``systems.policies``,
+``hand-motion``) is ORION's with two stages swapped: ``HandPathWarp`` warps
 that path with Algorithm 3 from the hand's start (mapped through the target's
-registration) to its goal (mapped through the reference's) and moves the
-gripper by the hand's displacement; there is no hand orientation, so the
-gripper keeps its grasp orientation.
+registration) to its goal (mapped through the reference's), and
+``hand_path_motion`` moves the gripper by the hand's displacement; there is no
+hand orientation, so the gripper keeps its grasp orientation.
 """
 
 from __future__ import annotations
@@ -25,6 +26,9 @@ from orion_drake.geometry import kabsch, project
 from orion_drake.oog import ManipulationPlan
 from orion_drake.perception.hands import observe_hand
 from orion_drake.perception.objects import TablePlane
+from orion_drake.policy.failures import FailureKind, StepFailure
+from orion_drake.policy.trajectory_optimization import ObjectMotion
+from orion_drake.policy.warping import warp_translation
 from orion_drake.video import open_demo
 
 HAND_PATHS_FILE = "hand_paths.npz"
@@ -95,3 +99,34 @@ def save_hand_paths(paths: dict[int, np.ndarray], plan_dir: Path) -> Path:
 def load_hand_paths(plan_dir: Path) -> dict[int, np.ndarray]:
     with np.load(Path(plan_dir) / HAND_PATHS_FILE, allow_pickle=False) as npz:
         return {int(k[4:]): npz[k] for k in npz.files}
+
+
+class HandPathWarp:
+    """A ``TrajectoryWarper`` warp function: ORION's ``warp_step``, with the
+    demo hand's path of the step (``hand_paths``: step index -> (T, 3) in the
+    plan's W, m) warped onto the new start and goal as ``hand_path_W``."""
+
+    def __init__(self, hand_paths: dict[int, np.ndarray]):
+        self.hand_paths = {int(k): np.asarray(v, float) for k, v in hand_paths.items()}
+
+    def __call__(self, plan, match, scene, config=None, registrations=None):
+        from orion_drake.policy.step_planning import warp_step
+
+        warped = warp_step(plan, match, scene, config, registrations)
+        if match.step not in self.hand_paths:
+            raise StepFailure(f"the hand-motion baseline has no hand path for step {match.step}",
+                              FailureKind.NO_STEP)
+        H = self.hand_paths[match.step][:, None, :]
+        reg_t, reg_r = warped.target_registration, warped.reference_registration
+        H_start = reg_t.apply(H[0])
+        H_goal = reg_r.apply(H[-1]) if reg_r is not None else reg_t.apply(H[-1])
+        warped.hand_path_W = warp_translation(H, H_start, H_goal)[:, 0, :]
+        return warped
+
+
+def hand_path_motion(warped, config=None) -> ObjectMotion:
+    """A ``TrajectoryOptimizer`` motion source: the gripper moves by the warped
+    hand path's displacement (no rotation)."""
+    p = warped.hand_path_W
+    return ObjectMotion([RigidTransform(p[t] - p[0]) for t in range(len(p))], 0.0, "hand_path",
+                        0.0, True)

@@ -45,6 +45,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from scipy.spatial import cKDTree
 
 from orion_drake.errors import OrionError
+from orion_drake.policy.config import RegistrationConfig
 
 reg = o3d.pipelines.registration
 # RANSAC on a few correspondences says so on every call; its result is judged
@@ -54,65 +55,6 @@ o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
 
 class RegistrationError(OrionError):
     """No registration of a demo object to the scene passes the fitness check."""
-
-
-@dc.dataclass
-class RegistrationConfig:
-    voxel: float = 0.004
-    """Voxel size of the downsampled clouds, m."""
-    normal_radius: float = 0.012
-    feature_radius: float = 0.025
-    """FPFH support radius, m."""
-    ransac_distance: float = 0.008
-    ransac_iterations: int = 50000
-    ransac_confidence: float = 0.999
-    icp_distance: float = 0.008
-    """Correspondence distance of ICP and of the overlap score, m."""
-    icp_iterations: int = 40
-    yaw_hypotheses: int = 12
-    min_fitness: float = 0.35
-    """Smallest symmetric overlap a registration must reach."""
-    retries: int = 2
-    """Further attempts with coarser voxels and another seed when it does not."""
-    max_tilt_deg: float = 20.0
-    seed: int = 0
-    free_weight: float = 4.0
-    """Score charge per unit fraction of demo points put in seen free space."""
-    free_margin: float = 0.01
-    """A point is in free space when the seen depth lies this far beyond it
-    (m) over ``free_erode_px`` pixels round it (silhouettes are not sharp)."""
-    free_erode_px: int = 3
-    search_yaws: int = 24
-    search_offset: float = 0.03
-    """Half-width of the square of centroid offsets the coarse search tries, m."""
-    search_step: float = 0.015
-    """Grid step of those offsets, and the distance within which the search
-    counts a demo point as matched, m."""
-    search_starts: int = 6
-    """Best coarse-search candidates (one per yaw) refined by ICP."""
-    search_points: int = 400
-    """Demo points the coarse search scores each candidate with."""
-    min_visible: float = 0.12
-    """Visibility (given both cameras' positions): the overlap of the points
-    each camera could have seen counts when at least this fraction of both
-    clouds is left."""
-    visible_margin: float = 0.05
-    """A hypothesis turned by more than ``visible_turn_deg`` from the best one
-    replaces it when its visible overlap (less the free-space charge) is
-    higher by this."""
-    visible_turn_deg: float = 60.0
-    """deg. Not only half turns: a box of other proportions than the demo's
-    (a novel juice box) also fits its long face onto the demo's short one, a
-    quarter turn off."""
-    visible_free_margin: float = 0.01
-    """... and only when the best one puts at least this much more of the
-    demo points in seen free space than it does (the evidence that the best
-    one is wrong: a small block fits its few visible points well at any turn).
-    A boat end for end put 1.5 % there (complex boat seed 5, outdoor demo)."""
-    visible_free_decisive: float = 0.04
-    """When the best one puts this much more of the demo points in seen free
-    space, the turned one needs no margin: a visible overlap (less the
-    charge) as high is enough (a boat seen from its two sides, end for end)."""
 
 
 @dc.dataclass

@@ -38,14 +38,15 @@ from orion_drake.perception.objects import (
     TablePlane,
     chromaticity,
 )
-from orion_drake.policy.registration import RegistrationConfig, RegistrationError, register
+from orion_drake.policy.config import (
+    CorrespondenceConfig,
+    PerceptionConfig,
+    RegistrationConfig,
+)
+from orion_drake.policy.registration import RegistrationError, register
 
-ELEVATED = 0.02
-"""An object whose visible bottom is this high (m) stands on something."""
-REST_FOOTPRINT = 0.02
-"""What is within this (m) of a cloud's footprint is under it (plan
-generation: 1 cm, on whole tracked surfaces; the robot sees a part in a slot
-from one side, with little of the floor round it in view)."""
+_PERCEPTION = PerceptionConfig()
+_CORRESPONDENCE = CorrespondenceConfig()
 
 
 @dc.dataclass
@@ -118,6 +119,12 @@ class SceneObservation:
     def cloud(self, object_id: str) -> np.ndarray:
         return self.objects[self.correspondence[object_id]].points_W
 
+    @staticmethod
+    def empty() -> SceneObservation:
+        """An observation of nothing (the model value of a port)."""
+        return SceneObservation(Oog(frame=-1, objects=[], grasp=GraspNode(None, False), points=[],
+                                    object_contacts=[], hand_contacts=[]), [], {}, [])
+
 
 def robot_pixels(depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform,
                  link_points_W: np.ndarray, radius: float = 0.085,
@@ -140,27 +147,29 @@ def robot_pixels(depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform,
     return mask
 
 
-def _voxel(points: np.ndarray, colors: np.ndarray, size: float = 0.004):
+def _voxel(points: np.ndarray, colors: np.ndarray, size: float):
     keys = np.floor(points / size).astype(np.int64)
     _, first = np.unique(keys, axis=0, return_index=True)
     first.sort()
     return points[first], colors[first]
 
 
-def _objects_from_masks(masks, rgb, depth, K, X_WC, names=None) -> list[ObservedObject]:
+def _objects_from_masks(masks, rgb, depth, K, X_WC, names=None,
+                        config: PerceptionConfig = _PERCEPTION) -> list[ObservedObject]:
     out = []
     for k, mask in enumerate(masks):
         p_C, vu = depth_to_points(depth, K, mask)
-        if len(p_C) < 20:
+        if len(p_C) < config.min_object_pixels:
             continue
         p_W = X_WC.multiply(p_C.T).T
-        pts, cols = _voxel(p_W, rgb[vu[:, 0], vu[:, 1]] / 255.0)
+        pts, cols = _voxel(p_W, rgb[vu[:, 0], vu[:, 1]] / 255.0, config.voxel)
         out.append(ObservedObject(pts, cols, mask, None if names is None else names[k]))
     return out
 
 
 def propose_objects(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform,
-                    exclude: np.ndarray | None = None, seed: int = 0) -> list[ObservedObject]:
+                    exclude: np.ndarray | None = None, seed: int = 0,
+                    config: PerceptionConfig = _PERCEPTION) -> list[ObservedObject]:
     """Label-free object proposals on the table (world plane z = 0)."""
     depth = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
     if exclude is not None:
@@ -169,21 +178,22 @@ def propose_objects(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, X_WC: Rig
     # An object cut by the image border is still there (the robot is masked out).
     proposer = GeometricProposer(keep_border_cut=True)
     masks = [m.mask for m in proposer.propose(FirstFrame(rgb, depth, K, plane, seed))]
-    return _objects_from_masks(masks, rgb, depth, K, X_WC)
+    return _objects_from_masks(masks, rgb, depth, K, X_WC, config=config)
 
 
 def oracle_objects(rgb: np.ndarray, depth: np.ndarray, label: np.ndarray, K: np.ndarray,
-                   X_WC: RigidTransform, label_names: dict[int, str]) -> list[ObservedObject]:
+                   X_WC: RigidTransform, label_names: dict[int, str],
+                   config: PerceptionConfig = _PERCEPTION) -> list[ObservedObject]:
     """Objects from the simulator's label image (the ``oracle`` ablation):
     ``label_names`` maps render labels to the task objects' names."""
     depth = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
     masks, names = [], []
     for value, name in sorted(label_names.items()):
         mask = label == value
-        if mask.sum() >= 20:
+        if mask.sum() >= config.min_object_pixels:
             masks.append(mask)
             names.append(name)
-    return _objects_from_masks(masks, rgb, depth, K, X_WC, names)
+    return _objects_from_masks(masks, rgb, depth, K, X_WC, names, config)
 
 
 @dc.dataclass
@@ -214,47 +224,31 @@ def shape_cost(a: ShapeDescriptor, b: ShapeDescriptor) -> float:
             + 0.5 * abs(np.log(a.width / b.width)))
 
 
-def colour_cost(a: ShapeDescriptor, b: ShapeDescriptor) -> float:
+def colour_cost(a: ShapeDescriptor, b: ShapeDescriptor,
+                config: CorrespondenceConfig = _CORRESPONDENCE) -> float:
     """Chromaticity distance, capped so that colour breaks ties between objects
     of the same shape but never vetoes a novel instance (another colour)."""
-    return 3.0 * min(float(np.linalg.norm(a.chroma - b.chroma)), 0.2)
+    return config.colour_weight * min(float(np.linalg.norm(a.chroma - b.chroma)), config.colour_cap)
 
-
-MAX_SHAPE_COST = 1.2
-"""Above this a plan object has no counterpart in the scene (the height of a
-mug and a coaster differ by a factor of 11: cost 2.4; a novel mug instance is
-within 0.3)."""
-
-
-CONTEST_MARGIN = 0.6
-"""Observed objects within this cost of a plan object's cheapest counterpart
-contest it (the colour cost's cap: a novel instance of another colour costs as
-much as a distractor of the demo object's colour)."""
-REGISTRATION_WEIGHT = 1.5
-"""Cost, for a contested pair, per unit of registration score (overlap less
-the free-space charge, clipped to [0, 1]) short of a perfect fit."""
 
 FitScore = Callable[[ObjectNode, ObservedObject], float]
 """How well a plan object's demo cloud registers onto an observed one (1: fully)."""
-MEMORY_WEIGHT = 2.0
-MEMORY_DISTANCE = 0.10
-"""An observed object whose centroid is d (m, horizontal) from where the
-policy last knew the plan object to be costs ``MEMORY_WEIGHT * min(d /
-MEMORY_DISTANCE, 1)`` more: what the robot did not move stays where it was
-seen, and what it moved went where it was put (a distractor of the block's
-colour does not take the place of the block it has just put in the slot)."""
 
 
 def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
                use_names: bool = False,
                fit_score: FitScore | None = None,
-               memory: dict[str, np.ndarray] | None = None) -> tuple[dict[str, int], dict[str, float]]:
+               memory: dict[str, np.ndarray] | None = None,
+               config: CorrespondenceConfig = _CORRESPONDENCE,
+               ) -> tuple[dict[str, int], dict[str, float]]:
     """Plan object id -> observed index, by a minimum-cost assignment (or by
     name, for the oracle back-end). The cost is the shape and colour
     descriptors'; with ``fit_score``, where several observed objects contest a
     plan object (a distractor as tall as the mug, a box of the demo box's
     colour), registration decides between them. ``memory``: plan object id ->
-    where the policy last knew it to be (W, m; see ``MEMORY_WEIGHT``)."""
+    where the policy last knew it to be (W, m): what the robot did not move
+    stays where it was seen, what it moved went where it was put
+    (``config.memory_weight``)."""
     if use_names:
         out = {}
         for node in plan_objects:
@@ -269,50 +263,50 @@ def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
     demo = [describe(o.points_W, o.colors) for o in plan_objects]
     seen = [describe(o.points_W, o.colors) for o in observed]
     shape = np.array([[shape_cost(d, s) for s in seen] for d in demo])
-    cost = shape + np.array([[colour_cost(d, s) for s in seen] for d in demo])
+    cost = shape + np.array([[colour_cost(d, s, config) for s in seen] for d in demo])
     if memory:
-        cost = cost + _memory_cost(plan_objects, observed, memory)
+        cost = cost + _memory_cost(plan_objects, observed, memory, config)
     # Impossible pairs cost more than any possible assignment.
-    cost = np.where(shape <= MAX_SHAPE_COST, cost, 1e3)
+    cost = np.where(shape <= config.max_shape_cost, cost, 1e3)
     if fit_score is not None:
-        cost = _contested_by_registration(cost, shape, plan_objects, observed, fit_score)
+        cost = _contested_by_registration(cost, shape, plan_objects, observed, fit_score, config)
     rows, cols = linear_sum_assignment(cost)
     out, costs = {}, {}
     for r, c in zip(rows, cols):
-        if shape[r, c] <= MAX_SHAPE_COST:
+        if shape[r, c] <= config.max_shape_cost:
             out[plan_objects[r].id] = int(c)
             costs[plan_objects[r].id] = float(cost[r, c])
     return out, costs
 
 
 def _memory_cost(plan_objects: list[ObjectNode], observed: list[ObservedObject],
-                 memory: dict[str, np.ndarray]) -> np.ndarray:
+                 memory: dict[str, np.ndarray], config: CorrespondenceConfig) -> np.ndarray:
     """(plan objects, observed) the memory term of the correspondence cost."""
     seen_xy = np.array([o.points_W[:, :2].mean(axis=0) for o in observed])
     out = np.zeros((len(plan_objects), len(observed)))
     for r, node in enumerate(plan_objects):
         if node.id in memory:
             d = np.linalg.norm(seen_xy - np.asarray(memory[node.id], float)[:2], axis=1)
-            out[r] = MEMORY_WEIGHT * np.minimum(d / MEMORY_DISTANCE, 1.0)
+            out[r] = config.memory_weight * np.minimum(d / config.memory_distance, 1.0)
     return out
 
 
 def _contested_by_registration(cost: np.ndarray, shape: np.ndarray,
                                plan_objects: list[ObjectNode], observed: list[ObservedObject],
-                               fit_score: FitScore) -> np.ndarray:
+                               fit_score: FitScore, config: CorrespondenceConfig) -> np.ndarray:
     """The cost matrix with the registration term added to each plan object's
     contested pairs (and its full weight to the other possible pairs)."""
     cost = cost.copy()
     for r, node in enumerate(plan_objects):
-        possible = shape[r] <= MAX_SHAPE_COST
+        possible = shape[r] <= config.max_shape_cost
         if possible.sum() < 2:
             continue
-        contested = possible & (cost[r] <= cost[r, possible].min() + CONTEST_MARGIN)
+        contested = possible & (cost[r] <= cost[r, possible].min() + config.contest_margin)
         if contested.sum() < 2:
             continue
         for c in np.flatnonzero(possible):
             fit = float(np.clip(fit_score(node, observed[c]), 0.0, 1.0)) if contested[c] else 0.0
-            cost[r, c] += REGISTRATION_WEIGHT * (1.0 - fit)
+            cost[r, c] += config.registration_weight * (1.0 - fit)
     return cost
 
 
@@ -346,33 +340,21 @@ def _two_means(x: np.ndarray, iterations: int = 20) -> np.ndarray:
     return labels
 
 
-MIN_SPLIT_POINTS = 40
-OVERSPLIT_COST = 0.5
-"""Cost of each part of a split beyond the plan's number of objects (a
-correspondence costs 0-2 an object)."""
-MIN_CHROMA_SEPARATION = 0.05
-
-
-def _colour_split(obj: ObservedObject) -> list[np.ndarray] | None:
+def _colour_split(obj: ObservedObject, config: PerceptionConfig) -> list[np.ndarray] | None:
     """Two masks of the points by a 2-means of chromaticity (None: one colour)."""
     chroma = chromaticity(obj.colors)
     labels = _two_means(chroma)
     parts = [labels == k for k in (0, 1)]
-    if min(int(p.sum()) for p in parts) < MIN_SPLIT_POINTS:
+    if min(int(p.sum()) for p in parts) < config.min_split_points:
         return None
     separation = float(np.linalg.norm(chroma[parts[0]].mean(0) - chroma[parts[1]].mean(0)))
-    return parts if separation >= MIN_CHROMA_SEPARATION else None
+    return parts if separation >= config.min_chroma_separation else None
 
 
-SUPPORT_SPLIT_LEVELS = (0.5, 0.7)
-"""Fractions of a cluster's height above which its points are taken for an
-object standing on the rest (a can on a plate; a part in a toy boat's slot,
-standing above the slot's walls)."""
-
-
-def _support_splits(obj: ObservedObject) -> list[list[np.ndarray]]:
+def _support_splits(obj: ObservedObject, config: PerceptionConfig) -> list[list[np.ndarray]]:
     """Candidate splits (lists of masks) of the points: objects standing on a
-    support. For each level of ``SUPPORT_SPLIT_LEVELS``: the upper object's
+    support (a can on a plate; a part in a toy boat's slot, standing above the
+    slot's walls). For each level of ``config.support_split_levels``: the upper object's
     footprint is that of the points above that fraction of the cluster's
     height; the support's top is where the points outside that footprint end;
     the upper objects are what stands above it inside the footprint, one per
@@ -380,26 +362,27 @@ def _support_splits(obj: ObservedObject) -> list[list[np.ndarray]]:
     p = obj.points_W
     top = float(np.percentile(p[:, 2], 99))
     out = []
-    for level in SUPPORT_SPLIT_LEVELS:
+    n_min = config.min_split_points
+    for level in config.support_split_levels:
         high = p[p[:, 2] > level * top]
-        if len(high) < MIN_SPLIT_POINTS // 2:
+        if len(high) < n_min // 2:
             continue
         d, _ = cKDTree(high[:, :2]).query(p[:, :2], k=1)
         outside = d > 0.01
-        if outside.sum() < MIN_SPLIT_POINTS:
+        if outside.sum() < n_min:
             continue
         support_top = float(np.percentile(p[outside, 2], 95))
         upper = (d <= 0.01) & (p[:, 2] > support_top + 0.003)
-        if (~upper).sum() < MIN_SPLIT_POINTS or support_top > level * top:
+        if (~upper).sum() < n_min or support_top > level * top:
             continue
         # Apart on the support, they are several objects (two parts in two
         # slots); a stray piece joins the nearest of them.
         pieces = _components(p, upper)
-        parts = [m.copy() for m in pieces if m.sum() >= MIN_SPLIT_POINTS]
+        parts = [m.copy() for m in pieces if m.sum() >= n_min]
         if not parts:
             continue
         for m in pieces:
-            if m.sum() < MIN_SPLIT_POINTS:
+            if m.sum() < n_min:
                 k = int(np.argmin([_min_distance(p[m], p[q]) for q in parts]))
                 parts[k] |= m
         if any(np.array_equal(parts[0], q[0]) for q in out):
@@ -427,26 +410,26 @@ def _components(points: np.ndarray, mask: np.ndarray, radius: float = 0.02) -> l
     return sorted(out, key=lambda m: -int(m.sum()))
 
 
-SPLIT_GAIN = 0.2
-"""With as many objects in view as the plan has (distractors, a fragment of a
-plate cut by what stands on it), a cluster is still split when its parts
-match two of the plan's objects and the correspondence costs this much less."""
-
-
 def _split_score(candidate: list[ObservedObject], expected: int,
                  plan_objects: list[ObjectNode] | None,
-                 memory: dict[str, np.ndarray] | None = None) -> tuple[float, dict[str, int]]:
+                 memory: dict[str, np.ndarray] | None,
+                 config: PerceptionConfig, correspondence_config: CorrespondenceConfig,
+                 ) -> tuple[float, dict[str, int]]:
     # More parts than the plan has objects: a wall or rim split off.
-    score = OVERSPLIT_COST * max(0, len(candidate) - expected)
+    score = config.oversplit_cost * max(0, len(candidate) - expected)
     if not plan_objects:
         return score, {}
-    correspondence, costs = correspond(plan_objects, candidate, memory=memory)
+    correspondence, costs = correspond(plan_objects, candidate, memory=memory,
+                                       config=correspondence_config)
     return score - len(costs) * 100.0 + sum(costs.values()), correspondence
 
 
 def split_merged(objects: list[ObservedObject], expected: int,
                  plan_objects: list[ObjectNode] | None = None,
-                 memory: dict[str, np.ndarray] | None = None) -> list[ObservedObject]:
+                 memory: dict[str, np.ndarray] | None = None,
+                 config: PerceptionConfig = _PERCEPTION,
+                 correspondence_config: CorrespondenceConfig = _CORRESPONDENCE,
+                 ) -> list[ObservedObject]:
     """Objects in contact (a mug standing on a coaster, a can on a plate) come
     out of the proposer as one cluster. A cluster is split, in two by colour
     (a 2-means of chromaticity) or by support (what stands on what, at several
@@ -454,30 +437,35 @@ def split_merged(objects: list[ObservedObject], expected: int,
     plan's objects (``plan_objects``) wins. While fewer objects are seen than
     the plan has, the best split is taken; once there are as many (with
     distractors in view), only a split whose parts stand for two of the plan's
-    objects and lowers the correspondence cost by ``SPLIT_GAIN`` (``memory``:
-    see ``correspond``)."""
+    objects and lowers the correspondence cost by ``config.split_gain``
+    (``memory``: see ``correspond``)."""
     objects = list(objects)
+
+    def score_of(candidate: list[ObservedObject], allowed: int):
+        return _split_score(candidate, allowed, plan_objects, memory, config,
+                            correspondence_config)
+
     for _ in range(2 * max(expected, 1)):
         short = len(objects) < expected
         if not short and not plan_objects:
             break
         # With as many in view, a split in two adds no extra part; a third is.
         allowed = expected if short else len(objects) + 1
-        current, _ = _split_score(objects, allowed, plan_objects, memory)
+        current, _ = score_of(objects, allowed)
         best = None
         for i, obj in enumerate(objects):
-            if len(obj.points_W) < 2 * MIN_SPLIT_POINTS:
+            if len(obj.points_W) < 2 * config.min_split_points:
                 continue
-            for parts in [_colour_split(obj), *_support_splits(obj)]:
+            for parts in [_colour_split(obj, config), *_support_splits(obj, config)]:
                 if parts is None:
                     continue
                 new = [ObservedObject(obj.points_W[m], obj.colors[m], obj.mask, obj.name)
                        for m in parts]
                 candidate = objects[:i] + new + objects[i + 1:]
-                score, correspondence = _split_score(candidate, allowed, plan_objects, memory)
+                score, correspondence = score_of(candidate, allowed)
                 if not short:
                     parts_matched = set(correspondence.values()) & set(range(i, i + len(new)))
-                    if len(parts_matched) < 2 or score > current - SPLIT_GAIN:
+                    if len(parts_matched) < 2 or score > current - config.split_gain:
                         continue
                 if best is None or score < best[0]:
                     best = (score, candidate)
@@ -494,31 +482,37 @@ def _min_distance(a: np.ndarray, b: np.ndarray) -> float:
     return float(d.min())
 
 
-def _on(top: np.ndarray, below: np.ndarray, gripper_closed: bool) -> bool:
+def _on(top: np.ndarray, below: np.ndarray, gripper_closed: bool,
+        config: PerceptionConfig) -> bool:
     """Whether ``top`` (W) rests on ``below``: its bottom within the rest gap
     of the top under it, or, with nothing held, standing clear of the table
     over it (nothing floats: what holds it up is what is under it; a part in
     a slot shows only above the slot's walls)."""
-    if rests_on(top, below, REST_GAP, footprint=REST_FOOTPRINT):
+    if rests_on(top, below, REST_GAP, footprint=config.rest_footprint):
         return True
-    if gripper_closed or len(top) < 10 or np.percentile(top[:, 2], 5) < ELEVATED:
+    if gripper_closed or len(top) < 10 or np.percentile(top[:, 2], 5) < config.elevated:
         return False
-    return gap_above(top, below, footprint=REST_FOOTPRINT) is not None
+    return gap_above(top, below, footprint=config.rest_footprint) is not None
 
 
 def observed_oog(plan: ManipulationPlan, objects: list[ObservedObject],
                  gripper_closed: bool = False, use_names: bool = False,
                  fit_score: FitScore | None = None,
                  memory: dict[str, np.ndarray] | None = None,
-                 view: SceneObservation | None = None) -> SceneObservation:
+                 view: SceneObservation | None = None,
+                 config: PerceptionConfig = _PERCEPTION,
+                 correspondence_config: CorrespondenceConfig = _CORRESPONDENCE,
+                 ) -> SceneObservation:
     """The scene's OOG with the plan's object ids (``fit_score``, ``memory``:
     see ``correspond``). ``view``: an observation holding only the camera's
     view the objects were seen in (``depth``, ``K``, ``X_WC``); the result
     takes it over, with the free-space filtering already done on it."""
     plan_objects = plan.oogs[0].objects
     if not use_names:
-        objects = split_merged(objects, len(plan_objects), plan_objects, memory)
-    correspondence, costs = correspond(plan_objects, objects, use_names, fit_score, memory)
+        objects = split_merged(objects, len(plan_objects), plan_objects, memory, config,
+                               correspondence_config)
+    correspondence, costs = correspond(plan_objects, objects, use_names, fit_score, memory,
+                                       correspondence_config)
     nodes = [ObjectNode(pid, objects[i].points_W, objects[i].colors,
                         next(o.name for o in plan_objects if o.id == pid))
              for pid, i in sorted(correspondence.items())]
@@ -527,8 +521,8 @@ def observed_oog(plan: ManipulationPlan, objects: list[ObservedObject],
     for i, a in enumerate(nodes):
         for b in nodes[i + 1:]:
             if _min_distance(a.points_W, b.points_W) < CONTACT_DISTANCE or \
-                    _on(a.points_W, b.points_W, gripper_closed) or \
-                    _on(b.points_W, a.points_W, gripper_closed):
+                    _on(a.points_W, b.points_W, gripper_closed, config) or \
+                    _on(b.points_W, a.points_W, gripper_closed, config):
                 contacts.append(tuple(sorted((a.id, b.id))))
     oog = Oog(frame=-1, objects=nodes, grasp=GraspNode(None, bool(gripper_closed)), points=[],
               object_contacts=sorted(contacts), hand_contacts=[])

@@ -26,11 +26,6 @@ from pydrake.solvers import MathematicalProgram, Solve
 from orion_drake.errors import OrionError
 from orion_drake.geometry import kabsch
 
-HIDDEN_WEIGHT = 0.1
-"""Weight of a keypoint in a frame where it was not seen (its position there
-is the tracker's rigid prediction)."""
-
-
 @dc.dataclass
 class ObjectMotion:
     """The optimised motion of the target: ``X_t`` (T,) RigidTransforms that map
@@ -44,11 +39,13 @@ class ObjectMotion:
     success: bool
 
 
-def keypoint_weights(visible: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray:
-    """(T, K) weights: 1 where seen, ``HIDDEN_WEIGHT`` where predicted."""
+def keypoint_weights(visible: np.ndarray | None, shape: tuple[int, int],
+                     hidden_weight: float = 0.1) -> np.ndarray:
+    """(T, K) weights: 1 where seen, ``hidden_weight`` where not (the position
+    there is the tracker's rigid prediction)."""
     if visible is None:
         return np.ones(shape)
-    return np.where(np.asarray(visible, bool), 1.0, HIDDEN_WEIGHT)
+    return np.where(np.asarray(visible, bool), 1.0, hidden_weight)
 
 
 def eq1_residual(P: np.ndarray, transforms: list[RigidTransform], weights: np.ndarray) -> float:

@@ -69,21 +69,19 @@ def slerp(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
     return RotationMatrix(q).matrix()
 
 
-MIN_TRAVEL = 0.01
-"""Below this horizontal start-to-goal distance (m) the path is not turned."""
-
-
 def warp_rotation(P: np.ndarray, S: np.ndarray, G: np.ndarray,
-                  max_scale: float = 4.0) -> np.ndarray:
+                  max_scale: float = 4.0, min_travel: float = 0.01) -> np.ndarray:
     """Algorithm 4: turn and normalise the demo path towards the new goal,
-    then blend the boundary rotations by SLERP (see the module docstring)."""
+    then blend the boundary rotations by SLERP (see the module docstring).
+    Below ``min_travel`` (m) of horizontal start-to-goal distance, in the
+    demo or the scene, the path is not turned."""
     c = P.mean(axis=1)                      # (T, 3) demo centroids
     d = c[-1] - c[0]
     d_new = G.mean(axis=0) - S.mean(axis=0)
     R_align = np.eye(3)
     scale = 1.0
     h, h_new = d[:2], d_new[:2]
-    if np.linalg.norm(h) > MIN_TRAVEL and np.linalg.norm(h_new) > MIN_TRAVEL:
+    if np.linalg.norm(h) > min_travel and np.linalg.norm(h_new) > min_travel:
         R_align = _rodrigues(np.r_[h / np.linalg.norm(h), 0.0], np.r_[h_new / np.linalg.norm(h_new), 0.0])
         scale = float(np.clip(np.linalg.norm(h_new) / np.linalg.norm(h), 1 / max_scale, max_scale))
     # The path turned about the start centroid, horizontal travel normalised.
@@ -103,9 +101,11 @@ def warp_rotation(P: np.ndarray, S: np.ndarray, G: np.ndarray,
     return out
 
 
-def warp(P: np.ndarray, S: np.ndarray, G: np.ndarray, rotation: bool = True) -> np.ndarray:
-    """The warped keypoint trajectory (T, K, 3): starts at S, ends at G."""
+def warp(P: np.ndarray, S: np.ndarray, G: np.ndarray, rotation: bool = True,
+         min_travel: float = 0.01) -> np.ndarray:
+    """The warped keypoint trajectory (T, K, 3): starts at S, ends at G
+    (``rotation``: Algorithm 4 first, with ``min_travel`` as there)."""
     P = np.asarray(P, float)
     if rotation:
-        P = warp_rotation(P, S, G)
+        P = warp_rotation(P, S, G, min_travel=min_travel)
     return warp_translation(P, S, G)

@@ -18,6 +18,7 @@ from pydrake.systems.framework import LeafSystem
 
 from orion_drake.oog import ManipulationPlan
 from orion_drake.policy.matching import KeyframeMatch, match_keyframe
+from orion_drake.policy.scene import SceneObservation
 
 
 @dc.dataclass
@@ -29,14 +30,21 @@ class MatchResult:
     positions_W: dict[str, np.ndarray] = dc.field(default_factory=dict)
     """Plan object id -> the centroid (W, m) of its observed cloud."""
 
+    @staticmethod
+    def empty() -> MatchResult:
+        """No match (the model value of a port)."""
+        return MatchResult(KeyframeMatch(False, None, None, None, None, False, "not evaluated"),
+                           [], {})
+
 
 class OogMatcher(LeafSystem):
     def __init__(self, plan: ManipulationPlan):
         super().__init__()
         self._plan = plan
-        self._scene = self.DeclareAbstractInputPort("observed_oog", AbstractValue.Make(object()))
-        self.DeclareAbstractOutputPort("keyframe_match", lambda: AbstractValue.Make(object()),
-                                       self._calc)
+        self._scene = self.DeclareAbstractInputPort(
+            "observed_oog", AbstractValue.Make(SceneObservation.empty()))
+        self.DeclareAbstractOutputPort("keyframe_match",
+                                       lambda: AbstractValue.Make(MatchResult.empty()), self._calc)
 
     def _calc(self, context, output):
         scene = self._scene.Eval(context)

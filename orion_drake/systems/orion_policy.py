@@ -25,33 +25,37 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from orion_drake.oog import ManipulationPlan
+from orion_drake.policy.config import OrionPolicyConfig
 from orion_drake.policy.ik import PandaKinematics
-from orion_drake.policy.step_planning import PolicyConfig
+from orion_drake.policy.step_planning import MotionSource, keypoint_motion, warp_step
 from orion_drake.systems.oog_matcher import OogMatcher
 from orion_drake.systems.perception import OrionPerception
 from orion_drake.systems.sequencer import OrionSequencer
 from orion_drake.systems.trajectory_optimizer import TrajectoryOptimizer
-from orion_drake.systems.trajectory_warper import TrajectoryWarper
+from orion_drake.systems.trajectory_warper import TrajectoryWarper, WarpFunction
 
 
 def MakeOrionPolicy(plan: ManipulationPlan, K: np.ndarray, q_home: np.ndarray,
                     X_WBase: RigidTransform = RigidTransform(), *,
                     perception: str = "default", label_names: dict[int, str] | None = None,
-                    config: PolicyConfig | None = None, max_steps: int | None = None,
-                    camera: str = "camera0") -> Diagram:
+                    config: OrionPolicyConfig | None = None, max_steps: int | None = None,
+                    camera: str = "camera0", warp: WarpFunction = warp_step,
+                    motion_source: MotionSource = keypoint_motion) -> Diagram:
     """The policy diagram for ``plan``. ``K``: the camera intrinsics (3x3, px);
     ``q_home``: the arm's home (perception) configuration; ``X_WBase``: the
-    robot base pose; ``max_steps``: the sequencer's step limit (default: the
-    plan's steps + 2 retries)."""
-    config = config or PolicyConfig()
+    robot base pose; ``config``: the settings (default: the shipped ones);
+    ``max_steps``: the sequencer's step limit (default: the plan's steps + 2
+    retries); ``warp`` and ``motion_source``: the trajectory warper's and the
+    optimiser's stage functions (a baseline swaps them)."""
+    config = config or OrionPolicyConfig()
     kinematics = PandaKinematics(X_WBase)
     builder = DiagramBuilder()
     perceive = builder.AddNamedSystem("perception", OrionPerception(
-        plan, K, kinematics, perception, label_names, camera, config.seed, config))
+        plan, K, kinematics, perception, label_names, camera, config))
     matcher = builder.AddNamedSystem("oog_matcher", OogMatcher(plan))
-    warper = builder.AddNamedSystem("trajectory_warper", TrajectoryWarper(plan, config))
-    optimizer = builder.AddNamedSystem("trajectory_optimizer",
-                                       TrajectoryOptimizer(kinematics, q_home, config))
+    warper = builder.AddNamedSystem("trajectory_warper", TrajectoryWarper(plan, config, warp))
+    optimizer = builder.AddNamedSystem("trajectory_optimizer", TrajectoryOptimizer(
+        kinematics, q_home, config, motion_source))
     steps = len(plan.steps) + 2 if max_steps is None else max_steps
     sequencer = builder.AddNamedSystem("sequencer", OrionSequencer(q_home, max_steps=steps))
 

@@ -9,7 +9,7 @@ Inputs
   ``camera0.label_image``  ImageLabel16I, only with ``objects="oracle"`` (an ablation).
   ``object_memory``        optional: plan object id -> where the policy last knew
                            it to be (W, m), from the sequencer; a prior of the
-                           correspondence (``policy.scene.MEMORY_WEIGHT``).
+                           correspondence (``CorrespondenceConfig.memory_weight``).
 Output
   ``observed_oog``         ``policy.scene.SceneObservation``: the scene's OOG
                            with the plan's object ids.
@@ -39,19 +39,18 @@ from orion_drake.policy.scene import (
     registration_fit,
     robot_pixels,
 )
-from orion_drake.policy.step_planning import PolicyConfig, registration_setting
+from orion_drake.policy.config import OrionPolicyConfig
+from orion_drake.policy.step_planning import registration_setting
 
 PERCEPTION_BACKENDS = ("default", "oracle")
-GRIP_CLOSED_WIDTH = 0.075
-"""A finger opening below this (m) counts as a closed grip."""
 
 
 class OrionPerception(LeafSystem):
     def __init__(self, plan: ManipulationPlan, K: np.ndarray, kinematics: PandaKinematics,
                  objects: str = "default", label_names: dict[int, str] | None = None,
-                 camera: str = "camera0", seed: int = 0, config: PolicyConfig | None = None):
-        """``config``: the policy's settings (its registration decides contested
-        correspondences, ``PolicyConfig.registration_correspondence``)."""
+                 camera: str = "camera0", config: OrionPolicyConfig | None = None):
+        """``config``: the policy's settings (perception, correspondence, and
+        the registration that decides contested correspondences)."""
         super().__init__()
         if objects not in PERCEPTION_BACKENDS:
             raise OrionError(f"unknown perception '{objects}' (known: {', '.join(PERCEPTION_BACKENDS)})")
@@ -62,8 +61,7 @@ class OrionPerception(LeafSystem):
         self._kin = kinematics
         self._objects = objects
         self._label_names = label_names or {}
-        self._seed = seed
-        self._config = config or PolicyConfig()
+        self._config = config or OrionPolicyConfig()
         self._rgb = self.DeclareAbstractInputPort(f"{camera}.rgb_image", AbstractValue.Make(ImageRgba8U()))
         self._depth = self.DeclareAbstractInputPort(f"{camera}.depth_image",
                                                     AbstractValue.Make(ImageDepth32F()))
@@ -75,7 +73,8 @@ class OrionPerception(LeafSystem):
             self._label = self.DeclareAbstractInputPort(f"{camera}.label_image",
                                                         AbstractValue.Make(ImageLabel16I()))
         self._memory = self.DeclareAbstractInputPort("object_memory", AbstractValue.Make({}))
-        self.DeclareAbstractOutputPort("observed_oog", lambda: AbstractValue.Make(object()),
+        self.DeclareAbstractOutputPort("observed_oog",
+                                       lambda: AbstractValue.Make(SceneObservation.empty()),
                                        self._calc)
 
     def _calc(self, context, output):
@@ -85,21 +84,26 @@ class OrionPerception(LeafSystem):
         X_WC = self._X_WC.Eval(context)
         q = self._robot.Eval(context)[:7]
         t_render = time.perf_counter() - t0
+        cfg = self._config
         if self._objects == "oracle":
             label = np.asarray(self._label.Eval(context).data)[..., 0]
-            objects = oracle_objects(rgb, depth, label, self._K, X_WC, self._label_names)
+            objects = oracle_objects(rgb, depth, label, self._K, X_WC, self._label_names,
+                                     cfg.perception)
         else:
             exclude = robot_pixels(np.nan_to_num(depth, posinf=0.0), self._K, X_WC,
-                                   self._kin.link_origins(q))
-            objects = propose_objects(rgb, depth, self._K, X_WC, exclude, self._seed)
-        closed = float(self._hand.Eval(context)[0]) < GRIP_CLOSED_WIDTH
+                                   self._kin.link_origins(q), cfg.perception.robot_radius,
+                                   cfg.perception.robot_base_radius)
+            objects = propose_objects(rgb, depth, self._K, X_WC, exclude, cfg.seed,
+                                      cfg.perception)
+        closed = float(self._hand.Eval(context)[0]) < cfg.perception.grip_closed_width
         view = SceneObservation(None, [], {}, [], depth=depth, K=self._K, X_WC=X_WC)
         fit = None
-        if self._config.registration_correspondence and self._objects != "oracle":
-            fit = registration_fit(*registration_setting(self._plan, view, self._config))
+        if cfg.correspondence.by_registration and self._objects != "oracle":
+            fit = registration_fit(*registration_setting(self._plan, view, cfg))
         memory = self._memory.Eval(context) if self._memory.HasValue(context) else None
-        scene: SceneObservation = observed_oog(self._plan, objects, closed,
-                                               use_names=self._objects == "oracle",
-                                               fit_score=fit, memory=memory or None, view=view)
+        scene: SceneObservation = observed_oog(
+            self._plan, objects, closed, use_names=self._objects == "oracle", fit_score=fit,
+            memory=memory or None, view=view, config=cfg.perception,
+            correspondence_config=cfg.correspondence)
         scene.timings_s = {"render": t_render, "perception": time.perf_counter() - t0 - t_render}
         output.set_value(scene)

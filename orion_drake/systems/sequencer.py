@@ -8,9 +8,10 @@ Modes (kept in abstract state, with the current joint plan):
   ``execute``  follow the step's joint plan (phases pre_grasp, grasp, carry,
                release, retreat; it ends at home) -> ``perceive``;
   ``done``     hold still. ``status`` says why: ``complete``, ``step_limit``, or
-               the failure mode of a decision that could not be made.
+               the ``FailureKind`` of a decision that could not be made.
 
-Inputs  ``panda.state`` [q, v] (7 + 7), ``keyframe_match``, ``step_plan``.
+Inputs  ``panda.state`` [q, v] (7 + 7), ``keyframe_match`` (MatchResult),
+        ``step_plan`` (StepPlanResult).
 Outputs ``panda.desired_state`` [q_d, v_d] (rad, rad/s), ``hand.position_command``
         [w] (m), ``mode`` (SequencerState: mode, phase, status, decision log),
         ``object_memory`` (plan object id -> where the policy last knew it
@@ -28,10 +29,11 @@ import time
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
 from orion_drake.policy.joint_plan import OPEN_WIDTH, JointPlan
-from orion_drake.policy.step_planning import StepFailure
+from orion_drake.policy.step_planning import StepPlanResult
+from orion_drake.systems.oog_matcher import MatchResult
 
 MODES = ("reset", "perceive", "execute", "done")
 
@@ -45,7 +47,7 @@ class SequencerState:
     t_start: float = 0.0
     steps_done: int = 0
     status: str | None = None
-    """Why the sequencer is done: complete, step_limit, or a failure mode."""
+    """Why the sequencer is done: complete, step_limit, or a ``FailureKind`` value."""
     reason: str = ""
     decisions: tuple = ()
     """One dict per decision: time, match, timings (s), result."""
@@ -59,13 +61,15 @@ class SequencerState:
 
 
 class _Trajectories:
-    """Evaluates a JointPlan (built once per plan)."""
+    """The trajectories of a JointPlan (None: no plan): joint positions q
+    (rad), velocities v (rad/s), finger opening w (m), over the plan's time."""
 
-    def __init__(self, plan: JointPlan):
-        self.q = plan.q_trajectory()
-        self.v = self.q.derivative(1)
-        self.w = plan.width_trajectory()
+    def __init__(self, plan: JointPlan | None = None):
         self.plan = plan
+        if plan is not None:
+            self.q = plan.q_trajectory()
+            self.v = self.q.derivative(1)
+            self.w = plan.width_trajectory()
 
 
 class OrionSequencer(LeafSystem):
@@ -76,10 +80,18 @@ class OrionSequencer(LeafSystem):
         self._max_steps = max_steps
         self._reset_speed = reset_speed
         self._robot = self.DeclareVectorInputPort("panda.state", 14)
-        self._match = self.DeclareAbstractInputPort("keyframe_match", AbstractValue.Make(object()))
-        self._plan = self.DeclareAbstractInputPort("step_plan", AbstractValue.Make(object()))
+        self._match = self.DeclareAbstractInputPort("keyframe_match",
+                                                    AbstractValue.Make(MatchResult.empty()))
+        self._plan = self.DeclareAbstractInputPort("step_plan",
+                                                   AbstractValue.Make(StepPlanResult()))
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(SequencerState()))
-        self._cache: dict[int, _Trajectories] = {}
+        # The current plan's trajectories, rebuilt only when the state changes.
+        self._trajectories_cache = self.DeclareCacheEntry(
+            "trajectories", ValueProducer(
+                allocate=lambda: AbstractValue.Make(_Trajectories()),
+                calc=lambda context, value: value.set_value(
+                    _Trajectories(self._state(context).plan))),
+            {self.abstract_state_ticket(self._state_index)})
         deps = {self.abstract_state_ticket(self._state_index), self.time_ticket()}
         self.DeclareVectorOutputPort("panda.desired_state", 14, self._calc_desired, deps)
         self.DeclareVectorOutputPort("hand.position_command", 1, self._calc_hand, deps)
@@ -103,12 +115,8 @@ class OrionSequencer(LeafSystem):
         return JointPlan(duration * s, q[None] + s[:, None] * (self._q_home - q)[None],
                          np.full(n + 1, OPEN_WIDTH), ["reset"] * (n + 1))
 
-    def _trajectories(self, plan: JointPlan) -> _Trajectories:
-        key = id(plan)
-        if key not in self._cache:
-            self._cache.clear()
-            self._cache[key] = _Trajectories(plan)
-        return self._cache[key]
+    def _trajectories(self, context) -> _Trajectories:
+        return self._trajectories_cache.Eval(context)
 
     def _state(self, context) -> SequencerState:
         return context.get_abstract_state(self._state_index).get_value()
@@ -128,7 +136,7 @@ class OrionSequencer(LeafSystem):
         t = context.get_time()
         if s.mode in ("reset", "execute"):
             if s.plan is not None and t - s.t_start < s.plan.duration:
-                return
+                return EventStatus.DidNothing()
             steps = s.steps_done + (1 if s.mode == "execute" else 0)
             if s.mode == "execute" and s.plan.width[-1] < 0.5 * OPEN_WIDTH:
                 # The step ended holding the target (the demonstration ends
@@ -139,7 +147,7 @@ class OrionSequencer(LeafSystem):
             self._set(state, dc.replace(s, mode="perceive", steps_done=steps))
             return
         if s.mode != "perceive":
-            return
+            return EventStatus.DidNothing()
         if s.steps_done >= self._max_steps:
             self._set(state, dc.replace(s, mode="done", status="step_limit",
                                         reason=f"{s.steps_done} steps done, task not complete"))
@@ -158,14 +166,16 @@ class OrionSequencer(LeafSystem):
                                         decisions=s.decisions + (record,)))
             return
         t1 = time.perf_counter()
-        step_plan = self._plan.Eval(context)
+        result = self._plan.Eval(context)
         record["decide_wall_s"] = t_match + time.perf_counter() - t1
-        if isinstance(step_plan, StepFailure):
-            record["failure"] = step_plan.mode
-            record["reason"] = str(step_plan)
-            self._set(state, dc.replace(s, mode="done", status=step_plan.mode,
-                                        reason=str(step_plan), decisions=s.decisions + (record,)))
+        if result.failure is not None:
+            kind = result.failure.kind.value
+            record["failure"] = kind
+            record["reason"] = result.failure.reason
+            self._set(state, dc.replace(s, mode="done", status=kind, reason=result.failure.reason,
+                                        decisions=s.decisions + (record,)))
             return
+        step_plan = result.plan
         warped = step_plan.warped
         record["timings_s"].update(warped.timings_s)
         record["timings_s"].update(step_plan.timings_s)
@@ -199,7 +209,7 @@ class OrionSequencer(LeafSystem):
     def _calc_desired(self, context, output: BasicVector):
         s = self._state(context)
         if s.mode in ("reset", "execute") and s.plan is not None:
-            tr = self._trajectories(s.plan)
+            tr = self._trajectories(context)
             tau = float(np.clip(context.get_time() - s.t_start, 0.0, s.plan.duration))
             output.SetFromVector(np.concatenate([tr.q.value(tau).ravel(), tr.v.value(tau).ravel()]))
             return
@@ -209,7 +219,7 @@ class OrionSequencer(LeafSystem):
     def _calc_hand(self, context, output: BasicVector):
         s = self._state(context)
         if s.mode in ("reset", "execute") and s.plan is not None:
-            tr = self._trajectories(s.plan)
+            tr = self._trajectories(context)
             tau = float(np.clip(context.get_time() - s.t_start, 0.0, s.plan.duration))
             output.SetFromVector(tr.w.value(tau).ravel())
             return

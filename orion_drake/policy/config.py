@@ -1,0 +1,312 @@
+"""The ORION policy's settings, one dataclass per stage of Algorithm 2.
+
+``OrionPolicyConfig`` holds them all and is what ``MakeOrionPolicy`` takes. It
+loads from YAML with Drake's ``yaml_load_typed`` (``load_policy_config``); the
+defaults ship as ``diagrams/orion_policy.yaml``, and a file need only name what
+it changes::
+
+    placement:
+      rules:
+      - !RestOnReference {}
+      - !SupportFloor {}
+      - !FinalLift {height: 0.004}
+    motion: {carry_speed: 0.08}
+
+Each field says what it means and its unit. Why a default has the value it has
+(the trials it mended, the command that shows it) is in ``docs/tuning.md``.
+Lengths are in m, angles in deg unless a name says rad, speeds in m/s, times
+in s.
+"""
+
+
+import dataclasses as dc
+from pathlib import Path
+
+from orion_drake.errors import OrionError
+from orion_drake.policy.placement import DEFAULT_RULES, PlacementRule
+
+
+@dc.dataclass
+class PerceptionConfig:
+    """The policy's perception front-end: self-filter, object clouds, grip,
+    and the splitting of clusters that hold several objects."""
+
+    robot_radius: float = 0.085
+    """Depth pixels within this distance (m) of the robot's link chain are the robot's."""
+    robot_base_radius: float = 0.13
+    """... or within this distance (m, horizontal) of the base's vertical axis."""
+    voxel: float = 0.004
+    """Voxel size (m) of an observed object's cloud."""
+    min_object_pixels: int = 20
+    """A proposal with fewer depth pixels than this is dropped."""
+    grip_closed_width: float = 0.075
+    """A finger opening below this (m) counts as a closed grip."""
+    elevated: float = 0.02
+    """An object whose visible bottom is this high (m) stands on something."""
+    rest_footprint: float = 0.02
+    """What is within this (m, horizontal) of a cloud's footprint is under it."""
+    min_split_points: int = 40
+    """Each part of a split cluster has at least this many points."""
+    oversplit_cost: float = 0.5
+    """Cost of each part of a split beyond the plan's number of objects (a
+    correspondence costs 0-2 an object)."""
+    min_chroma_separation: float = 0.05
+    """Two colours of one cluster this far apart in chromaticity are two objects."""
+    support_split_levels: list[float] = dc.field(default_factory=lambda: [0.5, 0.7])
+    """Fractions of a cluster's height above which its points are taken for an
+    object standing on the rest."""
+    split_gain: float = 0.2
+    """With as many objects in view as the plan has, a cluster is still split
+    when its parts match two plan objects and lower the correspondence cost by this."""
+
+
+@dc.dataclass
+class CorrespondenceConfig:
+    """Which observed object stands for which plan object (the paper's VLM step)."""
+
+    max_shape_cost: float = 1.2
+    """Above this shape cost a pair is impossible (the cost is about 1 per
+    factor e in height, 0.5 per factor e in width)."""
+    colour_weight: float = 3.0
+    """Cost per unit of chromaticity distance."""
+    colour_cap: float = 0.2
+    """Chromaticity distance counted at most (colour never vetoes a novel instance)."""
+    by_registration: bool = True
+    """Where several observed objects contest a plan object, the registration
+    of its demo cloud onto each decides (False: descriptors alone)."""
+    contest_margin: float = 0.6
+    """Observed objects within this cost of a plan object's cheapest
+    counterpart contest it."""
+    registration_weight: float = 1.5
+    """Cost of a contested pair per unit of registration score short of a perfect fit."""
+    memory_weight: float = 2.0
+    """Cost of an observed object ``memory_distance`` or more (m, horizontal)
+    from where the policy last knew the plan object to be (linear below)."""
+    memory_distance: float = 0.10
+
+
+@dc.dataclass
+class RegistrationConfig:
+    """FPFH + RANSAC, yaw sweep and ICP of a demo cloud onto an observed one
+    (``policy.registration``)."""
+
+    free_space: bool = True
+    """Charge hypotheses for demo points put where the robot camera sees
+    free space (False: overlap alone, as the paper does)."""
+    visibility: bool = True
+    """Judge a turned hypothesis on what both cameras could have seen."""
+    voxel: float = 0.004
+    """Voxel size of the downsampled clouds, m."""
+    normal_radius: float = 0.012
+    """Radius (m) of the normal estimate."""
+    feature_radius: float = 0.025
+    """FPFH support radius, m."""
+    ransac_distance: float = 0.008
+    """RANSAC correspondence distance, m."""
+    ransac_iterations: int = 50000
+    ransac_confidence: float = 0.999
+    icp_distance: float = 0.008
+    """Correspondence distance of ICP and of the overlap score, m."""
+    icp_iterations: int = 40
+    yaw_hypotheses: int = 12
+    """Yaws of the sweep that starts ICP besides RANSAC."""
+    min_fitness: float = 0.35
+    """Smallest symmetric overlap a registration must reach."""
+    retries: int = 2
+    """Further attempts with coarser voxels and another seed when it does not."""
+    max_tilt_deg: float = 20.0
+    """Hypotheses tilted more than this (deg) are not upright: dropped."""
+    seed: int = 0
+    free_weight: float = 4.0
+    """Score charge per unit fraction of demo points put in seen free space."""
+    free_margin: float = 0.01
+    """A point is in free space when the seen depth lies this far beyond it
+    (m) over ``free_erode_px`` pixels round it."""
+    free_erode_px: int = 3
+    search_yaws: int = 24
+    """Yaws of the coarse free-space search."""
+    search_offset: float = 0.03
+    """Half-width of the square of centroid offsets the coarse search tries, m."""
+    search_step: float = 0.015
+    """Grid step of those offsets, and the distance within which the search
+    counts a demo point as matched, m."""
+    search_starts: int = 6
+    """Best coarse-search candidates (one per yaw) refined by ICP."""
+    search_points: int = 400
+    """Demo points the coarse search scores each candidate with."""
+    min_visible: float = 0.12
+    """The overlap of the points each camera could have seen counts when at
+    least this fraction of both clouds is left."""
+    visible_margin: float = 0.05
+    """A hypothesis turned by more than ``visible_turn_deg`` from the best
+    replaces it when its visible overlap (less the free-space charge) is higher by this."""
+    visible_turn_deg: float = 60.0
+    """deg."""
+    visible_free_margin: float = 0.01
+    """... and only when the best puts at least this much more of the demo
+    points in seen free space than it does."""
+    visible_free_decisive: float = 0.04
+    """When the best puts this much more there, the turned one needs no margin."""
+
+
+@dc.dataclass
+class WarpingConfig:
+    """Choosing among registrations, and Algorithms 3 and 4."""
+
+    rotation: bool = True
+    """Algorithm 4 before Algorithm 3 (False: translation warping only)."""
+    min_travel: float = 0.01
+    """Below this horizontal start-to-goal distance (m) the path is not turned."""
+    symmetric_tolerance: float = 0.01
+    """Registrations within this score of the best count as equally good; of
+    those the pair (target, reference) that turns the target least wins."""
+    symmetric_shift: float = 0.015
+    """... if it puts the demo centroid within this (m) of where the best does."""
+    relief_symmetry: bool = True
+    """Of equally good registrations, only those that lay the demo cloud's
+    relief on the observed cloud about as well as the best of them count."""
+    relief_height: float = 0.005
+    """The relief: demo points this far (m) above the cloud's median height."""
+    relief_distance: float = 0.004
+    """A relief point lies on the observed cloud within this (m)."""
+    relief_tolerance: float = 0.05
+    """Kept: within this of the best share of relief points laid on the cloud."""
+    registration_memory: bool = True
+    """A reference no step moves is registered with the policy's earlier
+    registration of it as one more start, taken when within ``memory_tolerance``."""
+    memory_tolerance: float = 0.05
+    max_noise_tilt_deg: float = 28.0
+    """A motion that does not end tilted by more than this (deg) is kept
+    upright: its tilt is tracking noise. A larger one (a pour) is kept."""
+    hidden_keypoint_weight: float = 0.1
+    """Weight in eq. (1) of a keypoint in a frame where it was not seen."""
+
+
+@dc.dataclass
+class GraspConfig:
+    """The top-down parallel-jaw grasp (``policy.grasping``)."""
+
+    min_depth: float = 0.03
+    """Tool point at least this far below the object's top, m."""
+    max_depth: float = 0.05
+    """... and at most this far, m."""
+    jaw_clearance: float = 0.003
+    """Free space kept between each finger and the object when open, m."""
+    finger_half_width: float = 0.012
+    """Half the finger pad width along x_G plus a margin, m."""
+    yaw_samples: int = 24
+    """Closing directions tried over a half turn."""
+    max_opening: float = 0.08
+    """The gripper's largest opening, m."""
+    flat_top_depth: float = 0.006
+    """Points this far below the top make up the object's top surface, m."""
+    flat_top_cover: float = 0.5
+    """A top covering this much of the footprint (rectangle areas) is flat."""
+    square_top_fill: float = 0.9
+    """A flat top filling this much of its smallest rectangle is a box's."""
+    cylinder_top_ratio: float = 0.75
+    """A circle whose radius exceeds the flat top's half side by more than 1 /
+    this is no cylinder."""
+    cylinder_inliers: float = 0.6
+    """Fraction of the section within 3 mm of the fitted circle for a cylinder."""
+    hidden_tolerance: float = 0.15
+    """A finger path with more than this fraction out of sight is avoided
+    when another is possible."""
+
+
+@dc.dataclass
+class PlacementConfig:
+    """How the carry ends: an ordered list of rules (``policy.placement``),
+    each applied to the goal keypoints and then to the carry's tool poses."""
+
+    rules: list[PlacementRule] = dc.field(default_factory=lambda: list(DEFAULT_RULES()))
+
+
+@dc.dataclass
+class MotionConfig:
+    """The step's joint plan: approach, grasp, carry, release, retreat."""
+
+    grasp: GraspConfig = dc.field(default_factory=GraspConfig)
+    approach_height: float = 0.12
+    """Pre-grasp and retreat height above the grasp / release pose, m."""
+    approach_speed: float = 0.25
+    """Tool speed to the pre-grasp pose, m/s."""
+    grasp_speed: float = 0.06
+    """Tool speed down to the grasp (and of a straight descent), m/s."""
+    carry_speed: float = 0.10
+    """Tool speed on the carry, m/s."""
+    retreat_speed: float = 0.10
+    """Tool speed up from the release, m/s."""
+    waypoint_spacing: float = 0.01
+    """Carry waypoints at least this far apart (m) ..."""
+    waypoint_angle: float = 0.1
+    """... or this far turned (rad)."""
+    free_space_step: float = 0.03
+    """IK every this many m on the approach and retreat, m."""
+    max_joint_step: float = 0.2
+    """Largest joint change between consecutive knots, rad."""
+
+
+@dc.dataclass
+class OrionPolicyConfig:
+    """All settings of the ORION policy, by stage."""
+
+    perception: PerceptionConfig = dc.field(default_factory=PerceptionConfig)
+    correspondence: CorrespondenceConfig = dc.field(default_factory=CorrespondenceConfig)
+    registration: RegistrationConfig = dc.field(default_factory=RegistrationConfig)
+    warping: WarpingConfig = dc.field(default_factory=WarpingConfig)
+    placement: PlacementConfig = dc.field(default_factory=PlacementConfig)
+    motion: MotionConfig = dc.field(default_factory=MotionConfig)
+    seed: int = 0
+    """Seed of the object proposer and the grasp's circle fit."""
+
+
+DEFAULT_CONFIG_FILE = "orion_policy.yaml"
+"""The shipped defaults, in ``diagrams/``."""
+
+
+def load_policy_config(path: "str | Path | None" = None) -> OrionPolicyConfig:
+    """The policy config in the YAML file ``path`` (settings it does not name
+    keep their defaults); None: the defaults. Raises ``OrionError`` naming the
+    file on a missing file, bad YAML, an unknown key or a wrong type."""
+    import yaml
+    from pydrake.common.yaml import yaml_load_typed
+
+    if path is None:
+        return OrionPolicyConfig()
+    path = Path(path)
+    if not path.is_file():
+        raise OrionError(f"{path}: no such policy config file")
+    try:
+        return yaml_load_typed(schema=OrionPolicyConfig, filename=str(path),
+                               defaults=OrionPolicyConfig())
+    except (RuntimeError, ValueError, TypeError, KeyError, yaml.YAMLError, UnicodeDecodeError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise OrionError(f"{path}: {first}") from None
+
+
+def policy_config_to_yaml(config: OrionPolicyConfig) -> str:
+    """``config`` as YAML text (every setting written out)."""
+    from pydrake.common.yaml import yaml_dump_typed
+
+    return yaml_dump_typed(config)
+
+
+def policy_config_from_yaml(text: str) -> OrionPolicyConfig:
+    """The policy config in YAML ``text`` (unnamed settings: the defaults)."""
+    import yaml
+    from pydrake.common.yaml import yaml_load_typed
+
+    try:
+        return yaml_load_typed(schema=OrionPolicyConfig, data=text, defaults=OrionPolicyConfig())
+    except (RuntimeError, ValueError, TypeError, KeyError, yaml.YAMLError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise OrionError(f"policy config: {first}") from None
+
+
+def shipped_policy_config_path() -> Path:
+    """``diagrams/orion_policy.yaml`` as installed."""
+    from orion_drake.resources import scenario_path
+
+    return scenario_path(DEFAULT_CONFIG_FILE)
+

@@ -1,0 +1,411 @@
+"""Placement: how a warped step ends, as an ordered list of small rules.
+
+Each rule is a dataclass (its fields are its settings) with two hooks, both
+the identity unless the rule overrides them:
+
+- ``adjust_goal(S, G, context) -> G``: the target keypoints' goal G (K, 3; W,
+  m), given their start S, before Algorithm 3/4 warps the demo path onto them;
+- ``adjust_carry(carry, context) -> carry``: the carry's tool poses X_WG (the
+  first is the grasp, the last the release) after the grasp is placed.
+
+The policy applies the goal hooks of ``PlacementConfig.rules`` in order, then,
+for each grasp it tries, the carry hooks in order. A new rule is a new
+dataclass here and one more member of ``PlacementRule``; the others are not
+touched. Frames: W world (table top z = 0).
+"""
+
+
+import dataclasses as dc
+import typing
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from scipy.spatial import cKDTree
+
+from orion_drake.geometry import kabsch
+
+
+@dc.dataclass
+class PlacementContext:
+    """What the rules know of the step: the scene as the robot sees it now."""
+
+    target_points_W: np.ndarray
+    """(N, 3) the observed target cloud, standing on the table now, W, m."""
+    reference_points_W: np.ndarray | None = None
+    """(N, 3) the observed reference cloud, W, m (None: the step has none)."""
+    obstacles_W: np.ndarray | None = None
+    """(N, 3) the other objects the robot sees, W, m."""
+    release: bool = True
+    """Whether the hand lets go at the step's end (False: pouring)."""
+    ends_in_contact: bool = False
+    """Whether the plan's final keyframe of the step has the target touching the reference."""
+
+
+@dc.dataclass
+class Carry:
+    """The carry as the joint plan will follow it."""
+
+    waypoints: list[RigidTransform]
+    """X_WG of the tool from the grasp (first) to the release (last)."""
+    settle_s: float = 0.0
+    """Wait (s) at the last-but-one pose before the final move."""
+    final_speed: float | None = None
+    """Tool speed (m/s) of the final move (None: the carry speed)."""
+
+
+class _Rule:
+    """The hooks' identity defaults."""
+
+    def adjust_goal(self, S: np.ndarray, G: np.ndarray, context: PlacementContext) -> np.ndarray:
+        return G
+
+    def adjust_carry(self, carry: Carry, context: PlacementContext) -> Carry:
+        return carry
+
+
+# -- rest on the reference -----------------------------------------------------
+
+@dc.dataclass
+class RestOnReference(_Rule):
+    """When the step ends with the target touching the reference (and let go),
+    the goal keypoints are corrected so that the target rests on the
+    reference: a tilt below ``max_tilt_deg`` is tracking noise and removed (the
+    turn about z kept), and the goal is raised or lowered so that the target's
+    bottom meets the reference's highest surface under it that is not above
+    the registered goal bottom by more than ``support_tolerance``."""
+
+    max_tilt_deg: float = 28.0
+    """deg."""
+    support_tolerance: float = 0.01
+    """m."""
+    footprint: float = 0.01
+    """Reference points within this (m, horizontal) of the target's footprint are under it."""
+
+    def adjust_goal(self, S, G, context):
+        if not (context.ends_in_contact and context.release) or context.reference_points_W is None:
+            return G
+        return rest_on(S, G, context.target_points_W, context.reference_points_W,
+                       self.max_tilt_deg, self.support_tolerance, self.footprint)
+
+
+def rest_on(S: np.ndarray, G: np.ndarray, target_W: np.ndarray, reference_W: np.ndarray,
+            max_tilt_deg: float, support_tolerance: float = 0.01,
+            footprint: float = 0.01) -> np.ndarray:
+    """The goal keypoints G (K, 3; W, m) of ``RestOnReference``, for a target
+    that rests on the table (z = 0) now with keypoints S and cloud ``target_W``."""
+    c_S, c_G = S.mean(axis=0), G.mean(axis=0)
+    R = kabsch(S, G).rotation().matrix()
+    if tilt_deg(R) < max_tilt_deg:
+        G = (S - c_S) @ RotationMatrix.MakeZRotation(yaw_part(R)).matrix().T + c_G
+    moved = target_W[:, :2] - c_S[:2] + c_G[:2]
+    d, _ = cKDTree(moved).query(reference_W[:, :2], k=1)
+    bottom_goal = c_G[2] - c_S[2]  # The target's bottom is at z = 0 now.
+    under = reference_W[(d < footprint) & (reference_W[:, 2] < bottom_goal + support_tolerance)]
+    if len(under) < 10:
+        return G
+    top = float(np.percentile(under[:, 2], 90))
+    return G + [0.0, 0.0, top - bottom_goal]
+
+
+def yaw_part(R: np.ndarray) -> float:
+    """The rotation about z nearest to R (its tilt removed), rad."""
+    return float(np.arctan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1]))
+
+
+def tilt_deg(R: np.ndarray) -> float:
+    """The angle (deg) between R's z axis and the world's."""
+    return float(np.degrees(np.arccos(np.clip(R[2, 2], -1.0, 1.0))))
+
+
+# -- nothing through the support ----------------------------------------------
+
+@dc.dataclass
+class SupportFloor(_Rule):
+    """No carry pose below the lower of the grasp and the release heights
+    (tracking noise in the demo path can dip into the support)."""
+
+    def adjust_carry(self, carry, context):
+        w = carry.waypoints
+        floor = min(w[0].translation()[2], w[-1].translation()[2])
+        return dc.replace(carry, waypoints=[
+            RigidTransform(X.rotation(), [*X.translation()[:2], max(X.translation()[2], floor)])
+            for X in w])
+
+
+# -- clearance over obstacles -------------------------------------------------
+
+@dc.dataclass
+class ClearObstacles(_Rule):
+    """The carried target passes at least ``clearance`` above the other objects
+    the robot sees under its way (within ``footprint``), each pose raised by at
+    most ``max_lift``; 0 clearance: the path as it is."""
+
+    clearance: float = 0.02
+    """m."""
+    max_lift: float = 0.15
+    """m."""
+    footprint: float = 0.015
+    """m."""
+
+    def adjust_carry(self, carry, context):
+        if self.clearance <= 0 or context.obstacles_W is None or not len(context.obstacles_W):
+            return carry
+        return dc.replace(carry, waypoints=clear_obstacles(
+            carry.waypoints, context.target_points_W, context.obstacles_W, self.clearance,
+            self.max_lift, self.footprint))
+
+
+def above(X: RigidTransform, dz: float) -> RigidTransform:
+    """X moved up by dz (m, W)."""
+    return RigidTransform(X.rotation(), X.translation() + [0.0, 0.0, dz])
+
+
+def clear_obstacles(waypoints: list[RigidTransform], target_W: np.ndarray,
+                    obstacles_W: np.ndarray, clearance: float, max_lift: float,
+                    footprint: float = 0.015) -> list[RigidTransform]:
+    """The carry's tool poses X_WG with the ones between the first (the grasp)
+    and the last (the release) raised so that the target (``target_W``: its
+    cloud at the grasp, carried rigidly) passes ``clearance`` m above the
+    obstacle points under it (within ``footprint`` m), by at most ``max_lift``
+    m. Each lift also covers its neighbours (the straight moves between
+    them); the target goes down onto its goal from straight above the last
+    raised pose."""
+    if len(waypoints) < 3 or len(target_W) == 0:
+        return waypoints
+    tree = cKDTree(obstacles_W[:, :2])
+    target = target_W[:: max(1, len(target_W) // 200)]
+    X_0inv = waypoints[0].inverse()
+    lifts = np.zeros(len(waypoints))
+    for i in range(1, len(waypoints) - 1):
+        P = (waypoints[i] @ X_0inv).multiply(target.T).T
+        near = tree.query_ball_point(P[:, :2], footprint)
+        idx = np.unique(np.concatenate([np.asarray(n, int) for n in near]))
+        if len(idx):
+            top = float(obstacles_W[idx, 2].max())
+            lifts[i] = np.clip(top + clearance - P[:, 2].min(), 0.0, max_lift)
+    if not lifts.any():
+        return waypoints
+    lifts[1:-1] = np.maximum.reduce([lifts[:-2], lifts[1:-1], lifts[2:]])
+    lifts[0] = lifts[-1] = 0.0
+    out = [above(X, dz) for X, dz in zip(waypoints[:-1], lifts[:-1])]
+    last = waypoints[-1]
+    if out[-1].translation()[2] > last.translation()[2] + 1e-3:
+        out.append(RigidTransform(last.rotation(), [*last.translation()[:2], out[-1].translation()[2]]))
+    return out + [last]
+
+
+# -- fit among walls -------------------------------------------------------------
+
+@dc.dataclass
+class FitAmongWalls(_Rule):
+    """Where the reference has walls about the target's goal (its seen points
+    more than ``wall_height`` above the target's goal bottom), the goal is
+    moved, by at most ``search`` in xy, the least that keeps the target's
+    footprint ``clearance`` clear of them (or as clear as can be). A goal
+    already that clear is not moved."""
+
+    wall_height: float = 0.007
+    """m."""
+    search: float = 0.02
+    """m."""
+    clearance: float = 0.004
+    """m."""
+    grid_step: float = 0.002
+    """Step of the grid of shifts tried, m."""
+
+    def adjust_carry(self, carry, context):
+        if not context.release or context.reference_points_W is None:
+            return carry
+        w = carry.waypoints
+        shift = fit_goal_shift(context.target_points_W, w[-1] @ w[0].inverse(),
+                               context.reference_points_W, self.wall_height, self.search,
+                               self.clearance, self.grid_step)
+        if not shift.any():
+            return carry
+        return dc.replace(carry, waypoints=shift_goal(w, shift))
+
+
+def _at_goal(target_W: np.ndarray, X_WGoal: RigidTransform) -> tuple[np.ndarray, float]:
+    """The target's cloud (standing on the table, z = 0, now) moved by
+    ``X_WGoal``, and the height (m, W) of its bottom there: the bottom is
+    seldom seen, so its lowest seen point's rise."""
+    target_W = np.asarray(target_W, float)
+    at_goal = X_WGoal.multiply(target_W.T).T
+    return at_goal, float(np.percentile(at_goal[:, 2], 1) - np.percentile(target_W[:, 2], 1))
+
+
+def fit_goal_shift(target_W: np.ndarray, X_WGoal: RigidTransform, reference_W: np.ndarray,
+                   wall_height: float, search: float, clearance: float,
+                   step: float = 0.002) -> np.ndarray:
+    """The xy shift (m, W) of the goal that keeps the target's footprint at
+    its goal (``target_W``, its cloud standing on the table now, moved by
+    ``X_WGoal``; the convex hull of its points in xy) at least ``clearance``
+    m from the reference's walls there (its points more than ``wall_height``
+    m above the target's goal bottom, within ``search`` + ``clearance`` m of
+    the footprint), the smallest such shift on a ``step`` grid within
+    ``search`` m; where none is that clear, the clearest. Zero when the goal
+    is already that clear or there are no walls."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    zero = np.zeros(2)
+    if reference_W is None or len(reference_W) < 10 or len(target_W) < 10:
+        return zero
+    at_goal, bottom = _at_goal(target_W, X_WGoal)
+    try:
+        hull = ConvexHull(at_goal[:, :2])
+    except QhullError:
+        return zero
+    # The hull's edges (n, c), n outward and unit: n . p + c <= 0 inside. A
+    # point's largest n . p + c is its signed distance to the polygon (exact
+    # inside, and outside where the nearest feature is an edge).
+    N, c = hull.equations[:, :2], hull.equations[:, 2]
+    walls = np.asarray(reference_W, float)
+    walls = walls[walls[:, 2] > bottom + wall_height][:, :2]
+    if len(walls) == 0:
+        return zero
+    D = walls @ N.T + c
+    D = D[D.max(axis=1) < search + clearance]
+    if len(D) < 10 or D.max(axis=1).min() >= clearance:
+        return zero
+    g = np.arange(-search, search + step / 2, step)
+    shifts = np.array([(x, y) for x in g for y in g if np.hypot(x, y) <= search + 1e-12])
+    # A shift s of the footprint moves each wall by -s relative to it.
+    free = (D[None, :, :] - (shifts @ N.T)[:, None, :]).max(axis=2).min(axis=1)
+    score = np.minimum(free, clearance) - 1e-3 * np.linalg.norm(shifts, axis=1)
+    return shifts[int(np.argmax(score))]
+
+
+def shift_goal(waypoints: list[RigidTransform], shift_xy: np.ndarray) -> list[RigidTransform]:
+    """The carry's tool poses with the goal moved by ``shift_xy`` (m, W): each
+    pose moves by the share of the path's length it has come (the grasp not
+    at all, the release by all of it)."""
+    p = np.array([X.translation() for X in waypoints])
+    run = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
+    share = run / run[-1] if run[-1] > 0 else np.linspace(0.0, 1.0, len(p))
+    return [RigidTransform(X.rotation(), X.translation() + np.r_[w * np.asarray(shift_xy), 0.0])
+            for X, w in zip(waypoints, share)]
+
+
+# -- insertion straight down ----------------------------------------------------
+
+@dc.dataclass
+class StraightDescent(_Rule):
+    """A target that is let go ends in a straight descent onto its goal: of
+    ``always`` m (0: none), or, when it is set into an opening (the
+    reference's rim stands more than ``insertion_depth`` above the target's
+    goal bottom within ``insertion_band`` of its footprint), from
+    ``insertion_clearance`` above that rim. The arm first waits ``settle_s``
+    above the goal; the descent is made at ``speed``."""
+
+    insertion_depth: float = 0.006
+    """m (0: never an insertion)."""
+    insertion_clearance: float = 0.015
+    """m."""
+    insertion_band: float = 0.02
+    """m."""
+    always: float = 0.0
+    """m."""
+    settle_s: float = 0.5
+    """s."""
+    speed: float = 0.06
+    """m/s."""
+
+    def adjust_carry(self, carry, context):
+        if not context.release:
+            return carry
+        w = carry.waypoints
+        descent = self.always
+        if self.insertion_depth > 0 and context.reference_points_W is not None:
+            rim = rim_height(context.target_points_W, w[-1] @ w[0].inverse(),
+                             context.reference_points_W, self.insertion_band)
+            if rim > self.insertion_depth:
+                descent = max(descent, rim + self.insertion_clearance)
+        if descent <= 0:
+            return carry
+        descended = descend_onto_goal(w, descent)
+        if descended is w:
+            return carry
+        return Carry(descended, self.settle_s, self.speed)
+
+
+def rim_height(target_W: np.ndarray, X_WGoal: RigidTransform, reference_W: np.ndarray,
+               band: float) -> float:
+    """How far (m) the reference's rim stands above the target's bottom at
+    its goal: ``target_W`` (the target's cloud where it stands on the table,
+    z = 0, now) moved by ``X_WGoal``, and the reference's points within
+    ``band`` m of that footprint in xy (their 95th height percentile). 0 when
+    no reference point is that near."""
+    if len(target_W) == 0 or reference_W is None or len(reference_W) == 0:
+        return 0.0
+    at_goal, bottom = _at_goal(target_W, X_WGoal)
+    d, _ = cKDTree(at_goal[:, :2]).query(np.asarray(reference_W, float)[:, :2], k=1)
+    near = reference_W[d < band]
+    if len(near) < 10:
+        return 0.0
+    return max(0.0, float(np.percentile(near[:, 2], 95)) - bottom)
+
+
+def descend_onto_goal(waypoints: list[RigidTransform], height: float) -> list[RigidTransform]:
+    """The carry's tool poses X_WG ending in a straight descent of ``height`` m
+    onto the last (the release): after the carry's highest pose, none is
+    lower than that above the release (a demo path that comes down beside the
+    goal and slides in is kept that high), and one straight above it is
+    added. The very list given when no pose of the carry is that high (a
+    short slide): no descent."""
+    if len(waypoints) < 3:
+        return waypoints
+    last = waypoints[-1]
+    z_top = last.translation()[2] + height
+    z = np.array([X.translation()[2] for X in waypoints[1:-1]])
+    if z.max() < z_top:
+        return waypoints
+    apex = 1 + int(np.argmax(z))
+    out = list(waypoints[:apex + 1])
+    for X in waypoints[apex + 1:-1]:
+        p = X.translation()
+        out.append(X if p[2] >= z_top else RigidTransform(X.rotation(), [p[0], p[1], z_top]))
+    out.append(RigidTransform(last.rotation(), [*last.translation()[:2], z_top]))
+    return out + [last]
+
+
+# -- the final lift -----------------------------------------------------------
+
+@dc.dataclass
+class FinalLift(_Rule):
+    """The final carry pose raised by ``height`` (m), so the target is set
+    down rather than pressed into its support."""
+
+    height: float = 0.002
+    """m."""
+
+    def adjust_carry(self, carry, context):
+        if not self.height:
+            return carry
+        return dc.replace(carry, waypoints=[*carry.waypoints[:-1],
+                                            above(carry.waypoints[-1], self.height)])
+
+
+PlacementRule = typing.Union[RestOnReference, SupportFloor, ClearObstacles, FitAmongWalls,
+                             StraightDescent, FinalLift]
+"""Any placement rule (the YAML tag is the class name: ``!ClearObstacles {}``)."""
+
+
+def DEFAULT_RULES() -> list[PlacementRule]:  # noqa: N802 (a constant made fresh)
+    """The default rules, in the order they apply."""
+    return [RestOnReference(), SupportFloor(), ClearObstacles(), FitAmongWalls(),
+            StraightDescent(), FinalLift()]
+
+
+def adjust_goal(rules: list[PlacementRule], S: np.ndarray, G: np.ndarray,
+                context: PlacementContext) -> np.ndarray:
+    """G after every rule's goal hook, in order."""
+    for rule in rules:
+        G = rule.adjust_goal(S, G, context)
+    return G
+
+
+def adjust_carry(rules: list[PlacementRule], carry: Carry, context: PlacementContext) -> Carry:
+    """The carry after every rule's carry hook, in order."""
+    for rule in rules:
+        carry = rule.adjust_carry(carry, context)
+    return carry

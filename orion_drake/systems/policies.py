@@ -1,0 +1,108 @@
+"""The policies a robot episode can run, by name: each builds a Drake
+``Diagram`` with the ports of ``MakeOrionPolicy`` (camera0.*, panda.state,
+hand.state in; panda.desired_state, hand.position_command, mode out).
+
+``orion`` is ORION; ``hand-motion`` and ``dense-correspondence`` are the
+paper's baselines (ORION's diagram with stages swapped, or from a plan whose
+keypoints were tracked by dense optical flow). ``register_policy`` adds one.
+The scripted upper bound (``rollout``) reads the simulator's true poses and is
+not built here.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import Diagram
+
+from orion_drake.errors import OrionError
+from orion_drake.oog import ManipulationPlan
+from orion_drake.policy.config import OrionPolicyConfig
+
+
+@dc.dataclass
+class PolicyInputs:
+    """What a policy builder is given for one episode."""
+
+    plan: ManipulationPlan
+    plan_dir: Path | None
+    """The plan's folder (None: a plan in memory)."""
+    K: np.ndarray
+    """The robot camera's intrinsics (3x3, px)."""
+    q_home: np.ndarray
+    """The arm's home configuration, rad."""
+    X_WBase: RigidTransform
+    """The robot base's pose in the world."""
+    config: OrionPolicyConfig = dc.field(default_factory=OrionPolicyConfig)
+    perception: str = "default"
+    """``default`` (label-free) or ``oracle`` (the label image: an ablation)."""
+    label_names: dict[int, str] | None = None
+    """Render label -> object name (``oracle`` only)."""
+
+
+@dc.dataclass(frozen=True)
+class PolicySpec:
+    """A named policy."""
+
+    name: str
+    build: Callable[[PolicyInputs], Diagram]
+    tracker: str = "lk"
+    """The keypoint tracker its plan is made with (``lk`` or ``dense``)."""
+    description: str = ""
+
+
+def _orion(inputs: PolicyInputs, **stages) -> Diagram:
+    from orion_drake.systems.orion_policy import MakeOrionPolicy
+
+    return MakeOrionPolicy(inputs.plan, inputs.K, inputs.q_home, inputs.X_WBase,
+                           perception=inputs.perception, label_names=inputs.label_names,
+                           config=inputs.config, **stages)
+
+
+def _hand_motion(inputs: PolicyInputs) -> Diagram:
+    from orion_drake.policy.hand_motion import HandPathWarp, hand_path_motion
+
+    return _orion(inputs, warp=HandPathWarp(_hand_paths(inputs.plan, inputs.plan_dir)),
+                  motion_source=hand_path_motion)
+
+
+def _hand_paths(plan: ManipulationPlan, plan_dir: Path | None) -> dict:
+    """The demo hand's paths for the hand-motion baseline, kept next to the plan."""
+    from orion_drake.policy.hand_motion import (
+        HAND_PATHS_FILE,
+        demo_hand_paths,
+        load_hand_paths,
+        save_hand_paths,
+    )
+
+    if plan_dir is not None and (plan_dir / HAND_PATHS_FILE).is_file():
+        return load_hand_paths(plan_dir)
+    paths = demo_hand_paths(plan)
+    if plan_dir is not None:
+        save_hand_paths(paths, plan_dir)
+    return paths
+
+
+POLICIES: dict[str, PolicySpec] = {}
+
+
+def register_policy(spec: PolicySpec) -> None:
+    """Adds (or replaces) a policy under ``spec.name``."""
+    POLICIES[spec.name] = spec
+
+
+def get_policy(name: str) -> PolicySpec:
+    if name not in POLICIES:
+        raise OrionError(f"unknown policy '{name}' (known: {', '.join(POLICIES)})")
+    return POLICIES[name]
+
+
+register_policy(PolicySpec("orion", _orion, "lk", "ORION: the demo's keypoints, warped"))
+register_policy(PolicySpec("hand-motion", _hand_motion, "lk",
+                           "the paper's baseline: the demo hand's warped path"))
+register_policy(PolicySpec("dense-correspondence", _orion, "dense",
+                           "the paper's baseline: keypoints tracked by dense optical flow"))

@@ -1,0 +1,122 @@
+"""Each placement rule on its own, and the rules as an ordered list."""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from orion_drake.policy import placement as pl
+
+
+def _line(points):
+    return [RigidTransform(np.asarray(p, float)) for p in points]
+
+
+def _z(carry):
+    return np.array([X.translation()[2] for X in carry.waypoints])
+
+
+def _box(centre, half=(0.02, 0.02, 0.02), n=600, seed=0):
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(-1, 1, (n, 3)) * half
+    return u + np.asarray(centre) + [0.0, 0.0, half[2]]
+
+
+def test_rest_on_reference_sets_the_target_on_the_reference_top():
+    target = _box([0.0, 0.0, 0.0])                    # bottom at z = 0, 4 cm tall
+    S = target[:20]
+    coaster = _box([0.3, 0.0, 0.0], (0.05, 0.05, 0.0)) + [0, 0, 0.01]  # its top at 1 cm
+    G = S + [0.3, 0.0, 0.02]                           # registered 1 cm too high
+    ctx = pl.PlacementContext(target, coaster, release=True, ends_in_contact=True)
+    out = pl.RestOnReference().adjust_goal(S, G, ctx)
+    np.testing.assert_allclose((out - S).mean(axis=0), [0.3, 0.0, 0.01], atol=1e-9)
+    # No contact at the plan's end, or still held (pouring): the goal stays.
+    for other in (dc.replace(ctx, ends_in_contact=False), dc.replace(ctx, release=False)):
+        assert pl.RestOnReference().adjust_goal(S, G, other) is G
+
+
+def test_support_floor_keeps_the_carry_above_grasp_and_release():
+    carry = pl.Carry(_line([[0, 0, 0.05], [0.1, 0, 0.02], [0.2, 0, 0.15], [0.3, 0, 0.06]]))
+    out = pl.SupportFloor().adjust_carry(carry, pl.PlacementContext(np.zeros((0, 3))))
+    np.testing.assert_allclose(_z(out), [0.05, 0.05, 0.15, 0.06])
+
+
+def test_clear_obstacles_lifts_the_carry_over_what_stands_in_its_way():
+    target = _box([0.0, 0.0, 0.0], (0.01, 0.01, 0.02))
+    wall = _box([0.15, 0.0, 0.0], (0.01, 0.05, 0.05))   # 10 cm tall
+    carry = pl.Carry(_line([[0.0, 0, 0.03], *[[x, 0, 0.05] for x in np.linspace(0.05, 0.25, 9)],
+                            [0.3, 0, 0.03]]))
+    ctx = pl.PlacementContext(target, obstacles_W=wall)
+    out = pl.ClearObstacles(clearance=0.02).adjust_carry(carry, ctx)
+    lifted = [X.translation() for X in out.waypoints if abs(X.translation()[0] - 0.15) < 0.02]
+    # The target (its bottom at z = 0 at the grasp, tool at 3 cm) passes 2 cm over the wall.
+    bottom = target[:, 2].min()
+    assert min(p[2] for p in lifted) - 0.03 + bottom >= wall[:, 2].max() + 0.02 - 0.002
+    for k in (0, -1):   # the grasp and the release do not move
+        np.testing.assert_allclose(out.waypoints[k].translation(), carry.waypoints[k].translation())
+    assert pl.ClearObstacles(clearance=0.0).adjust_carry(carry, ctx) is carry
+    assert pl.ClearObstacles().adjust_carry(carry, dc.replace(ctx, obstacles_W=None)) is carry
+
+
+def test_fit_among_walls_moves_a_goal_off_a_wall_and_only_when_let_go():
+    block = _box([0.0, 0.0, 0.0], (0.015, 0.015, 0.02))
+    # A slot 4 cm wide centred at x = 0.31: walls at x = 0.29 and 0.33.
+    rng = np.random.default_rng(1)
+    y = rng.uniform(-0.05, 0.05, 400)
+    z = rng.uniform(0.0, 0.015, 400)
+    walls = np.r_[np.c_[np.full(200, 0.29), y[:200], z[:200]],
+                  np.c_[np.full(200, 0.33), y[200:], z[200:]]]
+    carry = pl.Carry(_line([[0.0, 0, 0.03], [0.15, 0, 0.1], [0.3, 0, 0.03]]))  # 1 cm off
+    ctx = pl.PlacementContext(block, walls, release=True)
+    out = pl.FitAmongWalls().adjust_carry(carry, ctx)
+    assert abs(out.waypoints[-1].translation()[0] - 0.31) < 0.004
+    assert out.waypoints[0].translation()[0] == 0.0   # the grasp does not move
+    assert pl.FitAmongWalls().adjust_carry(carry, dc.replace(ctx, release=False)) is carry
+
+
+def test_straight_descent_into_an_opening_waits_then_goes_down_slowly():
+    pot = _box([0.0, 0.0, 0.0], (0.02, 0.02, 0.03))
+    rng = np.random.default_rng(2)
+    a = rng.uniform(0, 2 * np.pi, 500)
+    rim = np.c_[0.3 + 0.03 * np.cos(a), 0.03 * np.sin(a), rng.uniform(0.0, 0.04, 500)]
+    carry = pl.Carry(_line([[0.0, 0, 0.04], [0.1, 0, 0.15], [0.25, 0, 0.06], [0.3, 0, 0.045]]))
+    rule = pl.StraightDescent()
+    ctx = pl.PlacementContext(pot, rim, release=True)
+    out = rule.adjust_carry(carry, pl.PlacementContext(pot, rim, release=True))
+    above, last = out.waypoints[-2].translation(), out.waypoints[-1].translation()
+    np.testing.assert_allclose(above[:2], last[:2])
+    assert above[2] - last[2] > 0.04                   # from above the rim
+    assert out.settle_s == rule.settle_s and out.final_speed == rule.speed
+    flat = rim * [1, 1, 0]                             # a flat plate: no descent
+    assert rule.adjust_carry(carry, dc.replace(ctx, reference_points_W=flat)) is carry
+    assert rule.adjust_carry(carry, dc.replace(ctx, release=False)) is carry
+
+
+def test_final_lift_raises_only_the_release_pose():
+    carry = pl.Carry(_line([[0, 0, 0.03], [0.1, 0, 0.1], [0.2, 0, 0.03]]))
+    out = pl.FinalLift(height=0.004).adjust_carry(carry, pl.PlacementContext(np.zeros((0, 3))))
+    np.testing.assert_allclose(_z(out), [0.03, 0.1, 0.034])
+    assert pl.FinalLift(height=0.0).adjust_carry(carry, None) is carry
+
+
+@dc.dataclass
+class _Shift(pl._Rule):
+    """A rule of the test's own: moves the release pose by dx (m)."""
+
+    dx: float = 0.01
+
+    def adjust_carry(self, carry, context):
+        X = carry.waypoints[-1]
+        return dc.replace(carry, waypoints=[*carry.waypoints[:-1],
+                                            RigidTransform(X.translation() + [self.dx, 0, 0])])
+
+
+def test_rules_apply_in_their_order_and_a_new_rule_needs_no_other_change():
+    carry = pl.Carry(_line([[0, 0, 0.03], [0.1, 0, 0.1], [0.2, 0, 0.03]]))
+    ctx = pl.PlacementContext(np.zeros((0, 3)))
+    rules = [_Shift(0.01), pl.FinalLift(0.002), _Shift(0.02)]
+    out = pl.adjust_carry(rules, carry, ctx)
+    np.testing.assert_allclose(out.waypoints[-1].translation(), [0.23, 0.0, 0.032])
+    S = np.zeros((4, 3))
+    assert pl.adjust_goal(rules, S, S + 1, ctx) is not None   # the goal hooks' identity
+    np.testing.assert_allclose(pl.adjust_goal(rules, S, S + 1, ctx), S + 1)
