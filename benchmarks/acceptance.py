@@ -43,10 +43,10 @@ from pathlib import Path
 from orion_drake.errors import OrionError
 from orion_drake.evaluate import (
     _prepare_plans,
+    _execute,
     _read_finished,
     _task_names,
     evaluate,
-    run_trial,
     summary_table,
 )
 from orion_drake.variation import AXES
@@ -78,10 +78,11 @@ def scaling_ratio(out: Path, trials: int) -> tuple[float, float]:
     return walls[0], walls[1]
 
 
-def check_finished(folder: Path, count: int) -> list[str]:
+def check_finished(folder: Path, count: int, workers: int = 1) -> list[str]:
     """Runs ``count`` of the results folder's finished trials again (its
-    tasks in turn, highest seed first) and returns one line for each whose
-    success or trajectory digest differs from the one recorded."""
+    tasks in turn, highest seed first; on ``workers`` processes) and returns
+    one line for each whose success or trajectory digest differs from the one
+    recorded."""
     rows = _read_finished(folder / "trials.jsonl")
     if count < 1 or not rows:
         return []
@@ -96,12 +97,12 @@ def check_finished(folder: Path, count: int) -> list[str]:
                 chosen.append(by_task[task].pop(0))
     plans = _prepare_plans(sorted({r["task"] for r in chosen}), config["demo_settings"],
                            config["policy"], progress=False)
+    jobs = [{"task": r["task"], "seed": r["seed"], "policy": config["policy"],
+             "perception": config["perception"], "axes": config["axes"],
+             "demo_setting": r.get("demo_setting"),
+             "plan": plans.get((r["task"], r.get("demo_setting")))} for r in chosen]
     differ = []
-    for r in chosen:
-        again = run_trial({"task": r["task"], "seed": r["seed"], "policy": config["policy"],
-                           "perception": config["perception"], "axes": config["axes"],
-                           "demo_setting": r.get("demo_setting"),
-                           "plan": plans.get((r["task"], r.get("demo_setting")))})
+    for r, again in zip(chosen, _execute(jobs, workers, None)):
         for key in ("success", "trajectory_digest"):
             if again[key] != r.get(key):
                 differ.append(f"{folder.name}: {r['task']} seed {r['seed']}: {key} "
@@ -125,6 +126,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--check-finished", type=int, default=0, metavar="K",
                         help="first run K finished trials of each results folder again; "
                              "stop if any differs (the code changed)")
+    parser.add_argument("--check-only", action="store_true",
+                        help="with --check-finished: stop after the check")
     args = parser.parse_args(argv)
     for name in ("trials", "workers", "scaling_trials", "baseline_trials"):
         value = getattr(args, name)
@@ -136,13 +139,15 @@ def main(argv: list[str] | None = None) -> None:
     for name in ("orion-all-axes", "hand-motion-layout", "orion-layout"):
         folder = args.out / name
         if args.check_finished and (folder / "config.json").is_file():
-            differ = check_finished(folder, args.check_finished)
+            differ = check_finished(folder, args.check_finished, args.workers)
             if differ:
                 print("\n".join(differ), file=sys.stderr)
                 print(f"{folder}: its finished trials were made by code that behaves "
                       "differently; use another --out", file=sys.stderr)
                 raise SystemExit(2)
             print(f"{folder}: {args.check_finished} finished trial(s) run again: identical")
+    if args.check_only:
+        return
     run = dict(workers=args.workers, progress=True, figures=True)
 
     orion = evaluate(tasks, args.trials, args.out / "orion-all-axes", axes=AXES, **run)

@@ -22,11 +22,9 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageLabel16I, ImageRgba8U
-from pydrake.systems.primitives import TrajectorySource
 from tqdm import tqdm
 
 from orion_drake.errors import OrionError
@@ -34,9 +32,7 @@ from orion_drake.files import write_atomically
 from orion_drake.oog import ManipulationPlan, load_plan
 from orion_drake.policy.config import OrionPolicyConfig
 from orion_drake.policy.failures import FailureKind
-from orion_drake.policy.ik import CLEARANCE_POINTS, PandaKinematics
-from orion_drake.policy.joint_plan import JointPlan
-from orion_drake.policy.scripted import plan_pick_and_place_steps
+from orion_drake.policy.ik import CLEARANCE_POINTS
 from orion_drake.scenario import load_scenario
 from orion_drake.station import (
     ARM_JOINTS,
@@ -46,6 +42,7 @@ from orion_drake.station import (
     camera_intrinsics,
     station_plant,
 )
+from orion_drake.systems.orion_policy import connect_to_station
 from orion_drake.systems.policies import POLICIES as POLICY_BUILDERS
 from orion_drake.systems.policies import PolicyInputs, get_policy
 from orion_drake.tasks import get_task
@@ -58,7 +55,7 @@ from orion_drake.tasks.base import (
     set_layout,
 )
 
-POLICIES = ("orion", "scripted", *(n for n in POLICY_BUILDERS if n != "orion"))
+POLICIES = tuple(POLICY_BUILDERS)
 """``orion``; ``scripted`` (true poses: the upper bound); the paper's baselines
 ``hand-motion`` (replays the warped demo hand path) and ``dense-correspondence``
 (the plan's keypoints tracked by dense optical flow)."""
@@ -219,38 +216,33 @@ def run_episode(
     own; ``axes``: generalisation axes varied in this trial
     (``variation.AXES``; ``layout`` is always the seed's).
     """
-    if policy not in POLICIES:
-        raise OrionError(f"unknown policy '{policy}' (known: {', '.join(POLICIES)})")
+    spec = get_policy(policy)
     if perception not in PERCEPTIONS:
         raise OrionError(f"unknown perception '{perception}' (known: {', '.join(PERCEPTIONS)})")
     wall_start = time.perf_counter()
     timings: dict[str, float] = {}
     task = get_task(task_name)
     scenario = _task_scenario(task, scenario)
-    if policy != "scripted":
-        spec = get_policy(policy)
-        plan, plan_dir = _resolve_plan(task_name, plan, demo, progress, timings, spec.tracker)
+    plan, plan_dir = (None, None) if spec.tracker is None else \
+        _resolve_plan(task_name, plan, demo, progress, timings, spec.tracker)
     if record is not None and meshcat is None:
         meshcat = StartMeshcat()
     layout, variation = _trial_layout(task, seed, axes)
     station = MakeStation(scenario, meshcat=meshcat, variation=variation)
     plant = station_plant(station)
-    X_WBase, q_home = _robot_base(station, plant, layout), np.asarray(scenario.panda.q_home)
+    plant_context = plant.GetMyMutableContextFromRoot(station.CreateDefaultContext())
+    set_layout(plant, plant_context, layout)
+    X_WBase = plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName("panda_link0"))
+    inputs = PolicyInputs(
+        plan, plan_dir, camera_intrinsics(scenario), np.asarray(scenario.panda.q_home), X_WBase,
+        policy_config or OrionPolicyConfig(), perception,
+        body_render_labels(station, task.objects) if perception == "oracle" else None,
+        _true_steps(task, plant, plant_context) if spec.privileged else None, timings, meshcat)
 
     builder = DiagramBuilder()
     builder.AddSystem(station)
-    if policy == "scripted":
-        joint_plan = _add_scripted(builder, station, task, layout, X_WBase, q_home, timings)
-        policy_system, end_time = None, joint_plan.duration + settle_time
-    else:
-        from orion_drake.systems.orion_policy import connect_to_station
-
-        policy_system = builder.AddNamedSystem("policy", spec.build(PolicyInputs(
-            plan, plan_dir, camera_intrinsics(scenario), q_home, X_WBase,
-            policy_config or OrionPolicyConfig(), perception,
-            body_render_labels(station, task.objects) if perception == "oracle" else None)))
-        connect_to_station(builder, policy_system, station)
-        end_time = time_limit if time_limit is not None else 30.0 * (len(plan.steps) + 1)
+    policy_system = builder.AddNamedSystem("policy", spec.build(inputs))
+    connect_to_station(builder, policy_system, station)
     poller = _add_camera_poller(builder, station, scenario) if render_cameras else None
     simulator = Simulator(builder.Build())
     context = simulator.get_mutable_context()
@@ -258,13 +250,13 @@ def run_episode(
     simulator.Initialize()
     if meshcat is not None and record is not None:
         meshcat.StartRecording(set_visualizations_while_recording=False)
-    rollout = _simulate(simulator, plant, policy_system, task, end_time, settle_time,
-                        progress and f"{task_name} {policy} seed {seed}")
+    steps = len(plan.steps) if plan is not None else len(task.steps())
+    rollout = _simulate(simulator, plant, policy_system, task,
+                        time_limit if time_limit is not None else 30.0 * (steps + 1),
+                        settle_time, progress and f"{task_name} {policy} seed {seed}")
     result = _judge(task, station, plant, context, rollout, policy_system, timings)
     if variation is not None:
         result.details["variation"] = variation.to_json()
-    if policy_system is None:
-        result.max_joint_step_rad = joint_plan.max_joint_step()
     if poller is not None:
         result.details["camera_frames"] = poller.frames(poller.GetMyContextFromRoot(context))
     if meshcat is not None and record is not None:
@@ -297,33 +289,13 @@ def _trial_layout(task, seed: int, axes: tuple[str, ...]):
     return layout, variation
 
 
-def _robot_base(station, plant, layout) -> RigidTransform:
-    """X_WBase, the Panda's base pose in the world."""
-    plant_context = plant.GetMyMutableContextFromRoot(station.CreateDefaultContext())
-    set_layout(plant, plant_context, layout)
-    return plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName("panda_link0"))
-
-
-def _add_scripted(builder, station, task, layout, X_WBase, q_home, timings) -> JointPlan:
-    """The scripted upper bound: a joint plan from the simulator's true poses
-    (its privilege), played by trajectory sources; returns the plan."""
-    plant = station_plant(station)
-    plant_context = plant.GetMyMutableContextFromRoot(station.CreateDefaultContext())
-    set_layout(plant, plant_context, layout)
-    t0 = time.perf_counter()
-    joint_plan = plan_pick_and_place_steps(PandaKinematics(X_WBase), q_home, [
-        (body_pose(plant, plant_context, st.target),
-         body_pose(plant, plant_context, st.reference), st.grasp_height,
-         np.asarray(st.place_offset), st.place_height, st.tilt, st.release,
-         st.target_point) for st in task.steps()])
-    timings["planning"] = time.perf_counter() - t0
-    q_source = builder.AddNamedSystem(
-        "arm_trajectory", TrajectorySource(joint_plan.q_trajectory(), output_derivative_order=1))
-    w_source = builder.AddNamedSystem("hand_trajectory",
-                                      TrajectorySource(joint_plan.width_trajectory()))
-    builder.Connect(q_source.get_output_port(), station.GetInputPort("panda.desired_state"))
-    builder.Connect(w_source.get_output_port(), station.GetInputPort("hand.position_command"))
-    return joint_plan
+def _true_steps(task, plant, plant_context) -> list[tuple]:
+    """The task's pick-and-places from the simulator's true poses (for the
+    privileged scripted policy only)."""
+    return [(body_pose(plant, plant_context, st.target),
+             body_pose(plant, plant_context, st.reference), st.grasp_height,
+             np.asarray(st.place_offset), st.place_height, st.tilt, st.release,
+             st.target_point) for st in task.steps()]
 
 
 def _add_camera_poller(builder, station, scenario) -> CameraPoller:
@@ -346,25 +318,48 @@ class _Rollout:
 
 
 def _policy_mode(policy_system, context):
-    """The policy's ``mode`` output (its SequencerState)."""
+    """The policy's ``mode`` output (a SequencerState)."""
     return policy_system.GetOutputPort("mode").Eval(policy_system.GetMyContextFromRoot(context))
 
 
-def _simulate(simulator, plant, policy_system, task, end_time: float, settle_time: float,
+class _EpisodeEnd:
+    """The simulator's monitor: the episode ends ``settle_time`` (s) after the
+    policy's mode is first seen ``done`` (counted from the next whole
+    ``EPISODE_STEP``), or at ``time_limit`` (s)."""
+
+    def __init__(self, policy_system, time_limit: float, settle_time: float):
+        self.policy_system = policy_system
+        self.end_time = time_limit
+        self.settle_time = settle_time
+        self.done_at: float | None = None
+
+    def __call__(self, root_context) -> EventStatus:
+        t = root_context.get_time()
+        if self.done_at is None and _policy_mode(self.policy_system, root_context).mode == "done":
+            self.done_at = EPISODE_STEP * np.ceil(t / EPISODE_STEP - 1e-9)
+            self.end_time = min(self.end_time, self.done_at + self.settle_time)
+        if t >= self.end_time - 1e-9:
+            return EventStatus.ReachedTermination(self.policy_system, "episode over")
+        return EventStatus.DidNothing()
+
+
+def _simulate(simulator, plant, policy_system, task, time_limit: float, settle_time: float,
               progress_label: str | bool) -> _Rollout:
-    """Advances the episode in ``EPISODE_STEP`` s until ``end_time`` or
-    ``settle_time`` after the policy's mode is ``done``, sampling the plant."""
+    """Simulates the episode (``_EpisodeEnd`` says when it is over), sampling
+    the plant every ``EPISODE_STEP`` s."""
     context = simulator.get_mutable_context()
     plant_context = plant.GetMyMutableContextFromRoot(context)
+    end = _EpisodeEnd(policy_system, time_limit, settle_time)
+    simulator.set_monitor(end)
     t0 = time.perf_counter()
     monitor = _Monitor(plant, [st.target for st in task.steps()])
     monitor.sample(plant_context)
-    bar = tqdm(total=end_time, desc=progress_label or "", unit="sim s",
+    bar = tqdm(total=time_limit, desc=progress_label or "", unit="sim s",
                disable=not progress_label, leave=False,
                bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} s")
-    t, done_at, diverged = 0.0, None, None
-    while t < end_time - 1e-9:
-        t = min(end_time, t + EPISODE_STEP)
+    t, diverged = 0.0, None
+    while t < end.end_time - 1e-9:
+        t = min(end.end_time, t + EPISODE_STEP)
         try:
             simulator.AdvanceTo(t)
         except RuntimeError as e:
@@ -376,11 +371,8 @@ def _simulate(simulator, plant, policy_system, task, end_time: float, settle_tim
             break
         monitor.sample(plant_context)
         bar.update(EPISODE_STEP)
-        if policy_system is not None and done_at is None \
-                and _policy_mode(policy_system, context).mode == "done":
-            done_at = t
-            end_time = min(end_time, t + settle_time)
     bar.close()
+    simulator.clear_monitor()
     return _Rollout(monitor, time.perf_counter() - t0, diverged)
 
 

@@ -92,6 +92,10 @@ class WarpedStep:
     reference), W, m: kept clear of on the carry."""
     reference_points_W: np.ndarray | None = None
     """(N, 3) the observed reference cloud, W, m (None: no reference)."""
+    demo_reference_W: np.ndarray | None = None
+    """The demo reference cloud registered into W, m (None: no reference)."""
+    observed_W: dict[str, np.ndarray] = dc.field(default_factory=dict)
+    """Plan object id -> its observed cloud (W, m), for every plan object seen."""
 
     def placement_context(self) -> PlacementContext:
         """What the placement rules' carry hooks know of this step."""
@@ -110,6 +114,50 @@ class StepPlan:
     motion: ObjectMotion
     warped: WarpedStep
     timings_s: dict[str, float] = dc.field(default_factory=dict)
+
+
+@dc.dataclass
+class DecisionView:
+    """What one decision saw and planned, light enough to keep in the
+    sequencer's state and draw (``systems.policy_visualizer``). Clouds are
+    (N, 3) in W, m, at most ``DecisionView.MAX_POINTS`` points each."""
+
+    MAX_POINTS = 1500
+
+    step_index: int
+    """The decision's index in the sequencer's decision log."""
+    target: str
+    reference: str | None
+    observed_W: dict[str, np.ndarray]
+    """Plan object id -> its observed cloud."""
+    others_W: np.ndarray
+    """The observed points of no plan object of the step (obstacles, distractors)."""
+    demo_target_W: np.ndarray
+    """The demo's target cloud, registered onto the scene."""
+    demo_reference_W: np.ndarray | None
+    keypoints_W: np.ndarray
+    """(T, K, 3) the warped keypoint paths."""
+    goal_target_W: np.ndarray
+    """The observed target cloud moved to its goal by the planned motion."""
+    X_WG_path: list[np.ndarray]
+    """(4, 4) the planned tool poses of the carry, grasp first."""
+
+    @staticmethod
+    def of(index: int, step_plan: StepPlan) -> DecisionView:
+        w = step_plan.warped
+        X = step_plan.motion.transforms[-1] @ step_plan.motion.transforms[0].inverse()
+        return DecisionView(
+            index, w.step.target, w.step.reference,
+            {k: _thin(v) for k, v in w.observed_W.items()},
+            _thin(w.obstacles_W if w.obstacles_W is not None else np.zeros((0, 3))),
+            _thin(w.demo_target_W), None if w.demo_reference_W is None else _thin(w.demo_reference_W),
+            np.asarray(w.warped_W, float), _thin(X.multiply(w.target_points_W.T).T),
+            [np.asarray(P.GetAsMatrix4()) for P in step_plan.tool_poses])
+
+
+def _thin(points: np.ndarray) -> np.ndarray:
+    points = np.asarray(points, float)
+    return points[:: max(1, int(np.ceil(len(points) / DecisionView.MAX_POINTS)))]
 
 
 @dc.dataclass
@@ -265,10 +313,13 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
         contact = reg_t.apply(np.asarray(grasp_node.contact_W)[None])[0]
     timings = {"registration": t1 - t0, "warping": time.perf_counter() - t1}
     demo_target = plan.oogs[k0].object(step.target).points_W
+    demo_reference = None if reg_r is None else \
+        reg_r.apply(plan.oogs[k1].object(step.reference).points_W)
     return WarpedStep(step, warped, weights, reg_t, reg_r, contact, context.target_points_W,
                       reg_t.apply(demo_target), timings, None,
                       scene.seen_free if scene.depth is not None else None, step.release,
-                      context.obstacles_W, context.reference_points_W)
+                      context.obstacles_W, context.reference_points_W, demo_reference,
+                      {pid: scene.cloud(pid) for pid in scene.correspondence})
 
 
 def remembered_hypothesis(r: Registration, tolerance: float):
@@ -314,25 +365,6 @@ def _upright_if_noise(transforms: list[RigidTransform], max_tilt_deg: float,
         # their translation with the tilt gone would move the target by
         # tilt x 0.5 m (a 15 deg tilt on the way: 13 cm down into the table).
         out.append(RigidTransform(R, X.multiply(p_WC) - R.multiply(p_WC)))
-    return out
-
-
-def _above(X: RigidTransform, dz: float) -> RigidTransform:
-    return RigidTransform(X.rotation(), X.translation() + [0.0, 0.0, dz])
-
-
-def carry_waypoints(transforms: list[RigidTransform], X_WG: RigidTransform,
-                    spacing: float, angle: float = 0.1) -> list[RigidTransform]:
-    """Tool poses T_t X_WG, thinned to ``spacing`` (m) / ``angle`` (rad) apart;
-    the last one always kept."""
-    poses = [X @ X_WG for X in transforms]
-    out = [poses[0]]
-    for X in poses[1:-1]:
-        d = np.linalg.norm(X.translation() - out[-1].translation())
-        a = out[-1].rotation().InvertAndCompose(X.rotation()).ToAngleAxis().angle()
-        if d >= spacing or a >= angle:
-            out.append(X)
-    out.append(poses[-1])
     return out
 
 

@@ -15,7 +15,7 @@ Exported outputs
                           for inspection (evaluating them runs the pipeline).
 
 Inside: OrionPerception -> OogMatcher -> TrajectoryWarper -> TrajectoryOptimizer
--> OrionSequencer.
+-> OrionSequencer (-> PolicyVisualizer, when a Meshcat is given).
 """
 
 from __future__ import annotations
@@ -40,13 +40,14 @@ def MakeOrionPolicy(plan: ManipulationPlan, K: np.ndarray, q_home: np.ndarray,
                     perception: str = "default", label_names: dict[int, str] | None = None,
                     config: OrionPolicyConfig | None = None, max_steps: int | None = None,
                     camera: str = "camera0", warp: WarpFunction = warp_step,
-                    motion_source: MotionSource = keypoint_motion) -> Diagram:
+                    motion_source: MotionSource = keypoint_motion, meshcat=None) -> Diagram:
     """The policy diagram for ``plan``. ``K``: the camera intrinsics (3x3, px);
     ``q_home``: the arm's home (perception) configuration; ``X_WBase``: the
     robot base pose; ``config``: the settings (default: the shipped ones);
     ``max_steps``: the sequencer's step limit (default: the plan's steps + 2
     retries); ``warp`` and ``motion_source``: the trajectory warper's and the
-    optimiser's stage functions (a baseline swaps them)."""
+    optimiser's stage functions (a baseline swaps them); ``meshcat``: draw
+    each decision there (``PolicyVisualizer``)."""
     config = config or OrionPolicyConfig()
     kinematics = PandaKinematics(X_WBase)
     builder = DiagramBuilder()
@@ -80,6 +81,12 @@ def MakeOrionPolicy(plan: ManipulationPlan, K: np.ndarray, q_home: np.ndarray,
     builder.Connect(sequencer.GetOutputPort("registration_memory"),
                     warper.GetInputPort("registration_memory"))
 
+    if meshcat is not None:
+        from orion_drake.systems.policy_visualizer import PolicyVisualizer
+
+        visualizer = builder.AddNamedSystem("visualizer", PolicyVisualizer(
+            meshcat, [o.id for o in plan.oogs[0].objects]))
+        builder.Connect(sequencer.GetOutputPort("mode"), visualizer.GetInputPort("mode"))
     for name in ("panda.desired_state", "hand.position_command", "mode"):
         builder.ExportOutput(sequencer.GetOutputPort(name), name)
     builder.ExportOutput(perceive.GetOutputPort("observed_oog"), "observed_oog")

@@ -4,9 +4,10 @@ hand.state in; panda.desired_state, hand.position_command, mode out).
 
 ``orion`` is ORION; ``hand-motion`` and ``dense-correspondence`` are the
 paper's baselines (ORION's diagram with stages swapped, or from a plan whose
-keypoints were tracked by dense optical flow). ``register_policy`` adds one.
-The scripted upper bound (``rollout``) reads the simulator's true poses and is
-not built here.
+keypoints were tracked by dense optical flow); ``scripted`` is the upper
+bound, built from the simulator's true poses (the only ``privileged`` policy:
+the runner hands it ground truth, no other policy gets any).
+``register_policy`` adds one.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from orion_drake.policy.config import OrionPolicyConfig
 class PolicyInputs:
     """What a policy builder is given for one episode."""
 
-    plan: ManipulationPlan
+    plan: ManipulationPlan | None
+    """The plan from the demo video (None for a policy that needs none)."""
     plan_dir: Path | None
     """The plan's folder (None: a plan in memory)."""
     K: np.ndarray
@@ -42,6 +44,13 @@ class PolicyInputs:
     """``default`` (label-free) or ``oracle`` (the label image: an ablation)."""
     label_names: dict[int, str] | None = None
     """Render label -> object name (``oracle`` only)."""
+    true_steps: list[tuple] | None = None
+    """The task's pick-and-places from the true poses (``privileged`` policies
+    only; ``policy.scripted.plan_pick_and_place_steps``)."""
+    timings_s: dict[str, float] = dc.field(default_factory=dict)
+    """Where a builder records how long its planning took, s."""
+    meshcat: object = None
+    """A Meshcat to draw the policy's decisions in (None: none)."""
 
 
 @dc.dataclass(frozen=True)
@@ -50,9 +59,11 @@ class PolicySpec:
 
     name: str
     build: Callable[[PolicyInputs], Diagram]
-    tracker: str = "lk"
-    """The keypoint tracker its plan is made with (``lk`` or ``dense``)."""
+    tracker: str | None = "lk"
+    """The keypoint tracker its plan is made with (``lk`` or ``dense``; None: it needs no plan)."""
     description: str = ""
+    privileged: bool = False
+    """It is given the simulator's true poses (an upper bound, not a method)."""
 
 
 def _orion(inputs: PolicyInputs, **stages) -> Diagram:
@@ -60,7 +71,7 @@ def _orion(inputs: PolicyInputs, **stages) -> Diagram:
 
     return MakeOrionPolicy(inputs.plan, inputs.K, inputs.q_home, inputs.X_WBase,
                            perception=inputs.perception, label_names=inputs.label_names,
-                           config=inputs.config, **stages)
+                           config=inputs.config, meshcat=inputs.meshcat, **stages)
 
 
 def _hand_motion(inputs: PolicyInputs) -> Diagram:
@@ -87,6 +98,17 @@ def _hand_paths(plan: ManipulationPlan, plan_dir: Path | None) -> dict:
     return paths
 
 
+def _scripted(inputs: PolicyInputs) -> Diagram:
+    import time
+
+    from orion_drake.systems.scripted_policy import MakeScriptedPolicy
+
+    t0 = time.perf_counter()
+    diagram = MakeScriptedPolicy(inputs.true_steps, inputs.q_home, inputs.X_WBase)
+    inputs.timings_s["planning"] = time.perf_counter() - t0
+    return diagram
+
+
 POLICIES: dict[str, PolicySpec] = {}
 
 
@@ -106,3 +128,6 @@ register_policy(PolicySpec("hand-motion", _hand_motion, "lk",
                            "the paper's baseline: the demo hand's warped path"))
 register_policy(PolicySpec("dense-correspondence", _orion, "dense",
                            "the paper's baseline: keypoints tracked by dense optical flow"))
+register_policy(PolicySpec("scripted", _scripted, None,
+                           "the upper bound: planned from the simulator's true poses",
+                           privileged=True))

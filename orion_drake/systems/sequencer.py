@@ -32,7 +32,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
 from orion_drake.policy.joint_plan import OPEN_WIDTH, JointPlan
-from orion_drake.policy.step_planning import StepPlanResult
+from orion_drake.policy.step_planning import DecisionView, StepPlanResult
 from orion_drake.systems.oog_matcher import MatchResult
 
 MODES = ("reset", "perceive", "execute", "done")
@@ -58,6 +58,8 @@ class SequencerState:
     registrations: dict = dc.field(default_factory=dict)
     """Plan object id -> RigidTransform X_WD, its last step's registration as
     reference (the plan's W to the world)."""
+    view: DecisionView | None = None
+    """What the last decision that made a plan saw and planned (for drawing)."""
 
 
 class _Trajectories:
@@ -96,7 +98,8 @@ class OrionSequencer(LeafSystem):
         self.DeclareVectorOutputPort("panda.desired_state", 14, self._calc_desired, deps)
         self.DeclareVectorOutputPort("hand.position_command", 1, self._calc_hand, deps)
         self.DeclareAbstractOutputPort("mode", lambda: AbstractValue.Make(SequencerState()),
-                                       self._calc_mode, deps)
+                                       self._calc_mode,
+                                       {self.abstract_state_ticket(self._state_index)})
         self.DeclareAbstractOutputPort("object_memory", lambda: AbstractValue.Make({}),
                                        self._calc_memory,
                                        {self.abstract_state_ticket(self._state_index)})
@@ -197,7 +200,7 @@ class OrionSequencer(LeafSystem):
             registrations[warped.step.reference] = warped.reference_registration.X
         self._set(state, dc.replace(
             s, mode="execute", plan=plan, t_start=t, decisions=s.decisions + (record,),
-            registrations=registrations,
+            registrations=registrations, view=DecisionView.of(len(s.decisions), step_plan),
             max_joint_step=max(s.max_joint_step, plan.max_joint_step())))
 
     # -- outputs -------------------------------------------------------------
