@@ -10,20 +10,15 @@ the SDF):
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 from pydrake.geometry import Box, Cylinder
 from pydrake.math import RigidTransform
 
-from orion_drake.tasks.base import (
-    DemoObject,
-    ObjectInstance,
-    PolarLayout,
-    Task,
-    TaskOutcome,
-    bodies_in_contact,
-    body_pose,
-    fingers_hold,
-)
+from orion_drake.tasks.base import DemoObject, PolarLayout, Task, TaskOutcome, TaskStep, Variants
+from orion_drake.tasks.base import bodies_in_contact, first_failure, objects_held, pose_on
+from orion_drake.tasks.base import sample_coloured_size, scaled_mass
 
 BAG_SIZE = (0.15, 0.065, 0.04)
 """Length (x, seals included), width (y) and height of the bag, m."""
@@ -98,69 +93,31 @@ def round_plate_demo_object() -> DemoObject:
         footprint_radius=PLATE_RADIUS)
 
 
-def _variant_size(rng: np.random.Generator) -> tuple[float, float, float]:
-    """Another bag's length, width (at most 0.068: the gripper closes across
-    it) and height, m."""
-    return (float(rng.uniform(0.13, 0.165)), float(rng.uniform(0.055, 0.068)),
-            float(rng.uniform(0.035, 0.045)))
-
-
 class ChipsOnPlate(PolarLayout, Task):
     name = "chips_on_plate"
-    scenario = "chips_on_plate"
     objects = ("chips_bag", "round_plate")
-    target = "chips_bag"
-    reference = "round_plate"
+    footprints = {"chips_bag": bag_footprint_radius(), "round_plate": PLATE_RADIUS}
+    variants = Variants(  # brands, length, width (at most 0.068: the gripper closes across it), height
+        "chips_bag", bag_demo_object, ("yellow", BAG_COLOUR, LABEL_COLOUR, BAG_SIZE),
+        partial(sample_coloured_size, colours=BAG_VARIANTS,
+                ranges=((0.13, 0.165), (0.055, 0.068), (0.035, 0.045))),
+        lambda name, colour, label, size: scaled_mass(BAG_MASS, size, BAG_SIZE))
+    demo_builders = {"round_plate": round_plate_demo_object}
 
-    radius_range = (0.42, 0.62)
-    """Distance of an object's centre from the robot base axis, m."""
-    bearing_range = (np.radians(-40.0), np.radians(40.0))
-    """Bearing of an object's centre from the robot's +x axis, rad."""
-    min_separation = bag_footprint_radius() + PLATE_RADIUS + 0.05
-    """Smallest distance between the bag's and the plate's centres, m."""
-
-    def footprint_radius(self, name: str) -> float:
-        return {"chips_bag": bag_footprint_radius(), "round_plate": PLATE_RADIUS}[name]
-
-    def instance_variants(self, rng: np.random.Generator) -> ObjectInstance:
-        """Another bag (brand colours, length, width, height) for the robot scene."""
-        name, colour, label = BAG_VARIANTS[rng.integers(len(BAG_VARIANTS))]
-        size = _variant_size(rng)
-        mass = BAG_MASS * np.prod(size) / np.prod(BAG_SIZE)
-        return ObjectInstance("chips_bag", f"{name} bag of chips",
-                              bag_demo_object(name, colour, label, size), float(mass))
-
-    def scripted_grasp_height(self) -> float:
-        return BAG_SIZE[2] / 2
-
-    def scripted_place(self) -> tuple[np.ndarray, float]:
-        return np.zeros(2), PLATE_THICKNESS
-
-    def demo_objects(self, rng: np.random.Generator | None = None) -> dict[str, DemoObject]:
-        """The objects as the synthetic demonstrator draws them: the robot's
-        instances, or with ``rng`` another bag (brand colours and size)."""
-        name, colour, label, size = "yellow", BAG_COLOUR, LABEL_COLOUR, BAG_SIZE
-        if rng is not None:
-            name, colour, label = BAG_VARIANTS[rng.integers(len(BAG_VARIANTS))]
-            size = _variant_size(rng)
-        return {"chips_bag": bag_demo_object(name, colour, label, size),
-                "round_plate": round_plate_demo_object()}
-
-    def demo_steps(self) -> list[tuple[str, str]]:
-        return [("chips_bag", "round_plate")]
+    def steps(self) -> list[TaskStep]:
+        return [TaskStep("chips_bag", "round_plate", BAG_SIZE[2] / 2, (0.0, 0.0), PLATE_THICKNESS)]
 
     def evaluate(self, plant, plant_context, query_object, contact_results) -> TaskOutcome:
         bag = plant.GetBodyByName("chips_bag")
+        pose, held = objects_held(plant, plant_context, query_object, contact_results)
 
         def touches(name: str) -> bool:
             return bodies_in_contact(plant, query_object, contact_results, [bag],
                                      [plant.GetBodyByName(name)])
 
         return chips_on_plate_outcome(
-            body_pose(plant, plant_context, "chips_bag"),
-            body_pose(plant, plant_context, "round_plate"),
-            touching_table=touches("table_top"), touching_plate=touches("round_plate"),
-            held=fingers_hold(plant, query_object, contact_results, "chips_bag"))
+            pose("chips_bag"), pose("round_plate"), touching_table=touches("table_top"),
+            touching_plate=touches("round_plate"), held=held("chips_bag"))
 
 
 def chips_on_plate_outcome(X_WB: RigidTransform, X_WP: RigidTransform, touching_table: bool,
@@ -169,21 +126,16 @@ def chips_on_plate_outcome(X_WB: RigidTransform, X_WP: RigidTransform, touching_
     table, resting on the plate (touching it, or its bottom within 1 cm of the
     plate's top), and not held by the fingers. ``X_WB``, ``X_WP``: the bag's
     and the plate's poses; the flags from the contact results."""
-    tilt = float(np.arccos(np.clip(X_WB.rotation().col(2)[2], -1.0, 1.0)))
-    p_PB = X_WP.inverse() @ X_WB.translation()
-    gap = float(p_PB[2] - PLATE_THICKNESS)
+    tilt, p_PB, gap = pose_on(X_WB, X_WP, PLATE_THICKNESS)
     radial = float(np.hypot(p_PB[0], p_PB[1]))
     details = {"tilt_deg": float(np.degrees(tilt)), "p_plate_m": [float(p_PB[0]), float(p_PB[1])],
                "bottom_gap_m": gap, "touching_table": bool(touching_table),
                "touching_plate": bool(touching_plate), "held": bool(held)}
-    if radial > PLATE_RADIUS:
-        return TaskOutcome(False, f"bag centre {radial * 100:.1f} cm from the plate centre, "
-                                  "off the plate", details)
-    if touching_table:
-        return TaskOutcome(False, "bag touches the table", details)
-    if not touching_plate and abs(gap) > GAP_TOLERANCE:
-        return TaskOutcome(False, f"bag not resting on the plate (bottom {gap * 100:.1f} cm "
-                                  "from the plate top)", details)
-    if held:
-        return TaskOutcome(False, "bag still held by the fingers", details)
-    return TaskOutcome(True, "bag of chips on the plate, not touching the table", details)
+    return first_failure([
+        (radial > PLATE_RADIUS,
+         f"bag centre {radial * 100:.1f} cm from the plate centre, off the plate"),
+        (touching_table, "bag touches the table"),
+        (not touching_plate and abs(gap) > GAP_TOLERANCE,
+         f"bag not resting on the plate (bottom {gap * 100:.1f} cm from the plate top)"),
+        (held, "bag still held by the fingers"),
+    ], "bag of chips on the plate, not touching the table", details)

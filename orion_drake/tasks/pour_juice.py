@@ -10,21 +10,15 @@ Objects (``models/juice_box``, ``models/bowl``; the numbers below match the SDF)
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 from pydrake.geometry import Box, Cylinder
 from pydrake.math import RigidTransform
 
-from orion_drake.tasks.base import (
-    DemoObject,
-    DemoStep,
-    ObjectInstance,
-    PolarLayout,
-    Task,
-    TaskOutcome,
-    TaskStep,
-    bodies_in_contact,
-    body_pose,
-)
+from orion_drake.tasks.base import DemoObject, DemoStep, PolarLayout, Task, TaskOutcome, TaskStep
+from orion_drake.tasks.base import Variants, bodies_in_contact, body_pose, first_failure
+from orion_drake.tasks.base import sample_coloured_size, scaled_mass, tilt_from_vertical
 
 BOX_SIZE = (0.065, 0.045, 0.11)
 """Length (x), width (y, across the grip) and height of the juice box, m."""
@@ -79,57 +73,33 @@ def bowl_demo_object() -> DemoObject:
 
 class PourJuice(PolarLayout, Task):
     name = "pour_juice"
-    scenario = "pour_juice"
     objects = ("juice_box", "bowl")
-    target = "juice_box"
-    reference = "bowl"
-
+    footprints = {"juice_box": float(np.hypot(*BOX_SIZE[:2]) / 2), "bowl": BOWL_RADIUS}
+    variants = Variants(  # flavours, length, width, height; 0.2 kg at the nominal size
+        "juice_box", juice_box_demo_object, ("orange", BOX_COLOUR, LABEL_COLOUR, BOX_SIZE),
+        partial(sample_coloured_size, colours=BOX_VARIANTS,
+                ranges=((0.058, 0.07), (0.04, 0.05), (0.10, 0.12))),
+        lambda name, colour, label, size: scaled_mass(0.2, size, BOX_SIZE))
+    demo_builders = {"bowl": bowl_demo_object}
     radius_range = (0.42, 0.60)
     bearing_range = (np.radians(-35.0), np.radians(35.0))
-    min_separation = float(np.hypot(*BOX_SIZE[:2]) / 2) + BOWL_RADIUS + 0.08
-
-    def footprint_radius(self, name: str) -> float:
-        return {"juice_box": float(np.hypot(*BOX_SIZE[:2]) / 2), "bowl": BOWL_RADIUS}[name]
-
-    def instance_variants(self, rng: np.random.Generator) -> ObjectInstance:
-        name, colour, label = BOX_VARIANTS[rng.integers(len(BOX_VARIANTS))]
-        size = (float(rng.uniform(0.058, 0.07)), float(rng.uniform(0.04, 0.05)),
-                float(rng.uniform(0.10, 0.12)))
-        mass = 0.2 * np.prod(size) / np.prod(BOX_SIZE)
-        return ObjectInstance("juice_box", f"{name} juice box",
-                              juice_box_demo_object(name, colour, label, size), float(mass))
-
-    def scripted_grasp_height(self) -> float:
-        return BOX_SIZE[2] - 0.03
-
-    def scripted_place(self) -> tuple[np.ndarray, float]:
-        return np.zeros(2), BOWL_HEIGHT + POUR_HEIGHT
+    clearance = 0.08
 
     def steps(self) -> list[TaskStep]:
         return [TaskStep("juice_box", "bowl", BOX_SIZE[2] - 0.03, (0.0, 0.0),
                          BOWL_HEIGHT + POUR_HEIGHT, tilt=float(POUR_TILT), release=False,
                          target_point=tuple(float(v) for v in spout_point()))]
 
-    def demo_objects(self, rng: np.random.Generator | None = None) -> dict[str, DemoObject]:
-        name, colour, label, size = "orange", BOX_COLOUR, LABEL_COLOUR, BOX_SIZE
-        if rng is not None:
-            name, colour, label = BOX_VARIANTS[rng.integers(len(BOX_VARIANTS))]
-            size = (float(rng.uniform(0.058, 0.07)), float(rng.uniform(0.04, 0.05)),
-                    float(rng.uniform(0.10, 0.12)))
-        return {"juice_box": juice_box_demo_object(name, colour, label, size),
-                "bowl": bowl_demo_object()}
-
     def demo_steps(self) -> list[DemoStep]:
         return [DemoStep("juice_box", "bowl",
                          pour=(tuple(spout_point()), float(POUR_TILT), POUR_HEIGHT))]
 
     def evaluate(self, plant, plant_context, query_object, contact_results) -> TaskOutcome:
-        X_WJ = body_pose(plant, plant_context, "juice_box")
-        X_WB = body_pose(plant, plant_context, "bowl")
         on_table = bodies_in_contact(plant, query_object, contact_results,
                                      [plant.GetBodyByName("juice_box")],
                                      [plant.GetBodyByName("table_top")])
-        return pour_juice_outcome(X_WJ, X_WB, on_table)
+        return pour_juice_outcome(body_pose(plant, plant_context, "juice_box"),
+                                  body_pose(plant, plant_context, "bowl"), on_table)
 
 
 def pour_juice_outcome(X_WJ: RigidTransform, X_WB: RigidTransform, on_table: bool,
@@ -137,8 +107,7 @@ def pour_juice_outcome(X_WJ: RigidTransform, X_WB: RigidTransform, on_table: boo
     """The box off the table, tilted (its axis 30-75 deg from vertical) towards
     its opening (the opening the lowest part of its top), and the opening over
     the bowl (within its rim, horizontally) and above its rim."""
-    axis = X_WJ.rotation().col(2)
-    tilt = float(np.arccos(np.clip(axis[2], -1.0, 1.0)))
+    tilt = tilt_from_vertical(X_WJ)
     p_WS = X_WJ.multiply(spout_point(size))
     p_WT = X_WJ.multiply(np.array([0.0, 0.0, size[2]]))  # the top's centre
     p_WO = X_WJ.multiply(spout_point(size) - [0.0, 0.0, SPOUT_HEIGHT])  # the opening's base
@@ -146,14 +115,11 @@ def pour_juice_outcome(X_WJ: RigidTransform, X_WB: RigidTransform, on_table: boo
     radial = float(np.hypot(p_BS[0], p_BS[1]))
     details = {"tilt_deg": float(np.degrees(tilt)), "opening_p_bowl_m": [float(v) for v in p_BS],
                "on_table": bool(on_table)}
-    if on_table:
-        return TaskOutcome(False, "juice box on the table", details)
-    if not TILT_RANGE[0] <= tilt <= TILT_RANGE[1]:
-        return TaskOutcome(False, f"juice box tilted by {np.degrees(tilt):.1f} deg", details)
-    if p_WO[2] >= p_WT[2]:
-        return TaskOutcome(False, "juice box tilted away from its opening", details)
-    if radial > BOWL_RADIUS:
-        return TaskOutcome(False, f"opening {radial * 100:.1f} cm from the bowl's axis", details)
-    if p_BS[2] <= BOWL_HEIGHT:
-        return TaskOutcome(False, "opening below the bowl's rim", details)
-    return TaskOutcome(True, "juice box tilted towards its opening over the bowl", details)
+    return first_failure([
+        (on_table, "juice box on the table"),
+        (not TILT_RANGE[0] <= tilt <= TILT_RANGE[1],
+         f"juice box tilted by {np.degrees(tilt):.1f} deg"),
+        (p_WO[2] >= p_WT[2], "juice box tilted away from its opening"),
+        (radial > BOWL_RADIUS, f"opening {radial * 100:.1f} cm from the bowl's axis"),
+        (p_BS[2] <= BOWL_HEIGHT, "opening below the bowl's rim"),
+    ], "juice box tilted towards its opening over the bowl", details)

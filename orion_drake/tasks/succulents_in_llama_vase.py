@@ -20,15 +20,8 @@ import numpy as np
 from pydrake.geometry import Box, Cylinder
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from orion_drake.tasks.base import (
-    DemoObject,
-    ObjectInstance,
-    PolarLayout,
-    Task,
-    TaskOutcome,
-    body_pose,
-    fingers_hold,
-)
+from orion_drake.tasks.base import DemoObject, PolarLayout, Task, TaskOutcome, TaskStep, Variants
+from orion_drake.tasks.base import first_failure, pose_on
 
 POT_RADIUS = 0.032
 """Radius of the pot's body, m."""
@@ -161,61 +154,16 @@ def vase_demo_object() -> DemoObject:
         footprint_radius=vase_footprint_radius(), place_offset=OPENING_CENTRE)
 
 
-def _variant_size(rng: np.random.Generator) -> tuple[float, float]:
-    """Another pot's body radius (its lip fits the opening) and height, m."""
-    return float(rng.uniform(0.028, 0.032)), float(rng.uniform(0.080, 0.092))
+def _pot_variant(rng: np.random.Generator) -> tuple:
+    """(colour name, rgb, body radius, height) of another pot (its lip fits
+    the opening), m."""
+    colour_name, colour = POT_VARIANT_COLOURS[rng.integers(len(POT_VARIANT_COLOURS))]
+    return colour_name, colour, float(rng.uniform(0.028, 0.032)), float(rng.uniform(0.080, 0.092))
 
 
-class SucculentsInLlamaVase(PolarLayout, Task):
-    name = "succulents_in_llama_vase"
-    scenario = "succulents_in_llama_vase"
-    objects = ("succulent_pot", "llama_vase")
-    target = "succulent_pot"
-    reference = "llama_vase"
-
-    radius_range = (0.42, 0.62)
-    """Distance of an object's centre from the robot base axis, m."""
-    bearing_range = (np.radians(-40.0), np.radians(40.0))
-    """Bearing of an object's centre from the robot's +x axis, rad."""
-    min_separation = POT_RADIUS + LIP_OVERHANG + vase_footprint_radius() + 0.05
-    """Smallest distance between the pot's and the vase's centres, m."""
-
-    def footprint_radius(self, name: str) -> float:
-        return {"succulent_pot": POT_RADIUS + LIP_OVERHANG,
-                "llama_vase": vase_footprint_radius()}[name]
-
-    def instance_variants(self, rng: np.random.Generator) -> ObjectInstance:
-        """Another pot (colour, radius, height) for the robot scene."""
-        name, rgb = POT_VARIANT_COLOURS[rng.integers(len(POT_VARIANT_COLOURS))]
-        radius, height = _variant_size(rng)
-        mass = POT_MASS * (radius / POT_RADIUS) ** 2 * (height / POT_HEIGHT)
-        return ObjectInstance("succulent_pot", f"{name} pot of succulents",
-                              pot_demo_object(name, rgb, radius, height), float(mass))
-
-    def scripted_grasp_height(self) -> float:
-        return POT_HEIGHT - 0.03
-
-    def scripted_place(self) -> tuple[np.ndarray, float]:
-        return np.array(OPENING_CENTRE), FLOOR_HEIGHT
-
-    def demo_objects(self, rng: np.random.Generator | None = None) -> dict[str, DemoObject]:
-        """The objects as the synthetic demonstrator draws them: the robot's
-        instances, or with ``rng`` another pot (colour and size)."""
-        colour_name, colour, radius, height = "terracotta", POT_COLOUR, POT_RADIUS, POT_HEIGHT
-        if rng is not None:
-            colour_name, colour = POT_VARIANT_COLOURS[rng.integers(len(POT_VARIANT_COLOURS))]
-            radius, height = _variant_size(rng)
-        return {"succulent_pot": pot_demo_object(colour_name, colour, radius, height),
-                "llama_vase": vase_demo_object()}
-
-    def demo_steps(self) -> list[tuple[str, str]]:
-        return [("succulent_pot", "llama_vase")]
-
-    def evaluate(self, plant, plant_context, query_object, contact_results) -> TaskOutcome:
-        return succulents_in_llama_vase_outcome(
-            body_pose(plant, plant_context, "succulent_pot"),
-            body_pose(plant, plant_context, "llama_vase"),
-            held=fingers_hold(plant, query_object, contact_results, "succulent_pot"))
+def _pot_mass(colour_name, colour, radius: float, height: float) -> float:
+    """The mass of a pot of ``radius`` and ``height`` (the SDF's pot's density), kg."""
+    return float(POT_MASS * (radius / POT_RADIUS) ** 2 * (height / POT_HEIGHT))
 
 
 def succulents_in_llama_vase_outcome(X_WS: RigidTransform, X_WV: RigidTransform,
@@ -224,24 +172,34 @@ def succulents_in_llama_vase_outcome(X_WS: RigidTransform, X_WV: RigidTransform,
     rim (inserted) and within 1 cm of the inner floor, its axis within 20 deg
     of vertical, not held by the fingers. ``X_WS``, ``X_WV``: the pot's and
     the vase's poses."""
-    tilt = float(np.arccos(np.clip(X_WS.rotation().col(2)[2], -1.0, 1.0)))
-    p_VS = X_WV.inverse() @ X_WS.translation()
+    tilt, p_VS, above_floor = pose_on(X_WS, X_WV, FLOOR_HEIGHT)
     offset = p_VS[:2] - np.asarray(OPENING_CENTRE)
     height = float(p_VS[2])
     details = {"tilt_deg": float(np.degrees(tilt)),
                "p_opening_m": [float(offset[0]), float(offset[1])],
-               "bottom_above_floor_m": height - FLOOR_HEIGHT, "held": bool(held)}
-    if np.max(np.abs(offset)) > OPENING_HALF_WIDTH:
-        return TaskOutcome(False, f"pot centre {np.linalg.norm(offset) * 100:.1f} cm from the "
-                                  "opening centre, outside the vase", details)
-    if height >= RIM_HEIGHT:
-        return TaskOutcome(False, f"pot bottom {(height - RIM_HEIGHT) * 100:.1f} cm above the "
-                                  "rim, not inserted", details)
-    if height - FLOOR_HEIGHT > FLOOR_TOLERANCE:
-        return TaskOutcome(False, f"pot bottom {(height - FLOOR_HEIGHT) * 100:.1f} cm above the "
-                                  "vase floor", details)
-    if tilt > MAX_TILT_RAD:
-        return TaskOutcome(False, f"pot tilted by {np.degrees(tilt):.1f} deg", details)
-    if held:
-        return TaskOutcome(False, "pot still held by the fingers", details)
-    return TaskOutcome(True, "pot of succulents inserted into the llama vase", details)
+               "bottom_above_floor_m": above_floor, "held": bool(held)}
+    return first_failure([
+        (np.max(np.abs(offset)) > OPENING_HALF_WIDTH,
+         f"pot centre {np.linalg.norm(offset) * 100:.1f} cm from the opening centre, "
+         "outside the vase"),
+        (height >= RIM_HEIGHT,
+         f"pot bottom {(height - RIM_HEIGHT) * 100:.1f} cm above the rim, not inserted"),
+        (above_floor > FLOOR_TOLERANCE,
+         f"pot bottom {above_floor * 100:.1f} cm above the vase floor"),
+        (tilt > MAX_TILT_RAD, f"pot tilted by {np.degrees(tilt):.1f} deg"),
+        (held, "pot still held by the fingers"),
+    ], "pot of succulents inserted into the llama vase", details)
+
+
+class SucculentsInLlamaVase(PolarLayout, Task):
+    name = "succulents_in_llama_vase"
+    objects = ("succulent_pot", "llama_vase")
+    footprints = {"succulent_pot": POT_RADIUS + LIP_OVERHANG, "llama_vase": vase_footprint_radius()}
+    variants = Variants("succulent_pot", pot_demo_object,
+                        ("terracotta", POT_COLOUR, POT_RADIUS, POT_HEIGHT), _pot_variant, _pot_mass)
+    demo_builders = {"llama_vase": vase_demo_object}
+    outcome = staticmethod(succulents_in_llama_vase_outcome)
+
+    def steps(self) -> list[TaskStep]:
+        return [TaskStep("succulent_pot", "llama_vase", POT_HEIGHT - 0.03, OPENING_CENTRE,
+                         FLOOR_HEIGHT)]
