@@ -1,23 +1,28 @@
 """Scenario: a typed description of a station (plant, models, controller, cameras),
 loaded from YAML with Drake's ``yaml_load_typed``.
 
-A scenario file in ``diagrams/`` looks like::
+A task's scenario file in ``diagrams/`` extends the shared station,
+``diagrams/station_base.yaml`` (plant config, the table and the Panda welded on
+it, the Panda's gains, the camera, visualization), and holds only its own::
 
-    plant_config: {time_step: 0.002, discrete_contact_approximation: sap}
+    base: station_base.yaml
     directives:
-    - add_model: {name: table, file: package://orion_drake_models/table/table.sdf}
-    - add_weld: {parent: world, child: table::table_top}
-    ...
-    panda: {model: panda, kp: [...], kd: [...]}
-    cameras: {camera0: {name: camera0, X_PB: {...}, depth: true, label: true}}
+    - add_model: {name: mug, file: package://orion_drake_models/mug/mug.sdf}
+    - add_model: {name: coaster, file: package://orion_drake_models/coaster/coaster.sdf}
     objects: [mug, coaster]
 
-Unknown keys and missing model files are reported as a ``ScenarioError`` that
-names the key or file.
+``base:`` (a path relative to the file, else a name in ``diagrams/``; it may
+itself have a base) is loaded first; the file's ``directives`` are appended to the base's, and every other
+key it gives overrides the base's (mappings such as ``cameras`` key by key, a
+nested struct field by field). A file without ``base:`` is a whole scenario.
+
+Unknown keys and missing model or base files are reported as a
+``ScenarioError`` that names the key or file.
 """
 
 
 import dataclasses as dc
+import re
 from pathlib import Path
 
 from pydrake.common.yaml import yaml_load_typed
@@ -83,17 +88,46 @@ class Scenario:
 def load_scenario(path_or_name: str | Path) -> Scenario:
     """Loads and checks a scenario file (a path, or a name in ``diagrams/``)."""
     path = scenario_path(path_or_name)
+    scenario = _load_file(path, seen=())
+    check_scenario(scenario, source=str(path))
+    return scenario
+
+
+_BASE_KEY = re.compile(r"^base:[ \t]*(\S+)[ \t]*(#.*)?$", re.MULTILINE)
+"""A top-level ``base: FILE`` line of a scenario file."""
+
+
+def _load_file(path: Path, seen: tuple[Path, ...]) -> Scenario:
+    """The scenario of ``path``, merged onto its base's (recursively)."""
     if not path.is_file():
         raise ScenarioError(f"scenario file not found: {path}")
+    if path.resolve() in seen:
+        raise ScenarioError(f"{path}: base: the scenario extends itself")
+    text = path.read_text()
+    bases = _BASE_KEY.findall(text)
+    if len(bases) > 1:
+        raise ScenarioError(f"{path}: base: given {len(bases)} times")
+    if not bases:
+        return _load_typed(path, text, Scenario())
+    base_path = path.parent / bases[0][0]
+    if not base_path.is_file():
+        base_path = scenario_path(bases[0][0])
+    if not base_path.is_file():
+        raise ScenarioError(f"{path}: base: scenario file not found: {base_path}")
+    base = _load_file(base_path, seen + (path.resolve(),))
+    own = _load_typed(path, _BASE_KEY.sub("", text), dc.replace(base, directives=[]))
+    own.directives = base.directives + own.directives
+    return own
+
+
+def _load_typed(path: Path, text: str, defaults: Scenario) -> Scenario:
+    """``text`` (the file ``path``) read onto ``defaults``."""
     try:
-        scenario = yaml_load_typed(
-            schema=Scenario, filename=str(path), defaults=Scenario()
-        )
+        return yaml_load_typed(schema=Scenario, data=text, defaults=defaults,
+                               retain_map_defaults=True)
     except Exception as e:  # yaml_load_typed raises RuntimeError / KeyError etc.
         message = " ".join(str(e).split())
         raise ScenarioError(f"{path}: {message}") from None
-    check_scenario(scenario, source=str(path))
-    return scenario
 
 
 def check_scenario(scenario: Scenario, source: str = "scenario") -> None:

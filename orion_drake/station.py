@@ -34,6 +34,7 @@ from pydrake.geometry import (
     RenderEngineVtkParams,
 )
 from pydrake.lcm import DrakeLcm
+from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import (
     ModelDirectives,
     Parser,
@@ -148,6 +149,25 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None,
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     plant.set_name("plant")
+    panda = _add_station_models(scenario, plant, variation)
+    _add_gravity_compensation(builder, scenario, plant, panda)
+    _add_panda_command(builder, plant, panda)
+    _add_panda_state(builder, plant, panda)
+    _add_cameras(builder, scene_graph, scenario, variation)
+    _export_ground_truth(builder, plant, scene_graph)
+    if meshcat is not None:
+        ApplyVisualizationConfig(
+            scenario.visualization, builder, plant=plant, scene_graph=scene_graph,
+            meshcat=meshcat, lcm=DrakeLcm("memq://null"),
+        )
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return diagram
+
+
+def _add_station_models(scenario: Scenario, plant: MultibodyPlant, variation):
+    """Adds the scenario's models (and the variation's) to ``plant``, sets the
+    Panda's gains and home positions, and finalises it; the Panda's instance."""
     instance = getattr(variation, "instance", None)
     _add_models(scenario, plant, skip=(instance.name,) if instance is not None else ())
     if variation is not None:
@@ -155,8 +175,17 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None,
 
         add_variation_models(plant, variation)
     panda = plant.GetModelInstanceByName(scenario.panda.model)
+    _set_panda_gains(plant, panda, scenario.panda)
+    plant.Finalize()
+    q_home = np.concatenate([scenario.panda.q_home, [MAX_OPENING / 2, MAX_OPENING / 2]])
+    for name, q in zip(ARM_JOINTS + FINGER_JOINTS, q_home):
+        plant.GetJointByName(name, panda).set_default_positions([q])
+    return panda
 
-    cfg = scenario.panda
+
+def _set_panda_gains(plant: MultibodyPlant, panda, cfg) -> None:
+    """The arm's PD gains (kp, kd per joint) and the fingers' gains and force
+    limit, on the plant's actuators (before Finalize)."""
     # (GetJointActuatorIndices is empty before Finalize; walk all actuators.)
     for i in range(plant.num_actuators()):
         actuator = plant.get_mutable_joint_actuator(JointActuatorIndex(i))
@@ -169,13 +198,12 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None,
         elif name in FINGER_JOINTS:
             actuator.set_controller_gains(PdControllerGains(p=cfg.hand.kp, d=cfg.hand.kd))
             actuator.set_effort_limit(cfg.hand.force_limit)
-    plant.Finalize()
 
-    q_home = np.concatenate([cfg.q_home, [MAX_OPENING / 2, MAX_OPENING / 2]])
-    for name, q in zip(ARM_JOINTS + FINGER_JOINTS, q_home):
-        plant.GetJointByName(name, panda).set_default_positions([q])
 
-    # Gravity compensation from a controller plant that holds the Panda alone.
+def _add_gravity_compensation(builder: DiagramBuilder, scenario: Scenario,
+                              plant: MultibodyPlant, panda) -> None:
+    """tau_g(q) of the Panda into its actuation input, from a controller plant
+    that holds the Panda alone, welded where the station's Panda base is."""
     controller_plant = MultibodyPlant(time_step=scenario.plant_config.time_step)
     controller_parser = Parser(controller_plant)
     add_models_package(controller_parser.package_map())
@@ -193,7 +221,10 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None,
     builder.Connect(plant.get_state_output_port(panda), gravity.get_input_port(0))
     builder.Connect(gravity.get_output_port(0), plant.get_actuation_input_port(panda))
 
-    # Commands: arm desired state and hand opening -> PD desired state.
+
+def _add_panda_command(builder: DiagramBuilder, plant: MultibodyPlant, panda) -> None:
+    """The exported inputs ``panda.desired_state`` and ``hand.position_command``,
+    mapped to the plant's PD desired state of the Panda."""
     command_mux = builder.AddNamedSystem("panda_command_mux", Multiplexer([14, 1]))
     command_gain = builder.AddNamedSystem(
         "panda_command_gain", MatrixGain(_desired_state_gain(plant, panda))
@@ -203,6 +234,10 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None,
     builder.ExportInput(command_mux.get_input_port(0), "panda.desired_state")
     builder.ExportInput(command_mux.get_input_port(1), "hand.position_command")
 
+
+def _add_panda_state(builder: DiagramBuilder, plant: MultibodyPlant, panda) -> None:
+    """The exported outputs ``panda.state_estimated`` (arm) and
+    ``hand.state_measured`` (finger opening), selected from the Panda's state."""
     arm_rows, hand_rows = _state_selectors(plant, panda)
     arm_state = builder.AddNamedSystem("panda_state_selector", MatrixGain(arm_rows))
     hand_state = builder.AddNamedSystem("hand_state_selector", MatrixGain(hand_rows))
@@ -211,57 +246,71 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None,
     builder.ExportOutput(arm_state.get_output_port(), "panda.state_estimated")
     builder.ExportOutput(hand_state.get_output_port(), "hand.state_measured")
 
-    # Cameras.
+
+def _add_cameras(builder: DiagramBuilder, scene_graph, scenario: Scenario, variation) -> None:
+    """Each scenario camera as an ``RgbdSensor`` (one VTK renderer per
+    ``renderer_name``); the first camera at the variation's pose, if any."""
     renderers = set()
     for key, camera in scenario.cameras.items():
         if camera.renderer_name not in renderers:
-            params = RenderEngineVtkParams()
-            params.default_clear_color = [camera.background.r(), camera.background.g(),
-                                          camera.background.b()]
-            if variation is not None and variation.table_rgb is not None:
-                from orion_drake.variation_models import variation_lights
-
-                params.lights = variation_lights(variation)
-            scene_graph.AddRenderer(camera.renderer_name, MakeRenderEngineVtk(params))
+            scene_graph.AddRenderer(camera.renderer_name,
+                                    MakeRenderEngineVtk(_renderer_params(camera, variation)))
             renderers.add(camera.renderer_name)
-        color, depth = camera.MakeCameras()
-        if camera.X_PB.base_frame not in (None, "", "world"):
-            raise ScenarioError(
-                f"cameras.{key}.X_PB.base_frame: only 'world' is supported, got "
-                f"'{camera.X_PB.base_frame}'"
-            )
-        X_WB = camera.X_PB.GetDeterministicValue()
+        X_WB = _camera_body_pose(key, camera)
         if variation is not None and variation.X_WC is not None and key == next(iter(scenario.cameras)):
             X_WB = variation.X_WC @ camera.X_BC.GetDeterministicValue().inverse()
-        sensor = builder.AddNamedSystem(
-            f"rgbd_sensor_{camera.name}",
-            RgbdSensor(parent_id=scene_graph.world_frame_id(), X_PB=X_WB,
-                       color_camera=color, depth_camera=depth),
-        )
-        builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
-        builder.ExportOutput(sensor.color_image_output_port(), f"{camera.name}.rgb_image")
-        builder.ExportOutput(sensor.depth_image_32F_output_port(), f"{camera.name}.depth_image")
-        builder.ExportOutput(sensor.label_image_output_port(), f"{camera.name}.label_image")
-        X_WC = X_WB @ camera.X_BC.GetDeterministicValue()
-        pose = builder.AddNamedSystem(
-            f"{camera.name}_pose", ConstantValueSource(AbstractValue.Make(X_WC))
-        )
-        builder.ExportOutput(pose.get_output_port(), f"{camera.name}.X_WC")
+        _add_camera(builder, scene_graph, camera, X_WB)
 
+
+def _renderer_params(camera, variation) -> RenderEngineVtkParams:
+    """The VTK renderer of ``camera``: its background colour, the variation's lights."""
+    params = RenderEngineVtkParams()
+    params.default_clear_color = [camera.background.r(), camera.background.g(),
+                                  camera.background.b()]
+    if variation is not None and variation.table_rgb is not None:
+        from orion_drake.variation_models import variation_lights
+
+        params.lights = variation_lights(variation)
+    return params
+
+
+def _camera_body_pose(key: str, camera) -> RigidTransform:
+    """X_WB of the camera's body frame B (``X_PB`` in the world)."""
+    if camera.X_PB.base_frame not in (None, "", "world"):
+        raise ScenarioError(
+            f"cameras.{key}.X_PB.base_frame: only 'world' is supported, got "
+            f"'{camera.X_PB.base_frame}'"
+        )
+    return camera.X_PB.GetDeterministicValue()
+
+
+def _add_camera(builder: DiagramBuilder, scene_graph, camera, X_WB: RigidTransform) -> None:
+    """An ``RgbdSensor`` with body pose X_WB; exports ``<name>.rgb_image``,
+    ``.depth_image``, ``.label_image`` and ``.X_WC`` (the colour camera's pose)."""
+    color, depth = camera.MakeCameras()
+    sensor = builder.AddNamedSystem(
+        f"rgbd_sensor_{camera.name}",
+        RgbdSensor(parent_id=scene_graph.world_frame_id(), X_PB=X_WB,
+                   color_camera=color, depth_camera=depth),
+    )
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    builder.ExportOutput(sensor.color_image_output_port(), f"{camera.name}.rgb_image")
+    builder.ExportOutput(sensor.depth_image_32F_output_port(), f"{camera.name}.depth_image")
+    builder.ExportOutput(sensor.label_image_output_port(), f"{camera.name}.label_image")
+    X_WC = X_WB @ camera.X_BC.GetDeterministicValue()
+    pose = builder.AddNamedSystem(
+        f"{camera.name}_pose", ConstantValueSource(AbstractValue.Make(X_WC))
+    )
+    builder.ExportOutput(pose.get_output_port(), f"{camera.name}.X_WC")
+
+
+def _export_ground_truth(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph) -> None:
+    """The simulator's ground truth as outputs: ``plant_state``, ``body_poses``,
+    ``contact_results``, ``query_object``."""
     builder.ExportOutput(plant.get_state_output_port(), "plant_state")
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
-
-    if meshcat is not None:
-        ApplyVisualizationConfig(
-            scenario.visualization, builder, plant=plant, scene_graph=scene_graph,
-            meshcat=meshcat, lcm=DrakeLcm("memq://null"),
-        )
-
-    diagram = builder.Build()
-    diagram.set_name("station")
-    return diagram
 
 
 def station_plant(station: Diagram) -> MultibodyPlant:

@@ -138,3 +138,29 @@ def test_cli_unknown_task_exits_2(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "orion_drake.run", "--task", "juggle"],
                           capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
+
+
+def test_task_scenario_extends_the_station_base():
+    base = load_scenario(diagrams_dir() / "station_base.yaml")
+    scenario = load_scenario(SCENARIO)
+    assert [d.add_model.name for d in scenario.directives if d.add_model] == \
+        ["table", "panda", "mug", "coaster"]
+    welds = [(d.add_weld.parent, d.add_weld.child) for d in scenario.directives if d.add_weld]
+    assert welds == [(d.add_weld.parent, d.add_weld.child) for d in base.directives if d.add_weld]
+    assert list(scenario.cameras) == list(base.cameras) == ["camera0"]
+    assert scenario.plant_config.time_step == base.plant_config.time_step
+    assert scenario.objects == ["mug", "coaster"] and base.objects == []
+
+
+def test_scenario_overrides_what_it_gives_of_its_base(tmp_path):
+    text = SCENARIO.read_text() + "plant_config: {time_step: 0.002}\n"
+    scenario = load_scenario(_write(tmp_path, text))
+    assert scenario.plant_config.time_step == 0.002
+    assert scenario.plant_config.discrete_contact_approximation == "sap"
+    assert scenario.plant_config.contact_model == "hydroelastic_with_fallback"
+
+
+def test_missing_base_file_is_named(tmp_path):
+    text = SCENARIO.read_text().replace("base: station_base.yaml", "base: no_such_base.yaml")
+    with pytest.raises(ScenarioError, match="no_such_base.yaml"):
+        load_scenario(_write(tmp_path, text))
