@@ -1,6 +1,7 @@
 """Plan generation (Algorithm 1): accuracy on a synthesized demo against its
 ground truth, the plan file, the CLI, bad input, real videos."""
 
+import dataclasses as dc
 import json
 import subprocess
 import sys
@@ -12,7 +13,7 @@ import pytest
 
 from orion_drake.errors import OrionError
 from orion_drake.oog import load_plan, save_plan
-from orion_drake.planning.build_plan import PlanConfig, build_plan
+from orion_drake.planning.build_plan import DetectedObjects, PlanConfig, PlanStages, build_plan
 from orion_drake.planning.keyframes import motion_keyframes, velocity_signal
 from orion_drake.planning.scoring import score_plan
 from orion_drake.perception.tracking import DenseFlowTracker, LucasKanadeTracker
@@ -95,6 +96,23 @@ def test_plan_is_deterministic(demos, kitchen_plan):
     assert json.dumps(again.summary_json()) == json.dumps(plan.summary_json())
     np.testing.assert_array_equal(again.oogs[0].points[0].trajectory_W,
                                   plan.oogs[0].points[0].trajectory_W)
+
+
+def test_a_swapped_stage_runs_in_place_of_the_default(demos):
+    """build_plan runs the stages it is given: a replaced tracking stage gets
+    what the default objects stage found."""
+    found = {}
+
+    def tracking(ctx, objects):
+        found["objects"] = objects
+        raise OrionError("the replaced tracking stage ran")
+
+    stages = dc.replace(PlanStages(), tracking=tracking)
+    with pytest.raises(OrionError, match="the replaced tracking stage ran"):
+        build_plan(demos["kitchen"], PlanConfig(), stages=stages)
+    objects = found["objects"]
+    assert isinstance(objects, DetectedObjects) and objects.plane is not None
+    assert len(objects.proposals) >= 2 and len(objects.surfaces_C) == len(objects.proposals)
 
 
 def _cli(*args, cwd):

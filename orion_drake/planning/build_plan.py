@@ -1,18 +1,28 @@
 """Plan generation (ORION Algorithm 1): one demonstration video -> a
 manipulation plan, a sequence of Open-world Object Graphs.
 
-Stages (each a module with its own interface):
+``build_plan`` runs the stages of ``PlanStages`` in order, each a plain
+function of the ``PlanContext`` (demo, configuration, notes, timings) and the
+earlier stages' typed outputs:
   1. objects     table plane and object proposals in the first frame
                  (``perception.objects``; boxes for RGB-only videos)
+                 -> ``DetectedObjects``
   2. tracking    keypoints per object through the video, with visibility
-                 (``perception.tracking``), back-projected to 3D with depth
+                 (``perception.tracking``), back-projected to 3D with depth,
+                 each object's rigid motion -> ``Tracks``
   3. keyframes   KernelCPD on keypoint velocity statistics (``planning.keyframes``)
+                 -> ``Keyframes``
+     rest poses  with depth, where carried objects came to rest, corrected
+                 once they are seen again -> ``Tracks``
   4. OOGs        object nodes, grasp node, point nodes and contact edges per
                  keyframe, in the table frame W; per step the target and the
-                 reference
+                 reference -> ``ObjectGraphs``
 Task-relevant objects are those that move and those they touch at a keyframe;
 of them the plan keeps the steps' targets and references. The others
 (distractors, fragments) are left out of the plan.
+
+To swap a stage (another object back-end, another lifting to 3D), pass
+``build_plan(demo, config, stages=dc.replace(PlanStages(), objects=my_stage))``.
 """
 
 from __future__ import annotations
@@ -20,6 +30,7 @@ from __future__ import annotations
 import dataclasses as dc
 import re
 import time
+from typing import Callable, NamedTuple
 
 import cv2
 import numpy as np
@@ -41,6 +52,7 @@ from orion_drake.perception.objects import (
     BoxProposer,
     FirstFrame,
     ObjectMask,
+    TablePlane,
     chromaticity,
     estimate_table_plane,
     get_proposer,
@@ -213,24 +225,131 @@ def _assign_descriptions(descriptions: list[str], colours: dict[int, np.ndarray]
     return out
 
 
-def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[ManipulationPlan, PlanArtifacts]:
-    """Extracts the manipulation plan of one demonstration video."""
-    config = config or PlanConfig()
-    timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    demo = demo_or_path if isinstance(demo_or_path, Demo) else open_demo(demo_or_path)
-    if demo.num_frames < MIN_FRAMES:
-        raise OrionError(f"{demo.path}: the video has {demo.num_frames} frame(s); plan "
-                         f"extraction needs at least {MIN_FRAMES} to find keyframes")
-    if config.tracker not in TRACKERS:
-        raise OrionError(f"unknown tracker '{config.tracker}' (known: {', '.join(TRACKERS)})")
-    K = demo.camera.K
-    use_depth = demo.has_depth and config.use_depth
-    notes: list[str] = []
-    if demo.has_depth and not config.use_depth:
-        notes.append("tracking-only mode: depth ignored")
+# ----------------------------------------------------------------------------
+# The stages' inputs and outputs
+# ----------------------------------------------------------------------------
 
-    # 1. Objects in the first frame.
+@dc.dataclass
+class PlanContext:
+    """What every stage of plan generation reads, and the records it adds to."""
+
+    demo: Demo
+    config: PlanConfig
+    use_depth: bool
+    """Whether the stages use the demo's depth (it has depth and the
+    configuration does not ask for the tracking-only mode)."""
+    notes: list[str]
+    """The plan's notes (``ManipulationPlan.notes``), in the order the stages
+    write them."""
+    timings_s: dict[str, float]
+    """Wall time per stage, s (``PlanArtifacts.timings_s``); the tracking
+    stage adds ``decode``, the time spent decoding the video."""
+
+
+@dc.dataclass
+class DetectedObjects:
+    """Stage 1, objects: the table plane and the objects on it in the first
+    frame."""
+
+    rgb0: np.ndarray
+    """(H, W, 3) uint8 first frame."""
+    depth0: np.ndarray | None
+    """(H, W) first-frame depth, m (0: no reading); None without depth."""
+    K: np.ndarray
+    """(3, 3) camera intrinsics, px."""
+    plane: TablePlane | None
+    """The table plane (``X_CW``: the table frame W in the camera frame C);
+    None without depth."""
+    proposals: list[ObjectMask]
+    """One first-frame mask per object (pixels, a name where first-frame boxes
+    gave one); the object index k everywhere below is the index here."""
+    surfaces_C: list[tuple[np.ndarray, np.ndarray]]
+    """Per object, its first-frame surface: (M, 3) points p_C (camera frame, m)
+    of the valid depth pixels in its mask and their (M, 2) pixel indices
+    (v, u); empty without depth."""
+
+    @property
+    def masks0(self) -> list[np.ndarray]:
+        """(H, W) bool first-frame mask per object."""
+        return [p.mask for p in self.proposals]
+
+    @property
+    def X_WC(self) -> np.ndarray:
+        """(4, 4) the camera C in the table frame W; identity without a plane."""
+        return np.linalg.inv(self.plane.X_CW.GetAsMatrix4()) if self.plane is not None else np.eye(4)
+
+
+@dc.dataclass
+class Tracks:
+    """Stage 2, tracking: each object's keypoints through the video, with
+    visibility, and (with depth) each object's rigid motion."""
+
+    keypoints: KeypointTracks
+    """Keypoint pixels and visibility; with depth, camera-frame positions (m)
+    and each object's rigid motion X_C0C (camera frame, from frame 0)."""
+    hand: HandInView | None
+    """The hand observer tracking used (depth only; None without depth)."""
+    likely_hand_colours: np.ndarray
+    """(M, 3) uint8 RGB of pixels likely the hand, from frames spread over the
+    video; empty unless re-localisation tells object colours from the hand's
+    (``PlanConfig.object_colours_not_hand``)."""
+
+    def positions(self) -> np.ndarray:
+        """Keypoint positions (T, N, D): camera frame, m (D = 3) with depth;
+        pixels (D = 2) without."""
+        k = self.keypoints
+        return k.p_C if k.p_C is not None else k.uv.astype(float)
+
+
+@dc.dataclass
+class Keyframes:
+    """Stage 3, keyframes: the changepoints of the objects' motion."""
+
+    frames: list[int]
+    """Keyframe indices into the video, increasing."""
+    signal: np.ndarray
+    """(T, n_objects) the velocity statistic that was segmented: each
+    object's mean keypoint speed, m/s with depth, px/s without."""
+    moving: list[int]
+    """Objects whose keypoints travel further than ``moving_threshold`` from
+    where they started, in index order."""
+    moving_threshold: float
+    """How far an object must travel to move: m with depth, px without."""
+
+
+class StepObjects(NamedTuple):
+    """The objects of one step: the segment between keyframes ``segment``
+    and ``segment + 1``, the object it moves and the one it is put on."""
+
+    segment: int
+    target: int
+    reference: int | None
+
+
+@dc.dataclass
+class ObjectGraphs:
+    """Stage 4, OOGs: one Open-world Object Graph per keyframe (table frame
+    W) and the steps between keyframes."""
+
+    oogs: list[Oog]
+    steps: list[Step]
+    plan_objects: list[int]
+    """Object indices of the plan's objects in id order (o0, o1, ...)."""
+    object_p_C: dict[str, list[float] | None]
+    """Per plan object id, its first-frame centroid in the camera frame, m;
+    None without depth."""
+
+
+# ----------------------------------------------------------------------------
+# Stage 1: objects
+# ----------------------------------------------------------------------------
+
+def detect_objects(ctx: PlanContext) -> DetectedObjects:
+    """The table plane and the object proposals of the first frame: from
+    first-frame boxes where given (needed without depth), else from the
+    configured object back-end."""
+    demo, config, use_depth = ctx.demo, ctx.config, ctx.use_depth
+    K = demo.camera.K
     rgb0 = demo.rgb(0)
     depth0 = demo.depth(0) if use_depth else None
     try:
@@ -251,113 +370,151 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
         raise OrionError(message if message.startswith(str(demo.path)) else f"{demo.path}: {message}") from None
     if not proposals:
         raise OrionError(f"{demo.path}: no objects found on the table in the first frame")
-    masks0 = [p.mask for p in proposals]
-    timings["objects"] = time.perf_counter() - t0
+    surfaces = [depth_to_points(depth0, K, p.mask) for p in proposals] if use_depth else []
+    return DetectedObjects(rgb0, depth0, K, plane, proposals, surfaces)
 
-    # 2. Keypoints, tracked.
-    t1 = time.perf_counter()
-    rng = np.random.default_rng(config.seed)
-    uv0, index = [], []
-    for k, mask in enumerate(masks0):
-        pts = sample_keypoints(mask, rgb0, config.keypoints_per_object, rng)
-        if len(pts) == 0:
-            raise OrionError(f"{demo.path}: object {k} has an empty first-frame mask")
-        uv0.append(pts)
-        index += [k] * len(pts)
-    uv0 = np.concatenate(uv0)
-    index = np.array(index)
-    if use_depth:
-        z0 = np.array([depth0[int(round(v)), int(round(u))] for u, v in uv0])
-        for k in range(len(masks0)):
-            sel = index == k
-            missing = sel & (z0 <= 0)
-            if missing.sum() > 0.5 * sel.sum():
-                notes.append(f"object {k}: depth missing under {int(missing.sum())} of "
-                             f"{int(sel.sum())} keypoints in frame 0; filled from nearby readings")
 
-    decode = {"t": 0.0}
-    # Colours of likely hand pixels, from frames the tracker decodes anyway
-    # (for re-localisation's ObjectColours).
-    hand_samples = set(np.linspace(0, demo.num_frames - 1, HAND_COLOUR_SAMPLES).astype(int).tolist())
-    hand_colours = []
+# ----------------------------------------------------------------------------
+# Stage 2: tracking
+# ----------------------------------------------------------------------------
 
-    def frames():
-        it = demo.frames()
+class HandInView:
+    """The hand in a frame (with depth): skin above the table that is not
+    one of the objects where it stood at first (skin-coloured objects - wood,
+    cork - are not hands; a hand in front of an object is nearer than the
+    object was)."""
+
+    def __init__(self, objects: DetectedObjects):
+        self._objects = objects
+        self._still = np.zeros(objects.depth0.shape, bool)
+        for m in objects.masks0:
+            self._still |= cv2.dilate(m.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+
+    def points_C(self, rgb: np.ndarray, depth: np.ndarray,
+                 own_colours: ObjectColours | None = None) -> np.ndarray:
+        """(M, 3) the hand's points in the camera frame, m. With
+        ``own_colours``, skin-test pixels of an object's own first-frame
+        colour are not the hand."""
+        o = self._objects
+        exclude = [self._still & (np.abs(depth - o.depth0) < 0.015)]
+        if own_colours is not None:
+            exclude.append(own_colours.mask(rgb))
+        return observe_hand(rgb, depth, o.K, o.plane, exclude, stride=3).points_C
+
+
+class _TimedFrames:
+    """The demo's frames (i, rgb, depth) as tracking reads them: the time
+    spent decoding them is added up (s), and with ``objects`` given, the
+    likely hand colours of ``HAND_COLOUR_SAMPLES`` frames spread over the
+    video are kept (``_likely_hand_colours``)."""
+
+    def __init__(self, demo: Demo, objects: DetectedObjects | None):
+        self._demo = demo
+        self._objects = objects
+        self._samples = set(np.linspace(0, demo.num_frames - 1, HAND_COLOUR_SAMPLES).astype(int).tolist())
+        self.decode_s = 0.0
+        self.hand_colours: list[np.ndarray] = []
+
+    def __iter__(self):
+        it = self._demo.frames()
         while True:
             ts = time.perf_counter()
             try:
                 item = next(it)
             except StopIteration:
                 return
-            decode["t"] += time.perf_counter() - ts
+            self.decode_s += time.perf_counter() - ts
             i, rgb, depth = item
-            if use_depth and i in hand_samples and config.relocalise and \
-                    config.object_colours_not_hand:
-                hand_colours.append(_likely_hand_colours(rgb, depth, depth0, K, plane))
+            o = self._objects
+            if o is not None and i in self._samples:
+                self.hand_colours.append(_likely_hand_colours(rgb, depth, o.depth0, o.K, o.plane))
             yield item
 
-    hand_fn = None
-    # Each object's first-frame surface (camera frame) and its pixels.
-    points0 = [depth_to_points(depth0, K, m) for m in masks0] if use_depth else []
-    if use_depth:
-        # The hand: skin above the table that is not one of the objects where
-        # it stood at first (skin-coloured objects - wood, cork - are not
-        # hands; a hand in front of an object is nearer than the object was).
-        still = np.zeros(depth0.shape, bool)
-        for m in masks0:
-            still |= cv2.dilate(m.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
 
-        # Re-localisation asks whether the hand has left an object set down;
-        # there skin of an object's own colour (an orange part in shade
-        # passes the skin test) is the object, unless the hand has that
-        # colour too (``own_colours``, made once tracking has seen the hand).
-        # Tracking keeps the plain test: it has been tuned to it, and
-        # measured worse with this one.
-        own_colours = None
+def _object_keypoints(ctx: PlanContext, objects: DetectedObjects) -> tuple[np.ndarray, np.ndarray]:
+    """First-frame keypoints (N, 2) px of all objects, and (N,) the object
+    index of each; notes objects with depth missing under most of theirs."""
+    rng = np.random.default_rng(ctx.config.seed)
+    uv0, index = [], []
+    for k, mask in enumerate(objects.masks0):
+        pts = sample_keypoints(mask, objects.rgb0, ctx.config.keypoints_per_object, rng)
+        if len(pts) == 0:
+            raise OrionError(f"{ctx.demo.path}: object {k} has an empty first-frame mask")
+        uv0.append(pts)
+        index += [k] * len(pts)
+    uv0 = np.concatenate(uv0)
+    index = np.array(index)
+    if ctx.use_depth:
+        z0 = np.array([objects.depth0[int(round(v)), int(round(u))] for u, v in uv0])
+        for k in range(len(objects.proposals)):
+            sel = index == k
+            missing = sel & (z0 <= 0)
+            if missing.sum() > 0.5 * sel.sum():
+                ctx.notes.append(f"object {k}: depth missing under {int(missing.sum())} of "
+                                 f"{int(sel.sum())} keypoints in frame 0; filled from nearby readings")
+    return uv0, index
 
-        def hand_fn(rgb, depth, own_colours_excluded=False):
-            exclude = [still & (np.abs(depth - depth0) < 0.015)]
-            if own_colours_excluded and own_colours is not None:
-                exclude.append(own_colours.mask(rgb))
-            return observe_hand(rgb, depth, K, plane, exclude, stride=3).points_C
 
-    tracker = TRACKERS[config.tracker]()
-    if use_depth:
-        surfaces = [_voxel(pts, pts, 0.006)[0] for pts, _ in points0]
-        tracks = tracker.track(demo, uv0, index, K, progress=config.progress, frames=frames(),
-                               hand_points=hand_fn, up_C=plane.X_CW.rotation().col(2),
-                               object_clouds=surfaces)
-    else:
-        demo_rgb_only = _RgbOnly(demo)
-        tracks = tracker.track(demo_rgb_only, uv0, index, K, progress=config.progress,
-                               frames=((i, rgb, None) for i, rgb, _ in frames()))
-    timings["decode"] = decode["t"]
-    timings["tracking"] = time.perf_counter() - t1 - decode["t"]
-
-    # Objects leaving the view.
-    T = demo.num_frames
-    H, W = rgb0.shape[:2]
-    for k in range(len(masks0)):
-        sel = index == k
-        u, v = tracks.uv[:, sel, 0], tracks.uv[:, sel, 1]
+def _note_objects_leaving_view(ctx: PlanContext, objects: DetectedObjects,
+                               keypoints: KeypointTracks) -> None:
+    """Notes each object whose keypoints are mostly outside the image for a while."""
+    T = ctx.demo.num_frames
+    H, W = objects.rgb0.shape[:2]
+    for k in range(len(objects.proposals)):
+        sel = keypoints.object_index == k
+        u, v = keypoints.uv[:, sel, 0], keypoints.uv[:, sel, 1]
         outside = ((u < 0) | (u > W - 1) | (v < 0) | (v > H - 1)).mean(axis=1)
         if outside.max() > 0.5:
-            notes.append(f"object {k} leaves the view (frames {int(np.argmax(outside > 0.5))}-"
-                         f"{int(T - 1 - np.argmax(outside[::-1] > 0.5))}); its keypoints there "
-                         "are predicted, not seen")
+            ctx.notes.append(f"object {k} leaves the view (frames {int(np.argmax(outside > 0.5))}-"
+                             f"{int(T - 1 - np.argmax(outside[::-1] > 0.5))}); its keypoints there "
+                             "are predicted, not seen")
 
-    # 3. Keyframes.
-    t2 = time.perf_counter()
-    positions = tracks.p_C if use_depth else tracks.uv.astype(float)
+
+def track_keypoints(ctx: PlanContext, objects: DetectedObjects) -> Tracks:
+    """Keypoints sampled in each object's first-frame mask, tracked through
+    the video (``PlanConfig.tracker``); with depth, lifted to 3D and moved by
+    each object's rigid motion, the hand carrying what it holds."""
+    demo, config = ctx.demo, ctx.config
+    uv0, index = _object_keypoints(ctx, objects)
+    sample_hand = ctx.use_depth and config.relocalise and config.object_colours_not_hand
+    frames = _TimedFrames(demo, objects if sample_hand else None)
+    tracker = TRACKERS[config.tracker]()
+    hand = None
+    if ctx.use_depth:
+        hand = HandInView(objects)
+        surfaces = [_voxel(pts, pts, 0.006)[0] for pts, _ in objects.surfaces_C]
+        keypoints = tracker.track(demo, uv0, index, objects.K, progress=config.progress,
+                                  frames=iter(frames), hand_points=hand.points_C,
+                                  up_C=objects.plane.X_CW.rotation().col(2), object_clouds=surfaces)
+    else:
+        keypoints = tracker.track(_RgbOnly(demo), uv0, index, objects.K, progress=config.progress,
+                                  frames=((i, rgb, None) for i, rgb, _ in frames))
+    ctx.timings_s["decode"] = frames.decode_s
+    _note_objects_leaving_view(ctx, objects, keypoints)
+    colours = np.concatenate(frames.hand_colours) if frames.hand_colours else np.zeros((0, 3), np.uint8)
+    return Tracks(keypoints, hand, colours)
+
+
+# ----------------------------------------------------------------------------
+# Stage 3: keyframes
+# ----------------------------------------------------------------------------
+
+def find_keyframes(ctx: PlanContext, tracks: Tracks) -> Keyframes:
+    """KernelCPD changepoints of the objects' keypoint speeds, kept where
+    motion starts or stops; the penalty is lowered (down to 1/16) when it
+    finds none though something moves."""
+    demo, config = ctx.demo, ctx.config
+    positions, index = tracks.positions(), tracks.keypoints.object_index
+    n_objects = int(index.max()) + 1
     signal = velocity_signal(positions, index, demo.fps)
     displacement = np.stack([np.linalg.norm(positions[:, index == k] - positions[0, index == k],
                                             axis=2).mean(axis=1)
-                             for k in range(len(masks0))], axis=1)  # (T, n)
-    threshold = config.moving_distance if use_depth else config.moving_pixels
-    moving = [k for k in range(len(masks0)) if displacement[:, k].max() > threshold]
+                             for k in range(n_objects)], axis=1)  # (T, n)
+    threshold = config.moving_distance if ctx.use_depth else config.moving_pixels
+    moving = [k for k in range(n_objects) if displacement[:, k].max() > threshold]
     if not moving:
         raise OrionError(f"{demo.path}: nothing moves in the video (no object travels more than "
-                         f"{threshold:g} {'m' if use_depth else 'px'}); no plan to extract")
+                         f"{threshold:g} {'m' if ctx.use_depth else 'px'}); no plan to extract")
     changepoints = detect_keyframes(signal, config.penalty, config.min_size)
     keyframes = motion_keyframes(signal, changepoints)
     penalty = config.penalty
@@ -367,99 +524,137 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
         penalty /= 2
         keyframes = motion_keyframes(signal, detect_keyframes(signal, penalty, config.min_size))
         if keyframes:
-            notes.append(f"keyframes found with the KernelCPD penalty lowered to {penalty:g}")
+            ctx.notes.append(f"keyframes found with the KernelCPD penalty lowered to {penalty:g}")
     if not keyframes:
         raise OrionError(f"{demo.path}: no keyframes found (the motion shows no change point)")
-    timings["keyframes"] = time.perf_counter() - t2
+    return Keyframes(keyframes, signal, moving, threshold)
 
-    # 4. OOGs.
-    t3 = time.perf_counter()
-    X_WC = np.linalg.inv(plane.X_CW.GetAsMatrix4()) if use_depth else np.eye(4)
-    clouds0_C = []
-    if use_depth:
-        for k in range(len(masks0)):
-            pts, vu = points0[k]
-            clouds0_C.append((pts, rgb0[vu[:, 0], vu[:, 1]] / 255.0))
-    clouds0 = []
-    for k in range(len(masks0)):
-        if use_depth:
-            pts, vu = points0[k]
-            clouds0.append(_voxel(pts, rgb0[vu[:, 0], vu[:, 1]] / 255.0))
-        else:
-            clouds0.append((np.zeros((0, 3)), np.zeros((0, 3))))
 
-    if use_depth and config.relocalise:
-        if config.object_colours_not_hand:
-            colours = np.concatenate(hand_colours) if hand_colours else np.zeros((0, 3), np.uint8)
-            own_colours = ObjectColours.from_frame(rgb0, masks0, colours)
-        # An object carried hidden in the hand is tracked by the hand's motion,
-        # which lags; once the hand has let go and left, the object is seen
-        # again: its pose where it came to rest is corrected by fitting its
-        # first-frame surface to that view (ramped in over the carry).
-        for k in moving:
-            for l in range(1, len(keyframes)):
-                f0, f1 = keyframes[l - 1], keyframes[l]
-                if np.linalg.norm(tracks.X_C0C[k, f1][:3, 3] - tracks.X_C0C[k, f0][:3, 3]) < threshold:
-                    continue
-                f_end = keyframes[l + 1] if l + 1 < len(keyframes) else T - 1
-                # Whether the hand has left: skin of the object's own
-                # colour where it now stands is the object.
-                C = _relocalise(demo, k, f1, f_end, clouds0_C[k], tracks, K,
-                                lambda rgb, depth: hand_fn(rgb, depth, True), plane)
-                if C is None:
-                    continue
-                c = tracks.p_C[f1, index == k].mean(axis=0)
-                shift = np.linalg.norm(C[:3, :3] @ c + C[:3, 3] - c)
-                notes.append(f"object {k}: pose at frame {f1} corrected by "
+# ----------------------------------------------------------------------------
+# Between stages 3 and 4: where carried objects came to rest
+# ----------------------------------------------------------------------------
+
+def correct_rest_poses(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks,
+                       keyframes: Keyframes) -> Tracks:
+    """With depth (and ``PlanConfig.relocalise``): an object carried hidden
+    in the hand is tracked by the hand's motion, which lags; once the hand has
+    let go and left, the object is seen again: its pose where it came to rest
+    is corrected by fitting its first-frame surface to that view, ramped in
+    over the carry. Returns ``tracks``, corrected in place."""
+    if not (ctx.use_depth and ctx.config.relocalise):
+        return tracks
+    demo, kp, frames = ctx.demo, tracks.keypoints, keyframes.frames
+    T = demo.num_frames
+    rgb0 = objects.rgb0
+    clouds0_C = [(pts, rgb0[vu[:, 0], vu[:, 1]] / 255.0) for pts, vu in objects.surfaces_C]
+    own_colours = None
+    if ctx.config.object_colours_not_hand:
+        # Whether the hand has left: skin of the object's own colour where it
+        # now stands is the object, unless the hand has that colour too.
+        own_colours = ObjectColours.from_frame(rgb0, objects.masks0, tracks.likely_hand_colours)
+    for k in keyframes.moving:
+        for l in range(1, len(frames)):
+            f0, f1 = frames[l - 1], frames[l]
+            if np.linalg.norm(kp.X_C0C[k, f1][:3, 3] - kp.X_C0C[k, f0][:3, 3]) < keyframes.moving_threshold:
+                continue
+            f_end = frames[l + 1] if l + 1 < len(frames) else T - 1
+            C = _relocalise(demo, k, f1, f_end, clouds0_C[k], kp, objects.K,
+                            lambda rgb, depth: tracks.hand.points_C(rgb, depth, own_colours),
+                            objects.plane)
+            if C is None:
+                continue
+            c = kp.p_C[f1, kp.object_index == k].mean(axis=0)
+            shift = np.linalg.norm(C[:3, :3] @ c + C[:3, 3] - c)
+            ctx.notes.append(f"object {k}: pose at frame {f1} corrected by "
                              f"{shift * 100:.1f} cm when seen again")
-                _apply_correction(tracks, k, index, K, f0, f1, C)
+            _apply_correction(kp, k, kp.object_index, objects.K, f0, f1, C)
+    return tracks
 
-    def cloud_at(k: int, frame: int) -> np.ndarray:
-        X = tracks.X_C0C[k, frame]
-        return (X[:3, :3] @ clouds0[k][0].T).T + X[:3, 3]
 
-    def mask_at(k: int, frame: int) -> np.ndarray:
-        """The object's pixels at ``frame``: its first-frame mask moved with it."""
-        if use_depth:
-            uv = project(cloud_at(k, frame), K)
+# ----------------------------------------------------------------------------
+# Stage 4: OOGs
+# ----------------------------------------------------------------------------
+
+class TrackedObjects:
+    """Each object's first-frame surface moved by its tracked motion: its
+    points and pixels at any frame, and which objects touch."""
+
+    def __init__(self, ctx: PlanContext, objects: DetectedObjects, tracks: Tracks):
+        self.use_depth = ctx.use_depth
+        self.config = ctx.config
+        self.objects = objects
+        self.keypoints = tracks.keypoints
+        self.X_WC = objects.X_WC
+        rgb0 = objects.rgb0
+        self.clouds0 = [_voxel(pts, rgb0[vu[:, 0], vu[:, 1]] / 255.0) for pts, vu in objects.surfaces_C] \
+            if ctx.use_depth else [(np.zeros((0, 3)), np.zeros((0, 3))) for _ in objects.proposals]
+        """Per object, its first-frame surface (4 mm voxels): (M, 3) points
+        p_C, m, and their (M, 3) RGB colours in [0, 1]; empty without depth."""
+
+    def cloud_C(self, k: int, frame: int) -> np.ndarray:
+        """(M, 3) object ``k``'s surface at ``frame``, camera frame, m."""
+        X = self.keypoints.X_C0C[k, frame]
+        return (X[:3, :3] @ self.clouds0[k][0].T).T + X[:3, 3]
+
+    def mask(self, k: int, frame: int) -> np.ndarray:
+        """(H, W) bool: the object's pixels at ``frame``, its first-frame
+        mask moved with it."""
+        H, W = self.objects.rgb0.shape[:2]
+        if self.use_depth:
+            uv = project(self.cloud_C(k, frame), self.objects.K)
             m = np.zeros((H, W), np.uint8)
             ok = (uv[:, 0] >= 0) & (uv[:, 0] < W) & (uv[:, 1] >= 0) & (uv[:, 1] < H)
             m[uv[ok, 1].astype(int), uv[ok, 0].astype(int)] = 1
             return cv2.dilate(m, np.ones((5, 5), np.uint8)) > 0
-        sel = index == k
-        A, _ = cv2.estimateAffinePartial2D(tracks.uv[0, sel], tracks.uv[frame, sel])
+        sel = self.keypoints.object_index == k
+        A, _ = cv2.estimateAffinePartial2D(self.keypoints.uv[0, sel], self.keypoints.uv[frame, sel])
         if A is None:
-            return masks0[k]
-        return cv2.warpAffine(masks0[k].astype(np.uint8), A, (W, H)) > 0
+            return self.objects.masks0[k]
+        return cv2.warpAffine(self.objects.masks0[k].astype(np.uint8), A, (W, H)) > 0
 
-    def contacts_at(frame: int, objs: list[int]) -> set[tuple[int, int]]:
-        out = set()
+    def contacts(self, frame: int, objs: list[int]) -> set[tuple[int, int]]:
+        """Pairs (a < b) of ``objs`` in contact at ``frame``: with depth,
+        surfaces within the contact distance or one resting on the other;
+        without, masks within 3 px."""
+        config, out = self.config, set()
         for i, a in enumerate(objs):
             for b in objs[i + 1:]:
-                if use_depth:
-                    A, B = cloud_at(a, frame), cloud_at(b, frame)
+                if self.use_depth:
+                    A, B = self.cloud_C(a, frame), self.cloud_C(b, frame)
                     touching = _min_distance(A, B) < config.contact_distance or \
-                        rests_on(A, B, config.rest_gap, X_WC) or rests_on(B, A, config.rest_gap, X_WC)
+                        rests_on(A, B, config.rest_gap, self.X_WC) or \
+                        rests_on(B, A, config.rest_gap, self.X_WC)
                 else:
-                    grow = cv2.dilate(mask_at(a, frame).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
-                    touching = bool((grow & mask_at(b, frame)).any())
+                    grow = cv2.dilate(self.mask(a, frame).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+                    touching = bool((grow & self.mask(b, frame)).any())
                 if touching:
                     out.add((min(a, b), max(a, b)))
         return out
 
-    all_objs = list(range(len(masks0)))
-    contacts = {f: contacts_at(f, all_objs) for f in keyframes}
+
+def _relevant_objects(moving: list[int], contacts: dict[int, set[tuple[int, int]]]) -> list[int]:
+    """The task-relevant objects: those that move, then those they touch at
+    a keyframe, in the order found."""
     relevant = list(moving)
-    for f in keyframes:
-        for a, b in contacts[f]:
+    for pairs in contacts.values():
+        for a, b in pairs:
             for x, y in ((a, b), (b, a)):
                 if x in moving and y not in relevant:
                     relevant.append(y)
+    return relevant
 
-    # Steps between consecutive keyframes in which something moves.
-    raw_steps = []
-    for l in range(len(keyframes) - 1):
-        f0, f1 = keyframes[l], keyframes[l + 1]
+
+def _step_objects(ctx: PlanContext, scene: TrackedObjects, keyframes: Keyframes,
+                  contacts: dict[int, set[tuple[int, int]]], relevant: list[int],
+                  positions: np.ndarray) -> list[StepObjects]:
+    """Steps between consecutive keyframes in which something moves: the
+    relevant object that travels furthest, and the object it makes (or
+    breaks) contact with, else, with depth, the one it ends over."""
+    frames, index = keyframes.frames, scene.keypoints.object_index
+    threshold = keyframes.moving_threshold
+    steps = []
+    for l in range(len(frames) - 1):
+        f0, f1 = frames[l], frames[l + 1]
         travel = {k: float(np.linalg.norm(positions[f1, index == k] - positions[f0, index == k],
                                           axis=1).mean()) for k in relevant}
         target = max(travel, key=travel.get)
@@ -469,102 +664,226 @@ def build_plan(demo_or_path, config: PlanConfig | None = None) -> tuple[Manipula
         after = {b for pair in contacts[f1] if target in pair for b in pair if b != target}
         changed = sorted(after - before) or sorted(before - after)
         reference = changed[0] if changed else None
-        if reference is None and use_depth:
+        if reference is None and ctx.use_depth:
             # No contact made or broken (pouring, or a target let go above its
             # support): the object it ends over, if any.
-            gaps = {b: gap_above(cloud_at(target, f1), cloud_at(b, f1), X_WC)
-                    for b in all_objs if b != target}
-            gaps = {b: g for b, g in gaps.items() if g is not None and g < config.max_over_gap}
+            gaps = {b: gap_above(scene.cloud_C(target, f1), scene.cloud_C(b, f1), scene.X_WC)
+                    for b in range(len(scene.clouds0)) if b != target}
+            gaps = {b: g for b, g in gaps.items() if g is not None and g < ctx.config.max_over_gap}
             reference = min(gaps, key=gaps.get) if gaps else None
-        raw_steps.append((l, target, reference))
-    if not raw_steps:
-        raise OrionError(f"{demo.path}: no object moves between keyframes {keyframes}")
+        steps.append(StepObjects(l, target, reference))
+    if not steps:
+        raise OrionError(f"{ctx.demo.path}: no object moves between keyframes {frames}")
+    return steps
 
-    # Ids in plan order: targets and references as they first appear.
+
+def _plan_order(step_objects: list[StepObjects]) -> list[int]:
+    """The plan's objects in id order: targets and references as they first
+    appear. Other objects that touched a moving one at a keyframe (a fragment
+    of the table, a neighbour brushed against) take no part in any step: the
+    OOGs keep the steps' objects only."""
     order: list[int] = []
-    for _, target, reference in raw_steps:
+    for _, target, reference in step_objects:
         for k in (target, reference):
             if k is not None and k not in order:
                 order.append(k)
-    # Other objects that touched a moving one at a keyframe (a fragment of
-    # the table, a neighbour brushed against) take no part in any step: the
-    # OOGs keep the steps' objects only.
-    ids = {k: f"o{i}" for i, k in enumerate(order)}
-    mean_colours = {k: (clouds0[k][1].mean(axis=0) if len(clouds0[k][1])
-                        else rgb0[masks0[k]].mean(axis=0) / 255.0) for k in order}
-    meta = demo.meta or {}
+    return order
+
+
+def _object_descriptions(ctx: PlanContext, scene: TrackedObjects, order: list[int],
+                         step_objects: list[StepObjects]) -> dict[int, str]:
+    """Descriptions of the plan's objects: meta.json's words
+    (``_assign_descriptions``), names given with first-frame boxes winning."""
+    objects = scene.objects
+    mean_colours = {k: (scene.clouds0[k][1].mean(axis=0) if len(scene.clouds0[k][1])
+                        else objects.rgb0[objects.masks0[k]].mean(axis=0) / 255.0) for k in order}
+    meta = ctx.demo.meta or {}
     descriptions = _assign_descriptions(list(meta.get("objects", [])), mean_colours, order,
                                         str(meta.get("description", "")),
-                                        [(t, r) for _, t, r in raw_steps])
-    for k in order:  # Names given with first-frame boxes win.
-        if proposals[k].name:
-            descriptions[k] = proposals[k].name
+                                        [(t, r) for _, t, r in step_objects])
+    for k in order:
+        if objects.proposals[k].name:
+            descriptions[k] = objects.proposals[k].name
+    return descriptions
 
-    oogs = []
-    for l, f in enumerate(keyframes):
-        f_next = keyframes[l + 1] if l + 1 < len(keyframes) else f
-        rgb, depth = demo.rgb(f), (demo.depth(f) if use_depth else None)
-        masks_f = {k: mask_at(k, f) for k in order}
-        nodes, points = [], []
-        for k in order:
-            desc = descriptions.get(k)
-            if use_depth:
-                pts_W = (X_WC[:3, :3] @ cloud_at(k, f).T).T + X_WC[:3, 3]
-                uv_pix = None
-            else:
-                pts_W = np.zeros((0, 3))
-                vv, uu = np.nonzero(masks_f[k])
-                uv_pix = np.stack([uu, vv], axis=1)[::4].astype(np.float32)
-            nodes.append(ObjectNode(ids[k], pts_W, clouds0[k][1] if use_depth else np.zeros((0, 3)),
-                                    None if desc is None else desc.split()[-1].lower(),
-                                    desc, uv_pix))
-            sel = index == k
-            span = slice(f, f_next + 1)
-            if use_depth:
-                traj = tracks.p_C[span][:, sel]
-                traj_W = traj @ X_WC[:3, :3].T + X_WC[:3, 3]
-            else:
-                traj_W = np.full((f_next + 1 - f, int(sel.sum()), 3), np.nan)
-            points.append(PointNode(ids[k], traj_W[0], traj_W, tracks.visible[span][:, sel],
-                                    tracks.uv[span][:, sel]))
-        # The hand: its contact point and whether it holds an object.
-        grasp = _grasp_node(rgb, depth, K, plane, masks_f, order, ids, tracks, index, f,
-                            use_depth, X_WC, config, moving_near=_moving_near(
-                                displacement, positions, index, order, f, keyframes, l, threshold),
-                            rgb0=rgb0, cloud_at=cloud_at)
-        hand_contacts = [grasp.object_id] if grasp.closed and grasp.object_id else []
-        oogs.append(Oog(f, nodes, grasp, points,
-                        sorted((ids[a], ids[b]) if ids[a] < ids[b] else (ids[b], ids[a])
-                               for a, b in contacts[f] if a in ids and b in ids),
-                        hand_contacts))
 
+def _object_and_point_node(scene: TrackedObjects, k: int, object_id: str, description: str | None,
+                           f: int, f_next: int, mask: np.ndarray) -> tuple[ObjectNode, PointNode]:
+    """Object ``k``'s nodes in the OOG of keyframe ``f``: its surface (table
+    frame W, with depth) or pixels (without), and its keypoints from ``f`` to
+    the next keyframe ``f_next``."""
+    use_depth, X_WC, kp = scene.use_depth, scene.X_WC, scene.keypoints
+    if use_depth:
+        pts_W = (X_WC[:3, :3] @ scene.cloud_C(k, f).T).T + X_WC[:3, 3]
+        uv_pix = None
+    else:
+        pts_W = np.zeros((0, 3))
+        vv, uu = np.nonzero(mask)
+        uv_pix = np.stack([uu, vv], axis=1)[::4].astype(np.float32)
+    node = ObjectNode(object_id, pts_W, scene.clouds0[k][1] if use_depth else np.zeros((0, 3)),
+                      None if description is None else description.split()[-1].lower(),
+                      description, uv_pix)
+    sel = kp.object_index == k
+    span = slice(f, f_next + 1)
+    if use_depth:
+        traj = kp.p_C[span][:, sel]
+        traj_W = traj @ X_WC[:3, :3].T + X_WC[:3, 3]
+    else:
+        traj_W = np.full((f_next + 1 - f, int(sel.sum()), 3), np.nan)
+    return node, PointNode(object_id, traj_W[0], traj_W, kp.visible[span][:, sel], kp.uv[span][:, sel])
+
+
+def _keyframe_oog(ctx: PlanContext, scene: TrackedObjects, keyframes: Keyframes, l: int,
+                  ids: dict[int, str], descriptions: dict[int, str],
+                  contacts: set[tuple[int, int]], positions: np.ndarray) -> Oog:
+    """The OOG of keyframe ``l``: object and point nodes of the plan's
+    objects, the grasp node, and the contacts among them."""
+    demo, frames, order = ctx.demo, keyframes.frames, list(ids)
+    f = frames[l]
+    f_next = frames[l + 1] if l + 1 < len(frames) else f
+    rgb, depth = demo.rgb(f), (demo.depth(f) if ctx.use_depth else None)
+    masks_f = {k: scene.mask(k, f) for k in order}
+    nodes, points = [], []
+    for k in order:
+        node, point = _object_and_point_node(scene, k, ids[k], descriptions.get(k), f, f_next, masks_f[k])
+        nodes.append(node)
+        points.append(point)
+    # The hand: its contact point and whether it holds an object.
+    kp = scene.keypoints
+    grasp = _grasp_node(rgb, depth, scene.objects.K, scene.objects.plane, masks_f, order, ids, kp,
+                        kp.object_index, f, ctx.use_depth, scene.X_WC, ctx.config,
+                        moving_near=_moving_near(positions, kp.object_index, order, f, frames, l,
+                                                 keyframes.moving_threshold),
+                        rgb0=scene.objects.rgb0, cloud_at=scene.cloud_C)
+    hand_contacts = [grasp.object_id] if grasp.closed and grasp.object_id else []
+    return Oog(f, nodes, grasp, points,
+               sorted((ids[a], ids[b]) if ids[a] < ids[b] else (ids[b], ids[a])
+                      for a, b in contacts if a in ids and b in ids),
+               hand_contacts)
+
+
+def _plan_steps(oogs: list[Oog], step_objects: list[StepObjects], ids: dict[int, str],
+                frames: list[int]) -> list[Step]:
+    """One Step per step's objects; its grip is closed where the hand holds
+    the target at either keyframe of the segment."""
     steps = []
-    for l, target, reference in raw_steps:
+    for l, target, reference in step_objects:
         grip = "closed" if (oogs[l].grasp.closed and oogs[l].grasp.object_id == ids[target]) or \
             (oogs[l + 1].grasp.closed and oogs[l + 1].grasp.object_id == ids[target]) else "open"
         steps.append(Step(ids[target], None if reference is None else ids[reference],
-                          keyframes[l], keyframes[l + 1], grip))
-    if use_depth and steps:
-        # Does the video end with the last target still in the hand (pouring)?
-        # Only a held object ends in the air: off the table and on nothing.
-        # Tilted far (a box pouring over a bowl), it rests on nothing: only
-        # touching counts, not being within the rests-on gap of a rim.
-        k_last = raw_steps[-1][1]
-        end = cloud_at(k_last, T - 1)
-        end_W = end @ X_WC[:3, :3].T + X_WC[:3, 3]
-        tilted = _tilt_deg(tracks.X_C0C[k_last, T - 1], X_WC) > config.max_rest_tilt_deg
-        if tilted:
-            supported = any(_min_distance(end, cloud_at(k, T - 1)) < config.contact_distance
-                            for k in all_objs if k != k_last)
-        else:
-            supported = any(k_last in pair for pair in contacts_at(T - 1, all_objs))
-        in_air = len(end_W) > 0 and float(np.percentile(end_W[:, 2], 5)) > config.rest_gap
-        steps[-1] = dc.replace(steps[-1], release=not (in_air and not supported))
-    object_p_C = {ids[k]: (clouds0[k][0].mean(axis=0).tolist() if use_depth else None) for k in order}
-    plan = ManipulationPlan(oogs, steps, T, demo.fps, X_WC, K, use_depth, object_p_C,
-                            str(demo.path), notes)
-    timings["oogs"] = time.perf_counter() - t3
-    artifacts = PlanArtifacts(demo, tracks, masks0, signal, order, timings)
+                          frames[l], frames[l + 1], grip))
+    return steps
+
+
+def _released_at_end(ctx: PlanContext, scene: TrackedObjects, k_last: int) -> bool:
+    """Whether the last target is let go, not still in the hand when the
+    video ends (pouring). Only a held object ends in the air: off the table
+    and on nothing. Tilted far (a box pouring over a bowl), it rests on
+    nothing: only touching counts, not being within the rests-on gap of a rim."""
+    config, X_WC = ctx.config, scene.X_WC
+    T = ctx.demo.num_frames
+    all_objs = list(range(len(scene.clouds0)))
+    end = scene.cloud_C(k_last, T - 1)
+    end_W = end @ X_WC[:3, :3].T + X_WC[:3, 3]
+    tilted = _tilt_deg(scene.keypoints.X_C0C[k_last, T - 1], X_WC) > config.max_rest_tilt_deg
+    if tilted:
+        supported = any(_min_distance(end, scene.cloud_C(k, T - 1)) < config.contact_distance
+                        for k in all_objs if k != k_last)
+    else:
+        supported = any(k_last in pair for pair in scene.contacts(T - 1, all_objs))
+    in_air = len(end_W) > 0 and float(np.percentile(end_W[:, 2], 5)) > config.rest_gap
+    return not (in_air and not supported)
+
+
+def build_oogs(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks,
+               keyframes: Keyframes) -> ObjectGraphs:
+    """One OOG per keyframe of the task-relevant objects (those that move
+    and those they touch at a keyframe), and the steps between keyframes;
+    the plan keeps the steps' targets and references."""
+    scene = TrackedObjects(ctx, objects, tracks)
+    positions = tracks.positions()
+    all_objs = list(range(len(objects.proposals)))
+    contacts = {f: scene.contacts(f, all_objs) for f in keyframes.frames}
+    relevant = _relevant_objects(keyframes.moving, contacts)
+    step_objects = _step_objects(ctx, scene, keyframes, contacts, relevant, positions)
+    order = _plan_order(step_objects)
+    ids = {k: f"o{i}" for i, k in enumerate(order)}
+    descriptions = _object_descriptions(ctx, scene, order, step_objects)
+    oogs = [_keyframe_oog(ctx, scene, keyframes, l, ids, descriptions, contacts[f], positions)
+            for l, f in enumerate(keyframes.frames)]
+    steps = _plan_steps(oogs, step_objects, ids, keyframes.frames)
+    if ctx.use_depth and steps:
+        steps[-1] = dc.replace(steps[-1], release=_released_at_end(ctx, scene, step_objects[-1].target))
+    object_p_C = {ids[k]: (scene.clouds0[k][0].mean(axis=0).tolist() if ctx.use_depth else None)
+                  for k in order}
+    return ObjectGraphs(oogs, steps, order, object_p_C)
+
+
+# ----------------------------------------------------------------------------
+# The driver
+# ----------------------------------------------------------------------------
+
+@dc.dataclass(frozen=True)
+class PlanStages:
+    """The stages of plan generation, plain functions that ``build_plan``
+    runs in this order, each given the ``PlanContext`` and the earlier
+    stages' outputs. Swap one and keep the others:
+    ``dc.replace(PlanStages(), tracking=my_tracking)``."""
+
+    objects: Callable[[PlanContext], DetectedObjects] = detect_objects
+    """Table plane and first-frame object masks (and their surfaces)."""
+    tracking: Callable[[PlanContext, DetectedObjects], Tracks] = track_keypoints
+    """Keypoints with visibility through the video; rigid motion with depth."""
+    keyframes: Callable[[PlanContext, Tracks], Keyframes] = find_keyframes
+    """Changepoints of the objects' motion."""
+    rest_poses: Callable[[PlanContext, DetectedObjects, Tracks, Keyframes], Tracks] = correct_rest_poses
+    """Corrects where carried objects came to rest (depth only)."""
+    oogs: Callable[[PlanContext, DetectedObjects, Tracks, Keyframes], ObjectGraphs] = build_oogs
+    """One OOG per keyframe, and the steps."""
+
+
+def _open_for_planning(demo_or_path, config: PlanConfig) -> Demo:
+    """The demo, checked to be long enough for keyframes; the config's tracker checked."""
+    demo = demo_or_path if isinstance(demo_or_path, Demo) else open_demo(demo_or_path)
+    if demo.num_frames < MIN_FRAMES:
+        raise OrionError(f"{demo.path}: the video has {demo.num_frames} frame(s); plan "
+                         f"extraction needs at least {MIN_FRAMES} to find keyframes")
+    if config.tracker not in TRACKERS:
+        raise OrionError(f"unknown tracker '{config.tracker}' (known: {', '.join(TRACKERS)})")
+    return demo
+
+
+def _timed(ctx: PlanContext, name: str, stage: Callable, *inputs):
+    """Runs ``stage(ctx, *inputs)``, its wall time (less the video decoding
+    it recorded) going to ``ctx.timings_s[name]``."""
+    t0, decode0 = time.perf_counter(), ctx.timings_s.get("decode", 0.0)
+    out = stage(ctx, *inputs)
+    decoded = ctx.timings_s.get("decode", 0.0) - decode0
+    ctx.timings_s[name] = time.perf_counter() - t0 - decoded
+    return out
+
+
+def build_plan(demo_or_path, config: PlanConfig | None = None, *,
+               stages: PlanStages | None = None) -> tuple[ManipulationPlan, PlanArtifacts]:
+    """Extracts the manipulation plan of one demonstration video, running
+    ``stages`` (default: ``PlanStages()``) in order."""
+    config = config or PlanConfig()
+    stages = stages or PlanStages()
+    t0 = time.perf_counter()
+    demo = _open_for_planning(demo_or_path, config)
+    ctx = PlanContext(demo, config, demo.has_depth and config.use_depth, [], {})
+    if demo.has_depth and not config.use_depth:
+        ctx.notes.append("tracking-only mode: depth ignored")
+    objects = stages.objects(ctx)
+    ctx.timings_s["objects"] = time.perf_counter() - t0  # Opening the demo included.
+    tracks = _timed(ctx, "tracking", stages.tracking, objects)
+    keyframes = _timed(ctx, "keyframes", stages.keyframes, tracks)
+    tracks = _timed(ctx, "rest_poses", stages.rest_poses, objects, tracks, keyframes)
+    graphs = _timed(ctx, "oogs", stages.oogs, objects, tracks, keyframes)
+    plan = ManipulationPlan(graphs.oogs, graphs.steps, demo.num_frames, demo.fps, objects.X_WC,
+                            objects.K, ctx.use_depth, graphs.object_p_C, str(demo.path), ctx.notes)
+    artifacts = PlanArtifacts(demo, tracks.keypoints, objects.masks0, keyframes.signal,
+                              graphs.plan_objects, ctx.timings_s)
     return plan, artifacts
 
 
@@ -741,7 +1060,7 @@ def _apply_correction(tracks, k, index, K, f0, f1, C) -> None:
         tracks.uv[t, sel] = project(tracks.p_C[t, sel], K)
 
 
-def _moving_near(displacement, positions, index, order, f, keyframes, l, threshold) -> set[int]:
+def _moving_near(positions, index, order, f, keyframes, l, threshold) -> set[int]:
     """Objects that move in a segment touching keyframe ``l``."""
     out = set()
     lo = keyframes[l - 1] if l > 0 else keyframes[l]
