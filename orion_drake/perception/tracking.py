@@ -146,7 +146,6 @@ class _TrackerBase:
         """Frames without motion after which an object counts as at rest."""
         self.carried_distance = 0.02
         """Travel (m) between two rests that counts as carried and set down."""
-        """Distance (m) of the hand within which a still object may start to move."""
 
     def _flow(self, prev_gray, gray, uv):  # -> (uv_new, ok)
         raise NotImplementedError
@@ -218,130 +217,213 @@ class _TrackerBase:
         object). With ``up_C`` too (the table's normal in the camera frame), an
         object hidden in the hand (fewer than 4 of its points seen) moves with
         the hand: it starts to when the hand touching it lifts, and follows the
-        hand's translation while it moves."""
+        hand's translation while it moves. ``object_clouds``: each object's
+        first-frame surface (camera frame, m), to correct by ICP a pose
+        carried by the hand."""
         T = demo.num_frames
         N = len(uv0)
         n_obj = int(object_index.max()) + 1 if N else 0
         use_depth = demo.has_depth
-        uv = np.zeros((T, N, 2), np.float32)
-        vis = np.zeros((T, N), bool)
-        p_C = np.zeros((T, N, 3)) if use_depth else None
-        X = np.tile(np.eye(4), (n_obj, T, 1, 1)) if use_depth else None
+        s = _TrackState.empty(T, N, n_obj, use_depth)
         iterator = frames if frames is not None else demo.frames()
         iterator = tqdm(iterator, total=T, desc="tracking", unit="frame", disable=not progress,
                         leave=False)
-        prev_gray = ref_colour = p0 = hand_prev = None
-        released = np.zeros(n_obj, bool)
-        still_frames = np.zeros(n_obj, int)
-        held_frames = np.zeros(n_obj, int)
-        last_seen = np.zeros(n_obj, int)
-        rest_points = None  # Where each object last came to rest.
+        prev_gray = None
         for t, rgb, depth in iterator:
             gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
             blurred = cv2.blur(rgb, (3, 3)).astype(np.float32)
-            H, W = gray.shape
             if t == 0:
-                uv[0] = uv0
-                vis[0] = True
-                ref_colour = _sample(blurred, uv0)
-                # Points on textureless patches cannot be tracked by image
-                # motion (they slide); they follow their object's fit only.
-                eig = cv2.cornerMinEigenVal(gray.astype(np.float32) / 255.0, 7, 3)
-                trackable = _sample(eig[..., None], uv0)[:, 0] > self.min_texture
-                if use_depth:
-                    z = _depth_at(depth, uv0, radius=4)
-                    p0 = backproject(uv0[:, 0], uv0[:, 1], z, K)
-                    p_C[0] = p0
-                    rest_points = p0.copy()
-                    vis[0] &= z > 0
+                self._start(s, uv0, gray, blurred, depth, K)
                 prev_gray = gray
                 continue
-            new, ok = self._flow(prev_gray, gray, uv[t - 1])
-            inside = (new[:, 0] >= 0) & (new[:, 0] <= W - 1) & (new[:, 1] >= 0) & (new[:, 1] <= H - 1)
-            colour_ok = np.zeros(N, bool)
-            colour_ok[inside] = _same_surface(_sample(blurred, new[inside]), ref_colour[inside],
-                                              self.colour_threshold)
-            seen = ok & inside & colour_ok & trackable
+            new, seen = self._image_step(s, t, prev_gray, gray, blurred)
             if use_depth:
                 hand = hand_points(rgb, depth) if hand_points is not None else None
-                # One hand carries one object at a time: while one moves, a
-                # still one is not picked up by the hand (an arm carrying a
-                # part past a bottle does not carry the bottle too).
-                carrying = [t >= 2 and not np.allclose(X[j, t - 1], X[j, t - 2]) for j in range(n_obj)]
-                for k in range(n_obj):
-                    idx = np.nonzero(object_index == k)[0]
-                    X_prev = X[k, t - 1]
-                    X_prev2 = X[k, t - 2] if t >= 2 else X_prev
-                    at_rest = np.allclose(X_prev, X_prev2)
-                    may_move = True
-                    if hand is not None and at_rest:
-                        hand_near = _near(hand, p_C[t - 1, idx], self.hand_reach)
-                        if not hand_near:
-                            released[k] = False
-                        # A still object may move only with the hand near it,
-                        # and not again right after being set down: the hand
-                        # that let go of it must leave before it can pick it
-                        # up again (a hand letting go drags points along).
-                        may_move = hand_near and not released[k]
-                    touching = hand is not None and _near(hand, p_C[t - 1, idx], self.grip_contact)
-                    X[k, t], seen[idx], p_C[t, idx], new[idx] = self._rigid_step(
-                        X_prev, X_prev2, p0[idx], new[idx], seen[idx], depth, K, may_move)
-                    held_frames[k] = held_frames[k] + 1 if touching else 0
-                    # A grasp holds the object a while before lifting it; an
-                    # arm brushing past does not.
-                    gripped = held_frames[k] >= self.grasp_frames or not at_rest
-                    # A hand picks up what it came to: an object hidden long
-                    # before the hand arrived (behind another object) is not
-                    # what it lifts.
-                    if at_rest and t - last_seen[k] > held_frames[k] + self.grasp_frames:
-                        gripped = False
-                    other_carried = at_rest and any(carrying[j] for j in range(n_obj) if j != k)
-                    if (hand is not None and hand_prev is not None and up_C is not None and may_move
-                            and gripped and not other_carried and np.array_equal(X[k, t], X_prev)
-                            and seen[idx].sum() < 4):
-                        # The object is hidden in the hand: it moves with the hand.
-                        X_hand = _follow_hand(hand_prev, hand, p_C[t - 1, idx], up_C, at_rest,
-                                              self.grip_contact)
-                        if X_hand is not None:
-                            X[k, t] = X_hand @ X_prev
-                            if object_clouds is not None:
-                                X[k, t] = _refine_on_depth(X[k, t], object_clouds[k], depth, K, hand)
-                            Xk = X[k, t]
-                            p_C[t, idx] = (Xk[:3, :3] @ p0[idx].T).T + Xk[:3, 3]
-                            new[idx] = project(p_C[t, idx], K)
-                    if seen[idx].sum() >= 4:
-                        last_seen[k] = t
-                    if np.array_equal(X[k, t], X_prev):
-                        still_frames[k] += 1
-                        travel = np.linalg.norm(p_C[t, idx] - rest_points[idx], axis=1).mean()
-                        if still_frames[k] == self.settle_frames:
-                            # It has come to rest: set down, if it was carried.
-                            released[k] = travel > self.carried_distance
-                            rest_points[idx] = p_C[t, idx]
-                    else:
-                        still_frames[k] = 0
-                hand_prev = hand
+                self._move_objects(s, t, new, seen, object_index, depth, K, hand, up_C, object_clouds)
+                s.hand_prev = hand
             else:
-                for k in range(n_obj):
-                    idx = np.nonzero(object_index == k)[0]
-                    good = idx[seen[idx]]
-                    hidden = idx[~seen[idx]]
-                    if len(hidden) == 0:
-                        continue
-                    if len(good) >= 3:
-                        A, _ = cv2.estimateAffinePartial2D(uv[t - 1, good], new[good],
-                                                           method=cv2.RANSAC,
-                                                           ransacReprojThreshold=2.0)
-                    else:
-                        A = None
-                    if A is None:
-                        new[hidden] = uv[t - 1, hidden]
-                    else:
-                        new[hidden] = uv[t - 1, hidden] @ A[:, :2].T + A[:, 2]
-            uv[t] = new
-            vis[t] = seen
+                _follow_similarity(s, t, new, seen, object_index)
+            s.uv[t] = new
+            s.vis[t] = seen
             prev_gray = gray
-        return KeypointTracks(uv, vis, object_index.copy(), p_C, X)
+        return KeypointTracks(s.uv, s.vis, object_index.copy(), s.p_C, s.X)
+
+    def _start(self, s: _TrackState, uv0: np.ndarray, gray: np.ndarray, blurred: np.ndarray,
+               depth: np.ndarray | None, K: np.ndarray) -> None:
+        """Frame 0: every keypoint seen (with depth, where depth reads), its
+        colour the reference; with depth, the keypoints lifted to 3D."""
+        s.uv[0] = uv0
+        s.vis[0] = True
+        s.ref_colour = _sample(blurred, uv0)
+        # Points on textureless patches cannot be tracked by image
+        # motion (they slide); they follow their object's fit only.
+        eig = cv2.cornerMinEigenVal(gray.astype(np.float32) / 255.0, 7, 3)
+        s.trackable = _sample(eig[..., None], uv0)[:, 0] > self.min_texture
+        if s.p_C is not None:
+            z = _depth_at(depth, uv0, radius=4)
+            s.p0 = backproject(uv0[:, 0], uv0[:, 1], z, K)
+            s.p_C[0] = s.p0
+            s.rest_points = s.p0.copy()
+            s.vis[0] &= z > 0
+
+    def _image_step(self, s: _TrackState, t: int, prev_gray: np.ndarray, gray: np.ndarray,
+                    blurred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The keypoints' image motion from frame t-1 to t: (N, 2) new pixels
+        and (N,) whether each is seen (flow checked, inside the image, its
+        first-frame colour, on texture)."""
+        H, W = gray.shape
+        new, ok = self._flow(prev_gray, gray, s.uv[t - 1])
+        inside = (new[:, 0] >= 0) & (new[:, 0] <= W - 1) & (new[:, 1] >= 0) & (new[:, 1] <= H - 1)
+        colour_ok = np.zeros(len(new), bool)
+        colour_ok[inside] = _same_surface(_sample(blurred, new[inside]), s.ref_colour[inside],
+                                          self.colour_threshold)
+        return new, ok & inside & colour_ok & s.trackable
+
+    def _move_objects(self, s: _TrackState, t: int, new: np.ndarray, seen: np.ndarray,
+                      object_index: np.ndarray, depth: np.ndarray, K: np.ndarray,
+                      hand: np.ndarray | None, up_C: np.ndarray | None,
+                      object_clouds: list[np.ndarray] | None) -> None:
+        """Every object's motion at frame t, with depth (``new`` and ``seen``
+        updated in place)."""
+        n_obj = len(s.released)
+        # One hand carries one object at a time: while one moves, a
+        # still one is not picked up by the hand (an arm carrying a
+        # part past a bottle does not carry the bottle too).
+        carrying = [t >= 2 and not np.allclose(s.X[j, t - 1], s.X[j, t - 2]) for j in range(n_obj)]
+        for k in range(n_obj):
+            idx = np.nonzero(object_index == k)[0]
+            others_carried = any(carrying[j] for j in range(n_obj) if j != k)
+            cloud0 = object_clouds[k] if object_clouds is not None else None
+            self._move_object(s, k, t, idx, new, seen, depth, K, hand, up_C, cloud0, others_carried)
+
+    def _move_object(self, s: _TrackState, k: int, t: int, idx: np.ndarray, new: np.ndarray,
+                     seen: np.ndarray, depth: np.ndarray, K: np.ndarray, hand: np.ndarray | None,
+                     up_C: np.ndarray | None, cloud0: np.ndarray | None, others_carried: bool) -> None:
+        """Object ``k``'s motion at frame t (its keypoints ``idx``): fitted
+        to its seen points, or, hidden in a hand that holds it, the hand's."""
+        X_prev = s.X[k, t - 1]
+        X_prev2 = s.X[k, t - 2] if t >= 2 else X_prev
+        at_rest = np.allclose(X_prev, X_prev2)
+        may_move = True
+        if hand is not None and at_rest:
+            hand_near = _near(hand, s.p_C[t - 1, idx], self.hand_reach)
+            if not hand_near:
+                s.released[k] = False
+            # A still object may move only with the hand near it,
+            # and not again right after being set down: the hand
+            # that let go of it must leave before it can pick it
+            # up again (a hand letting go drags points along).
+            may_move = hand_near and not s.released[k]
+        touching = hand is not None and _near(hand, s.p_C[t - 1, idx], self.grip_contact)
+        s.X[k, t], seen[idx], s.p_C[t, idx], new[idx] = self._rigid_step(
+            X_prev, X_prev2, s.p0[idx], new[idx], seen[idx], depth, K, may_move)
+        s.held_frames[k] = s.held_frames[k] + 1 if touching else 0
+        # A grasp holds the object a while before lifting it; an
+        # arm brushing past does not.
+        gripped = s.held_frames[k] >= self.grasp_frames or not at_rest
+        # A hand picks up what it came to: an object hidden long
+        # before the hand arrived (behind another object) is not
+        # what it lifts.
+        if at_rest and t - s.last_seen[k] > s.held_frames[k] + self.grasp_frames:
+            gripped = False
+        if (hand is not None and s.hand_prev is not None and up_C is not None and may_move
+                and gripped and not (at_rest and others_carried) and np.array_equal(s.X[k, t], X_prev)
+                and seen[idx].sum() < 4):
+            self._carry_in_hand(s, k, t, idx, new, X_prev, at_rest, depth, K, hand, up_C, cloud0)
+        if seen[idx].sum() >= 4:
+            s.last_seen[k] = t
+        self._settle(s, k, t, idx, X_prev)
+
+    def _carry_in_hand(self, s: _TrackState, k: int, t: int, idx: np.ndarray, new: np.ndarray,
+                       X_prev: np.ndarray, at_rest: bool, depth: np.ndarray, K: np.ndarray,
+                       hand: np.ndarray, up_C: np.ndarray, cloud0: np.ndarray | None) -> None:
+        """The object is hidden in the hand: it moves with the hand (if the
+        hand moves it), corrected by ICP of ``cloud0`` against the depth."""
+        X_hand = _follow_hand(s.hand_prev, hand, s.p_C[t - 1, idx], up_C, at_rest, self.grip_contact)
+        if X_hand is None:
+            return
+        s.X[k, t] = X_hand @ X_prev
+        if cloud0 is not None:
+            s.X[k, t] = _refine_on_depth(s.X[k, t], cloud0, depth, K, hand)
+        Xk = s.X[k, t]
+        s.p_C[t, idx] = (Xk[:3, :3] @ s.p0[idx].T).T + Xk[:3, 3]
+        new[idx] = project(s.p_C[t, idx], K)
+
+    def _settle(self, s: _TrackState, k: int, t: int, idx: np.ndarray, X_prev: np.ndarray) -> None:
+        """Counts the frames object ``k`` has not moved; after
+        ``settle_frames`` it is at rest there, set down if it was carried."""
+        if np.array_equal(s.X[k, t], X_prev):
+            s.still_frames[k] += 1
+            travel = np.linalg.norm(s.p_C[t, idx] - s.rest_points[idx], axis=1).mean()
+            if s.still_frames[k] == self.settle_frames:
+                # It has come to rest: set down, if it was carried.
+                s.released[k] = travel > self.carried_distance
+                s.rest_points[idx] = s.p_C[t, idx]
+        else:
+            s.still_frames[k] = 0
+
+
+@dc.dataclass
+class _TrackState:
+    """One tracking run's results so far and its per-object bookkeeping."""
+
+    uv: np.ndarray
+    """(T, N, 2) keypoint pixels."""
+    vis: np.ndarray
+    """(T, N) whether each keypoint is seen."""
+    p_C: np.ndarray | None
+    """(T, N, 3) camera-frame keypoint positions, m; None without depth."""
+    X: np.ndarray | None
+    """(n_objects, T, 4, 4) each object's motion X_C0C; None without depth."""
+    released: np.ndarray
+    """(n_objects,) set down and not yet left by the hand."""
+    still_frames: np.ndarray
+    """(n_objects,) frames since the object last moved."""
+    held_frames: np.ndarray
+    """(n_objects,) frames the hand has touched the object."""
+    last_seen: np.ndarray
+    """(n_objects,) the last frame with 4 or more of its keypoints seen."""
+    ref_colour: np.ndarray | None = None
+    """(N, 3) each keypoint's first-frame colour (blurred RGB)."""
+    trackable: np.ndarray | None = None
+    """(N,) whether each keypoint lies on enough texture to track."""
+    p0: np.ndarray | None = None
+    """(N, 3) first-frame keypoint positions, camera frame, m."""
+    rest_points: np.ndarray | None = None
+    """(N, 3) where each object's keypoints last came to rest, m."""
+    hand_prev: np.ndarray | None = None
+    """(M, 3) the hand's points in the previous frame, m."""
+
+    @staticmethod
+    def empty(T: int, N: int, n_obj: int, use_depth: bool) -> _TrackState:
+        return _TrackState(np.zeros((T, N, 2), np.float32), np.zeros((T, N), bool),
+                           np.zeros((T, N, 3)) if use_depth else None,
+                           np.tile(np.eye(4), (n_obj, T, 1, 1)) if use_depth else None,
+                           np.zeros(n_obj, bool), np.zeros(n_obj, int), np.zeros(n_obj, int),
+                           np.zeros(n_obj, int))
+
+
+def _follow_similarity(s: _TrackState, t: int, new: np.ndarray, seen: np.ndarray,
+                       object_index: np.ndarray) -> None:
+    """Without depth: each object's hidden keypoints follow a 2D similarity
+    fitted (RANSAC) to its seen ones from frame t-1 to t, or stay where they
+    were (``new`` updated in place)."""
+    for k in range(len(s.released)):
+        idx = np.nonzero(object_index == k)[0]
+        good = idx[seen[idx]]
+        hidden = idx[~seen[idx]]
+        if len(hidden) == 0:
+            continue
+        if len(good) >= 3:
+            A, _ = cv2.estimateAffinePartial2D(s.uv[t - 1, good], new[good],
+                                               method=cv2.RANSAC,
+                                               ransacReprojThreshold=2.0)
+        else:
+            A = None
+        if A is None:
+            new[hidden] = s.uv[t - 1, hidden]
+        else:
+            new[hidden] = s.uv[t - 1, hidden] @ A[:, :2].T + A[:, 2]
 
 
 def _same_surface(colour: np.ndarray, reference: np.ndarray, threshold: float) -> np.ndarray:
