@@ -292,62 +292,9 @@ class DemoScene:
         builder = DiagramBuilder()
         self.plant, self.scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         plant, sg = self.plant, self.scene_graph
-        world = plant.world_body()
-
-        def add_static(name, shape, X_WG, rgb, texture=None):
-            return plant.RegisterVisualGeometry(
-                world, _visual(name, shape, X_WG, rgb, texture, RenderLabel.kDontCare))
-
-        t_lo, t_hi = setting.table_tint
-        table_tex = write_texture(texture_dir, "table", setting.table_texture, rng, **(
-            {"dark": t_lo, "light": t_hi} if setting.table_texture not in ("tiles",) else {}))
-        add_static("table", Box(TABLE_SIZE[0], TABLE_SIZE[1], 0.04),
-                   RigidTransform([0, 0, -0.02]), (1, 1, 1), table_tex)
-        ground_kind, ground_tint = setting.ground
-        kwargs = {}
-        if ground_kind == "tiles":
-            kwargs = {"base": ground_tint[1], "grout": tuple(0.6 * c for c in ground_tint[1])}
-        elif ground_tint:
-            kwargs = {"dark": ground_tint[0], "light": ground_tint[1]}
-        ground_tex = write_texture(texture_dir, "ground", ground_kind, rng, **kwargs)
-        add_static("ground", Box(6.0, 6.0, 0.02), RigidTransform([0, 0, -0.76]), (1, 1, 1), ground_tex)
-        for k, (kind, tint) in enumerate(setting.walls):
-            kwargs = {"base": tint[1], "grout": tuple(0.7 * c for c in tint[1])} if kind == "tiles" \
-                else {"dark": tint[0], "light": tint[1]}
-            tex = write_texture(texture_dir, f"wall{k}", kind, rng, **kwargs)
-            if k == 0:  # behind the person
-                add_static(f"wall{k}", Box(0.02, 4.0, 3.0), RigidTransform([-1.1, 0, 0.7]), (1, 1, 1), tex)
-            else:  # to the side
-                add_static(f"wall{k}", Box(4.0, 0.02, 3.0), RigidTransform([0, 1.3, 0.7]), (1, 1, 1), tex)
-        if not setting.walls:  # outdoors: a hedge and a far fence for depth cues
-            add_static("hedge", Box(0.4, 5.0, 0.9), RigidTransform([-2.2, 0, -0.3]), (0.18, 0.36, 0.12))
-            add_static("fence", Box(5.0, 0.05, 0.5), RigidTransform([0, 2.4, -0.4]), (0.60, 0.50, 0.38))
-
-        # Props (distractors) on the table, away from the task objects and out
-        # of the line of sight from the camera to the workspace.
-        self.prop_poses = {}
-        taken = [(X.translation()[:2], objects[n].footprint_radius) for n, X in layout.items()]
-        eye = X_WC.translation()[:2]
-        centre = np.mean([c for c, _ in taken], axis=0)
-        for prop in setting.props:
-            r_prop = 0.5 * np.hypot(*prop.size[:2]) if prop.shape == "box" else prop.size[0]
-            for _ in range(500):
-                xy = np.array([rng.uniform(-0.45, 0.45), rng.uniform(-0.35, 0.35)])
-                if all(np.linalg.norm(xy - c) > r + r_prop + 0.05 for c, r in taken) \
-                        and _distance_to_segment(xy, eye, centre) > r_prop + 0.15 \
-                        and np.linalg.norm(xy - eye) > np.linalg.norm(centre - eye) - 0.05 \
-                        and abs(xy[0]) + r_prop < TABLE_SIZE[0] / 2 and abs(xy[1]) + r_prop < TABLE_SIZE[1] / 2:
-                    break
-            else:
-                continue  # No room: leave the prop out (it is decoration only).
-            taken.append((xy, r_prop))
-            height = prop.size[2] if prop.shape == "box" else prop.size[1]
-            shape = Box(*prop.size) if prop.shape == "box" else Cylinder(*prop.size)
-            X = RigidTransform(RotationMatrix.MakeZRotation(rng.uniform(-np.pi, np.pi)),
-                               [xy[0], xy[1], height / 2])
-            add_static(f"prop_{prop.name}", shape, X, prop.colour)
-            self.prop_poses[prop.name] = X
-
+        _add_setting(plant, setting, rng, texture_dir)
+        self.prop_poses = _add_props(plant, setting, objects, rng, layout, X_WC)
+        """Pose X_WP of each distractor on the table, by prop name."""
         self.object_bodies = {}
         for name, obj in objects.items():
             body = plant.AddRigidBody(name, plant.AddModelInstance(name), _unit_inertia())
@@ -357,23 +304,7 @@ class DemoScene:
         self.hand = hand
         self.hand_bodies = hand.add_to_plant(plant, setting.skin_tone, setting.sleeve)
         plant.Finalize()
-
-        params = RenderEngineVtkParams()
-        params.default_clear_color = list(setting.background)
-        lights = [
-            LightParameter(type=l.kind, color=Rgba(*l.colour, 1.0), intensity=l.intensity,
-                           direction=np.asarray(l.direction, float),
-                           position=np.asarray(l.position, float), frame="world",
-                           attenuation_values=[1.0, 0.0, 0.0])
-            for l in setting.lights]
-        # A soft light from the camera, as the room's walls would scatter.
-        lights.append(LightParameter(type="directional", color=Rgba(1, 1, 1, 1),
-                                     intensity=0.45, frame="world",
-                                     direction=X_WC.rotation().col(2)))
-        params.lights = lights  # (A copy: appending to params.lights would be lost.)
-        params.cast_shadows = setting.shadows
-        params.shadow_map_size = 512
-        sg.AddRenderer(RENDERER, MakeRenderEngineVtk(params))
+        sg.AddRenderer(RENDERER, MakeRenderEngineVtk(_render_params(setting, X_WC)))
         self.diagram = builder.Build()
         self.context = self.diagram.CreateDefaultContext()
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
@@ -418,6 +349,91 @@ def _unit_inertia():
     from pydrake.multibody.tree import SpatialInertia, UnitInertia
 
     return SpatialInertia(0.1, np.zeros(3), UnitInertia.SolidSphere(0.02))
+
+
+def _add_static(plant, name: str, shape, X_WG: RigidTransform, rgb, texture: Path | None = None):
+    """A visual geometry fixed to the world (label: don't care)."""
+    return plant.RegisterVisualGeometry(
+        plant.world_body(), _visual(name, shape, X_WG, rgb, texture, RenderLabel.kDontCare))
+
+
+def _add_setting(plant, setting: Setting, rng: np.random.Generator, texture_dir: Path) -> None:
+    """The setting's static scene: the table (top at z = 0), the ground, the
+    walls or, outdoors, a hedge and a far fence; textures from ``rng``."""
+    t_lo, t_hi = setting.table_tint
+    table_tex = write_texture(texture_dir, "table", setting.table_texture, rng, **(
+        {"dark": t_lo, "light": t_hi} if setting.table_texture not in ("tiles",) else {}))
+    _add_static(plant, "table", Box(TABLE_SIZE[0], TABLE_SIZE[1], 0.04),
+                RigidTransform([0, 0, -0.02]), (1, 1, 1), table_tex)
+    ground_kind, ground_tint = setting.ground
+    kwargs = {}
+    if ground_kind == "tiles":
+        kwargs = {"base": ground_tint[1], "grout": tuple(0.6 * c for c in ground_tint[1])}
+    elif ground_tint:
+        kwargs = {"dark": ground_tint[0], "light": ground_tint[1]}
+    ground_tex = write_texture(texture_dir, "ground", ground_kind, rng, **kwargs)
+    _add_static(plant, "ground", Box(6.0, 6.0, 0.02), RigidTransform([0, 0, -0.76]), (1, 1, 1), ground_tex)
+    for k, (kind, tint) in enumerate(setting.walls):
+        kwargs = {"base": tint[1], "grout": tuple(0.7 * c for c in tint[1])} if kind == "tiles" \
+            else {"dark": tint[0], "light": tint[1]}
+        tex = write_texture(texture_dir, f"wall{k}", kind, rng, **kwargs)
+        if k == 0:  # behind the person
+            _add_static(plant, f"wall{k}", Box(0.02, 4.0, 3.0), RigidTransform([-1.1, 0, 0.7]), (1, 1, 1), tex)
+        else:  # to the side
+            _add_static(plant, f"wall{k}", Box(4.0, 0.02, 3.0), RigidTransform([0, 1.3, 0.7]), (1, 1, 1), tex)
+    if not setting.walls:  # outdoors: a hedge and a far fence for depth cues
+        _add_static(plant, "hedge", Box(0.4, 5.0, 0.9), RigidTransform([-2.2, 0, -0.3]), (0.18, 0.36, 0.12))
+        _add_static(plant, "fence", Box(5.0, 0.05, 0.5), RigidTransform([0, 2.4, -0.4]), (0.60, 0.50, 0.38))
+
+
+def _add_props(plant, setting: Setting, objects: dict[str, DemoObject], rng: np.random.Generator,
+               layout: dict[str, RigidTransform], X_WC: RigidTransform) -> dict[str, RigidTransform]:
+    """Props (distractors) on the table, away from the task objects and out
+    of the line of sight from the camera to the workspace; returns their
+    poses X_WP by name (a prop with no room is left out)."""
+    prop_poses = {}
+    taken = [(X.translation()[:2], objects[n].footprint_radius) for n, X in layout.items()]
+    eye = X_WC.translation()[:2]
+    centre = np.mean([c for c, _ in taken], axis=0)
+    for prop in setting.props:
+        r_prop = 0.5 * np.hypot(*prop.size[:2]) if prop.shape == "box" else prop.size[0]
+        for _ in range(500):
+            xy = np.array([rng.uniform(-0.45, 0.45), rng.uniform(-0.35, 0.35)])
+            if all(np.linalg.norm(xy - c) > r + r_prop + 0.05 for c, r in taken) \
+                    and _distance_to_segment(xy, eye, centre) > r_prop + 0.15 \
+                    and np.linalg.norm(xy - eye) > np.linalg.norm(centre - eye) - 0.05 \
+                    and abs(xy[0]) + r_prop < TABLE_SIZE[0] / 2 and abs(xy[1]) + r_prop < TABLE_SIZE[1] / 2:
+                break
+        else:
+            continue  # No room: leave the prop out (it is decoration only).
+        taken.append((xy, r_prop))
+        height = prop.size[2] if prop.shape == "box" else prop.size[1]
+        shape = Box(*prop.size) if prop.shape == "box" else Cylinder(*prop.size)
+        X = RigidTransform(RotationMatrix.MakeZRotation(rng.uniform(-np.pi, np.pi)),
+                           [xy[0], xy[1], height / 2])
+        _add_static(plant, f"prop_{prop.name}", shape, X, prop.colour)
+        prop_poses[prop.name] = X
+    return prop_poses
+
+
+def _render_params(setting: Setting, X_WC: RigidTransform) -> RenderEngineVtkParams:
+    """The VTK renderer of the setting: its background, lights (and a soft
+    light from the camera, as the room's walls would scatter) and shadows."""
+    params = RenderEngineVtkParams()
+    params.default_clear_color = list(setting.background)
+    lights = [
+        LightParameter(type=l.kind, color=Rgba(*l.colour, 1.0), intensity=l.intensity,
+                       direction=np.asarray(l.direction, float),
+                       position=np.asarray(l.position, float), frame="world",
+                       attenuation_values=[1.0, 0.0, 0.0])
+        for l in setting.lights]
+    lights.append(LightParameter(type="directional", color=Rgba(1, 1, 1, 1),
+                                 intensity=0.45, frame="world",
+                                 direction=X_WC.rotation().col(2)))
+    params.lights = lights  # (A copy: appending to params.lights would be lost.)
+    params.cast_shadows = setting.shadows
+    params.shadow_map_size = 512
+    return params
 
 
 # ----------------------------------------------------------------------------
@@ -578,65 +594,97 @@ def plan_demo(spec: DemoSpec) -> DemoPlan:
     setting_index = list(SETTINGS).index(setting.name)
     rng = np.random.default_rng([spec.seed, setting_index, 7919])
     objects = task.demo_objects(rng if spec.novel_instance else None)
-    demo_steps = [st if isinstance(st, DemoStep) else DemoStep(*st) for st in task.demo_steps()]
+    demo_steps = _demo_steps(spec.task, task, objects)
     steps = [(st.target, st.reference, st.place_offset) for st in demo_steps]
-    if not steps:
-        raise OrionError(f"task {spec.task}: no demonstration steps")
-    if any(st.pour is not None for st in demo_steps[:-1]):
-        raise OrionError(f"task {spec.task}: only the last demonstration step may pour")
-    for target_name, reference_name, _ in steps:
-        for name in (target_name, reference_name):
-            if name not in objects:
-                raise OrionError(f"task {spec.task}: step object '{name}' has no demo object")
     hand = HumanHand(scale=float(rng.uniform(0.95, 1.05)))
-
     layout, approach = _sample_layout(rng, task, objects, steps)
-    # Where each step sets its target (on the reference where it stands then).
+    goals = _step_goals(rng, objects, layout, demo_steps)
+    X_WC = _sample_camera(rng, setting, _workspace_points(objects, layout, demo_steps, goals))
+    timelines = _hand_timelines(rng, objects, layout, demo_steps, goals, approach,
+                                hand.palm_size[2], X_WC)
+    frames = _frame_poses(rng, hand, objects, layout, demo_steps, goals, timelines)
+    steps_gt = _steps_ground_truth(layout, demo_steps, goals, timelines, frames)
+    return DemoPlan(spec, setting, objects, hand, layout, X_WC, steps[0][0], steps[0][1],
+                    frames.object_poses, frames.hand_poses, frames.closures, frames.grip_closed,
+                    np.array(frames.fingertips_W), steps_gt, frames.grasp_radii, rng)
+
+
+def _demo_steps(task_name: str, task, objects: dict[str, DemoObject]) -> list[DemoStep]:
+    """The task's demonstration steps, checked: at least one, only the last
+    pouring, every object one of the demo's."""
+    demo_steps = [st if isinstance(st, DemoStep) else DemoStep(*st) for st in task.demo_steps()]
+    if not demo_steps:
+        raise OrionError(f"task {task_name}: no demonstration steps")
+    if any(st.pour is not None for st in demo_steps[:-1]):
+        raise OrionError(f"task {task_name}: only the last demonstration step may pour")
+    for st in demo_steps:
+        for name in (st.target, st.reference):
+            if name not in objects:
+                raise OrionError(f"task {task_name}: step object '{name}' has no demo object")
+    return demo_steps
+
+
+def _step_goals(rng: np.random.Generator, objects: dict[str, DemoObject],
+                layout: dict[str, RigidTransform], demo_steps: list[DemoStep]) -> list[RigidTransform]:
+    """Where each step sets its target X_WT (on the reference where it
+    stands then, jittered and turned a little; a pour holds the target's
+    opening over the place point, tilted about its y axis)."""
     current = dict(layout)
     goals = []
-    for (target_name, reference_name, offset_override), demo_step in zip(steps, demo_steps):
-        reference = objects[reference_name]
-        X_WR = current[reference_name]
+    for st in demo_steps:
+        reference = objects[st.reference]
+        X_WR = current[st.reference]
         jitter = rng.uniform(-0.008, 0.008, size=2)
         turn = rng.uniform(np.radians(-20), np.radians(20))
-        offset = reference.place_offset if offset_override is None else offset_override
+        offset = reference.place_offset if st.place_offset is None else st.place_offset
         p_place = X_WR.multiply(np.r_[offset, 0.0])
-        R_goal = RotationMatrix.MakeZRotation(turn) @ current[target_name].rotation()
+        R_goal = RotationMatrix.MakeZRotation(turn) @ current[st.target].rotation()
         X_goal = RigidTransform(R_goal, p_place + [jitter[0], jitter[1], reference.top_height])
-        if demo_step.pour is not None:
-            # Pouring: the target's point (its opening) over the place point,
-            # the target turned about its y axis.
-            point, tilt, height = demo_step.pour
+        if st.pour is not None:
+            point, tilt, height = st.pour
             R_pour = R_goal @ RotationMatrix.MakeYRotation(tilt)
             p_point = p_place + [jitter[0], jitter[1], reference.top_height + height]
             X_goal = RigidTransform(R_pour, p_point - R_pour.multiply(np.asarray(point, float)))
         goals.append(X_goal)
-        current[target_name] = X_goal
+        current[st.target] = X_goal
+    return goals
 
+
+def _workspace_points(objects: dict[str, DemoObject], layout: dict[str, RigidTransform],
+                      demo_steps: list[DemoStep], goals: list[RigidTransform]) -> list[np.ndarray]:
+    """Points p_W the camera must see: round the foot and the top of every
+    object where it starts and where each step sets it, m."""
     points = []
-    for name, X in list(layout.items()) + [(st[0], X) for st, X in zip(steps, goals)]:
+    for name, X in list(layout.items()) + [(st.target, X) for st, X in zip(demo_steps, goals)]:
         for ang in np.linspace(0, 2 * np.pi, 8, endpoint=False):
             r = objects[name].footprint_radius
             points.append(X.translation() + [r * np.cos(ang), r * np.sin(ang), 0.0])
             points.append(X.translation() + [r * np.cos(ang), r * np.sin(ang), objects[name].height])
-    X_WC = _sample_camera(rng, setting, points)
+    return points
 
-    palm = hand.palm_size[2]
+
+def _hand_timelines(rng: np.random.Generator, objects: dict[str, DemoObject],
+                    layout: dict[str, RigidTransform], demo_steps: list[DemoStep],
+                    goals: list[RigidTransform], approach: np.ndarray, palm: float,
+                    X_WC: RigidTransform) -> list[HandTimeline]:
+    """One hand timeline per step, each starting where the last ended: the
+    hand enters from out of view, goes over to the next target between steps,
+    and leaves the view after the last (``palm``: palm thickness, m)."""
     away = PERSON_DIRECTION + 0.8 * approach + np.array([0, 0, 0.5])
     away /= np.linalg.norm(away)
     timelines = []
     X_start = None
     pose_before = dict(layout)
-    for k, ((target_name, _, _), X_goal) in enumerate(zip(steps, goals)):
-        X_WT = pose_before[target_name]
-        X_grasp = grasp_pose(X_WT, objects[target_name], approach, palm)
+    for k, (st, X_goal) in enumerate(zip(demo_steps, goals)):
+        X_WT = pose_before[st.target]
+        X_grasp = grasp_pose(X_WT, objects[st.target], approach, palm)
         if X_start is None:
             X_start = RigidTransform(X_grasp.rotation(),
                                      _off_view_point(X_WC, X_grasp.translation(), away))
-        if k + 1 < len(steps):
+        if k + 1 < len(demo_steps):
             # Between steps the hand goes over to the next target.
-            next_target = steps[k + 1][0]
-            X_next = grasp_pose(goals[k] if next_target == target_name else pose_before[next_target],
+            next_target = demo_steps[k + 1].target
+            X_next = grasp_pose(goals[k] if next_target == st.target else pose_before[next_target],
                                 objects[next_target], approach, palm)
             p_mid = 0.5 * (X_goal.translation() + X_next.translation()) + [0, 0, 0.16]
             X_exit = RigidTransform(X_next.rotation(), p_mid)
@@ -644,65 +692,94 @@ def plan_demo(spec: DemoSpec) -> DemoPlan:
             X_exit = RigidTransform(X_grasp.rotation(), _off_view_point(
                 X_WC, X_goal.translation() + [0, 0, 0.1], away))
         t0 = timelines[-1].duration if timelines else 0.0
-        timelines.append(plan_hand_motion(rng, X_WT, objects[target_name], X_goal, approach,
-                                          palm, X_start, X_exit, t0=t0,
-                                          release=demo_steps[k].pour is None))
-        pose_before[target_name] = X_goal
+        timelines.append(plan_hand_motion(rng, X_WT, objects[st.target], X_goal, approach,
+                                          palm, X_start, X_exit, t0=t0, release=st.pour is None))
+        pose_before[st.target] = X_goal
         X_start = X_exit
+    return timelines
 
+
+@dc.dataclass
+class _FramePoses:
+    """Per video frame (at ``FPS``): the hand and the objects."""
+
+    hand_poses: list[RigidTransform] = dc.field(default_factory=list)
+    """X_WH, the palm in the demo world."""
+    closures: list[float] = dc.field(default_factory=list)
+    """Finger closure, 0 (open) to 1 (closed)."""
+    grip_closed: list[bool] = dc.field(default_factory=list)
+    """Whether the hand holds an object."""
+    fingertips_W: list[np.ndarray] = dc.field(default_factory=list)
+    """The fingertips' positions in the demo world, m."""
+    grasp_radii: list[float] = dc.field(default_factory=list)
+    """The grasp radius of the object the hand reaches for, m."""
+    object_poses: dict[str, list[RigidTransform]] = dc.field(default_factory=dict)
+    """X_WO per object name."""
+
+
+def _frame_poses(rng: np.random.Generator, hand: HumanHand, objects: dict[str, DemoObject],
+                 layout: dict[str, RigidTransform], demo_steps: list[DemoStep],
+                 goals: list[RigidTransform], timelines: list[HandTimeline]) -> _FramePoses:
+    """Samples the timelines at every frame: the hand (with tremor where its
+    segment has some), and each object where it stands, in the hand while
+    held, or at its goal once let go."""
     num_frames = int(np.ceil(timelines[-1].duration * FPS))
     tremor_phases = rng.uniform(0, 2 * np.pi, size=(3, 3))
-    hand_poses, closures, grip, fingertips, radii = [], [], [], [], []
-    object_poses = {n: [] for n in objects}
+    out = _FramePoses(object_poses={n: [] for n in objects})
     for i in range(num_frames):
         t = i / FPS
         k_active = next((k for k, tl in enumerate(timelines) if t < tl.duration), len(timelines) - 1)
-        timeline = timelines[k_active]
-        X_WH, closure, tremor = timeline.at(t)
+        X_WH, closure, tremor = timelines[k_active].at(t)
         if tremor:
             X_WH = RigidTransform(X_WH.rotation(), X_WH.translation() + _tremor(t, tremor_phases))
         held_any = False
         for name in objects:
             X = layout[name]
-            for (target_name, _, _), tl, X_goal in zip(steps, timelines, goals):
-                if name != target_name or t < tl.grasp_time:
+            for st, tl, X_goal in zip(demo_steps, timelines, goals):
+                if name != st.target or t < tl.grasp_time:
                     continue
                 if t < tl.release_time:
                     X = X_WH @ tl.X_HO
                     held_any = True
                 else:
                     X = X_goal
-            object_poses[name].append(X)
-        radius = objects[steps[k_active][0]].grasp_radius
-        hand_poses.append(X_WH)
-        closures.append(float(closure))
-        grip.append(bool(held_any))
-        radii.append(float(radius))
-        fingertips.append(hand.fingertips_W(X_WH, closure, radius))
+            out.object_poses[name].append(X)
+        radius = objects[demo_steps[k_active].target].grasp_radius
+        out.hand_poses.append(X_WH)
+        out.closures.append(float(closure))
+        out.grip_closed.append(bool(held_any))
+        out.grasp_radii.append(float(radius))
+        out.fingertips_W.append(hand.fingertips_W(X_WH, closure, radius))
+    return out
 
-    # Ground-truth events of each step, read off the per-frame poses.
+
+def _steps_ground_truth(layout: dict[str, RigidTransform], demo_steps: list[DemoStep],
+                        goals: list[RigidTransform], timelines: list[HandTimeline],
+                        frames: _FramePoses) -> list[dict]:
+    """Ground-truth events of each step (gt.json), read off the per-frame
+    poses: grasp and release frames, and the frames the target's motion
+    starts (it is lifted) and ends (it reaches its goal, within 1 mm)."""
+    num_frames, object_poses = len(frames.hand_poses), frames.object_poses
     times = np.arange(num_frames) / FPS
     steps_gt = []
     rest = dict(layout)
-    for (target_name, reference_name, _), tl, X_goal in zip(steps, timelines, goals):
+    for st, tl, X_goal in zip(demo_steps, timelines, goals):
         grasp_frame = int(np.argmax(times >= tl.grasp_time))
         # A pour keeps holding: its release frame is the video's length.
         release_frame = int(np.argmax(times >= tl.release_time)) if np.isfinite(tl.release_time) \
             else num_frames
-        z_rest = rest[target_name].translation()[2]
-        heights = np.array([X.translation()[2] for X in object_poses[target_name]])
+        z_rest = rest[st.target].translation()[2]
+        heights = np.array([X.translation()[2] for X in object_poses[st.target]])
         lifted = np.nonzero((heights > z_rest + 0.002) & (np.arange(num_frames) >= grasp_frame))[0]
         motion_start = int(lifted[0])
         final = X_goal.translation()
-        motion_end = next(i for i, X in enumerate(object_poses[target_name])
+        motion_end = next(i for i, X in enumerate(object_poses[st.target])
                           if i > motion_start and np.linalg.norm(X.translation() - final) < 1e-3)
-        steps_gt.append({"target": target_name, "reference": reference_name,
+        steps_gt.append({"target": st.target, "reference": st.reference,
                          "motion_start_frame": motion_start, "motion_end_frame": int(motion_end),
                          "grasp_frame": grasp_frame, "release_frame": release_frame})
-        rest[target_name] = X_goal
-    return DemoPlan(spec, setting, objects, hand, layout, X_WC, steps[0][0], steps[0][1],
-                    object_poses, hand_poses, closures, grip, np.array(fingertips), steps_gt,
-                    radii, rng)
+        rest[st.target] = X_goal
+    return steps_gt
 
 
 def synthesize(spec: DemoSpec, out: str | Path, *, overwrite: bool = False,
