@@ -69,4 +69,4 @@ def test_bad_demo_or_plan_folder_exits_2(tmp_path, flag):
 
 def test_scripted_policy_refuses_orion_flags(tmp_path):
     proc = _run(["--policy", "scripted", "--perception", "oracle"], tmp_path)
-    assert proc.returncode == 2 and "--policy orion" in proc.stderr
+    assert proc.returncode == 2 and "not for --policy scripted" in proc.stderr
