@@ -12,9 +12,10 @@ it, the Panda's gains, the camera, visualization), and holds only its own::
     objects: [mug, coaster]
 
 ``base:`` (a path relative to the file, else a name in ``diagrams/``; it may
-itself have a base) is loaded first; the file's ``directives`` are appended to the base's, and every other
-key it gives overrides the base's (mappings such as ``cameras`` key by key, a
-nested struct field by field). A file without ``base:`` is a whole scenario.
+itself have a base) is loaded first; the file's ``directives`` are appended to
+the base's, and every other key it gives overrides the base's (mappings such
+as ``cameras`` key by key, a nested struct field by field). A file without
+``base:`` is a whole scenario.
 
 Unknown keys and missing model or base files are reported as a
 ``ScenarioError`` that names the key or file.

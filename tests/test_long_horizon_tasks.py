@@ -10,22 +10,19 @@ from orion_drake.rollout import run_episode
 from orion_drake.synth.demonstrator import DemoSpec, plan_demo
 from orion_drake.tasks import get_task
 from orion_drake.tasks.base import TaskOutcome
-from orion_drake.tasks.prepare_breakfast import (
-    PLATE_THICKNESS,
-    SMALL_AREA_CENTRE,
-    plate_area_outcome,
-)
+from orion_drake.tasks.plates import BREAKFAST_PLATE, plate_area_outcome
 from orion_drake.tasks.rearrange_mug_box import combined_outcome
 
 X_WP = RigidTransform(RotationMatrix.MakeZRotation(-0.4), [0.5, 0.1, 0.0])
 
 
 def _on_plate(x, y, rpy=(0.0, 0.0, 0.0), dz=0.0):
-    return X_WP @ RigidTransform(RollPitchYaw(*rpy), [x, y, PLATE_THICKNESS + dz])
+    return X_WP @ RigidTransform(RollPitchYaw(*rpy), [x, y, BREAKFAST_PLATE.thickness + dz])
 
 
 def test_plate_areas():
-    assert plate_area_outcome("can", _on_plate(*SMALL_AREA_CENTRE), X_WP, False, "small").success
+    assert plate_area_outcome("can", _on_plate(*BREAKFAST_PLATE.small_area_centre), X_WP, False,
+                              "small").success
     assert plate_area_outcome("box", _on_plate(0.05, 0.0), X_WP, False, "large").success
     wrong = plate_area_outcome("can", _on_plate(0.05, 0.0), X_WP, False, "small")
     assert not wrong.success and "not in the small area" in wrong.reason

@@ -32,7 +32,8 @@ def _geometry(model: str, name: str, kind: str = "visual"):
     if box is not None:
         return "box", [float(v) for v in box.findtext("size").split()], pose
     cylinder = element.find("geometry/cylinder")
-    return "cylinder", [float(cylinder.findtext("radius")), float(cylinder.findtext("length"))], pose
+    radius, length = float(cylinder.findtext("radius")), float(cylinder.findtext("length"))
+    return "cylinder", [radius, length], pose
 
 
 def _cylinder(radius, height, z0=0.0, x=0.0):

@@ -7,11 +7,8 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from orion_drake.rollout import run_episode
 from orion_drake.tasks import get_task
-from orion_drake.tasks.peas_on_plate import (
-    LARGE_AREA_X,
-    PLATE_THICKNESS,
-    peas_on_plate_outcome,
-)
+from orion_drake.tasks.peas_on_plate import peas_on_plate_outcome
+from orion_drake.tasks.plates import PLATE
 
 
 @pytest.fixture(scope="module")
@@ -21,13 +18,13 @@ def task():
 
 def _on_plate(x, y, rpy=(0.0, 0.0, 0.0), yaw_plate=0.7, dz=0.0):
     X_WP = RigidTransform(RotationMatrix.MakeZRotation(yaw_plate), [0.5, -0.1, 0.0])
-    X_PC = RigidTransform(RollPitchYaw(*rpy), [x, y, PLATE_THICKNESS + dz])
+    X_PC = RigidTransform(RollPitchYaw(*rpy), [x, y, PLATE.thickness + dz])
     return X_WP @ X_PC, X_WP
 
 
 def test_predicate(task):
     assert peas_on_plate_outcome(*_on_plate(0.03, 0.01), held=False).success
-    small = peas_on_plate_outcome(*_on_plate(LARGE_AREA_X - 0.02, 0.0), held=False)
+    small = peas_on_plate_outcome(*_on_plate(PLATE.large_area_x - 0.02, 0.0), held=False)
     assert not small.success and "small area" in small.reason
     assert "tilted" in peas_on_plate_outcome(*_on_plate(0.03, 0.0, (0.4, 0, 0)), held=False).reason
     assert "held" in peas_on_plate_outcome(*_on_plate(0.03, 0.0), held=True).reason
@@ -48,7 +45,7 @@ def test_scripted_policy_puts_the_can_in_the_large_area():
     r = run_episode("peas_on_plate", "scripted", 0, progress=False)
     assert r.success, r.reason
     assert r.details["max_lift_m"] > 0.05
-    assert r.details["p_plate_m"][0] > LARGE_AREA_X
+    assert r.details["p_plate_m"][0] > PLATE.large_area_x
 
 
 def test_cheese_predicate():

@@ -69,13 +69,12 @@ BLOCK_HEIGHT_RANGE = (0.06, 0.07)
 opening (any yaw fits) and the fingers above the coaming."""
 
 # -- Chimney part (models/chimney/chimney.sdf) ----------------------------------
-CHIMNEY_RADIUS = 0.015
-CHIMNEY_HEIGHT = 0.065
+CHIMNEY_RADIUS, CHIMNEY_HEIGHT = 0.015, 0.065
+"""Radius and height of the chimney, m."""
 CHIMNEY_BAND_HEIGHT = 0.012
 """Height of the black band round the chimney's top, m."""
 CHIMNEY_MASS = 0.04
-CHIMNEY_COLOUR = (0.92, 0.50, 0.12)
-CHIMNEY_BAND_COLOUR = (0.10, 0.10, 0.11)
+CHIMNEY_COLOUR, CHIMNEY_BAND_COLOUR = (0.92, 0.50, 0.12), (0.10, 0.10, 0.11)
 
 # -- Predicate ------------------------------------------------------------------
 MAX_TILT_RAD = np.radians(15.0)

@@ -26,20 +26,14 @@ BAG_MASS = 0.05
 """kg."""
 END_LENGTH = 0.015
 """Length along x of each tapered shoulder and of each crimped seal, m."""
-SHOULDER_HEIGHT = 0.022
-SEAL_THICKNESS = 0.004
+SHOULDER_HEIGHT, SEAL_THICKNESS = 0.022, 0.004
 """Heights of the shoulders and seals, centred at the core's mid-height, m."""
 PUFF_HEIGHT = 0.006
 """The puffed top: this thick on the core, 0.02 m shorter and 0.01 m narrower, m."""
-PLATE_RADIUS = 0.12
-PLATE_THICKNESS = 0.012
-WELL_RADIUS = 0.085
-"""The plate's (drawn) well, m."""
-
-BAG_COLOUR = (0.95, 0.78, 0.15)
-LABEL_COLOUR = (0.80, 0.15, 0.12)
-PLATE_COLOUR = (0.94, 0.94, 0.92)
-WELL_COLOUR = (0.86, 0.87, 0.85)
+PLATE_RADIUS, PLATE_THICKNESS, WELL_RADIUS = 0.12, 0.012, 0.085
+"""Radius and thickness of the round plate, and radius of its (drawn) well, m."""
+BAG_COLOUR, LABEL_COLOUR = (0.95, 0.78, 0.15), (0.80, 0.15, 0.12)
+PLATE_COLOUR, WELL_COLOUR = (0.94, 0.94, 0.92), (0.86, 0.87, 0.85)
 #: Other brands (name, bag rgb, label rgb) for the novel-instance axis.
 BAG_VARIANTS = (("red", (0.80, 0.12, 0.10), (0.95, 0.85, 0.20)),
                 ("blue", (0.15, 0.30, 0.75), (0.95, 0.95, 0.95)),

@@ -14,17 +14,13 @@ from pydrake.math import RigidTransform
 from orion_drake.tasks.base import DemoObject, PolarLayout, Task, TaskOutcome, TaskStep, Variants
 from orion_drake.tasks.base import first_failure, pose_on
 
-MUG_RADIUS = 0.032
-"""Outer radius of the mug's body, m."""
-MUG_HEIGHT = 0.09
-"""Height of the mug, m."""
+MUG_RADIUS, MUG_HEIGHT = 0.032, 0.09
+"""Outer radius and height of the mug's body, m."""
 MUG_HANDLE_REACH = 0.058
 """Distance from the mug's axis to the outside of its handle, m."""
-COASTER_RADIUS = 0.055
-COASTER_THICKNESS = 0.008
-
-MUG_COLOUR = (0.15, 0.35, 0.80)
-COASTER_COLOUR = (0.72, 0.52, 0.30)
+COASTER_RADIUS, COASTER_THICKNESS = 0.055, 0.008
+"""Radius and thickness of the cork coaster, m."""
+MUG_COLOUR, COASTER_COLOUR = (0.15, 0.35, 0.80), (0.72, 0.52, 0.30)
 
 #: Colours of other mug instances (name, rgb) for the novel-instance axis.
 MUG_VARIANT_COLOURS = (("red", (0.75, 0.12, 0.10)), ("green", (0.15, 0.55, 0.25)),

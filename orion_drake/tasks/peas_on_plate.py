@@ -19,12 +19,6 @@ from orion_drake.tasks.plates import PLATE, plate_area_outcome
 
 CAN_RADIUS = 0.033
 CAN_HEIGHT = 0.11
-PLATE_RADIUS = PLATE.radius
-PLATE_THICKNESS = PLATE.thickness
-LARGE_AREA_X = PLATE.large_area_x
-"""The large area is x > this in the plate frame, m."""
-LARGE_AREA_CENTRE = PLATE.large_area_centre
-"""Where the person sets the can: the middle of the large area (plate frame), m."""
 
 CAN_COLOUR = (0.20, 0.55, 0.25)
 CAN_VARIANT_COLOURS = (("red", (0.75, 0.15, 0.12)), ("blue", (0.18, 0.30, 0.70)),
@@ -70,11 +64,12 @@ def peas_on_plate_outcome(X_WC: RigidTransform, X_WP: RigidTransform, held: bool
 class PeasOnPlate(PolarLayout, Task):
     name = "peas_on_plate"
     objects = ("peas_can", "plate")
-    footprints = {"peas_can": CAN_RADIUS, "plate": PLATE_RADIUS}
+    footprints = {"peas_can": CAN_RADIUS, "plate": PLATE.radius}
     variants = Variants("peas_can", can_demo_object, ("green", CAN_COLOUR, CAN_RADIUS, CAN_HEIGHT),
                         _can_variant, _can_mass)
     demo_builders = {"plate": plate_demo_object}
     outcome = staticmethod(peas_on_plate_outcome)
 
     def steps(self) -> list[TaskStep]:
-        return [TaskStep("peas_can", "plate", CAN_HEIGHT - 0.03, LARGE_AREA_CENTRE, PLATE_THICKNESS)]
+        return [TaskStep("peas_can", "plate", CAN_HEIGHT - 0.03, PLATE.large_area_centre,
+                         PLATE.thickness)]

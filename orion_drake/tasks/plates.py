@@ -53,7 +53,8 @@ class DividedPlate:
             name=self.name, description=self.description,
             shapes=[(Cylinder(self.radius, self.thickness),
                      RigidTransform([0, 0, self.thickness / 2]), (*self.rgb, 1.0)),
-                    (Box(*self.rib_size), RigidTransform([self.rib_x, 0, self.thickness + rib_height / 2]),
+                    (Box(*self.rib_size),
+                     RigidTransform([self.rib_x, 0, self.thickness + rib_height / 2]),
                      (*self.rib_rgb, 1.0))],
             grasp_radius=0.0, height=self.thickness + rib_height, top_height=self.thickness,
             footprint_radius=self.radius, place_offset=self.large_area_centre)

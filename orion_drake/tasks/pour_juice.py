@@ -22,14 +22,12 @@ from orion_drake.tasks.base import sample_coloured_size, scaled_mass, tilt_from_
 
 BOX_SIZE = (0.065, 0.045, 0.11)
 """Length (x), width (y, across the grip) and height of the juice box, m."""
-SPOUT_X = 0.02
-SPOUT_RADIUS = 0.012
-SPOUT_HEIGHT = 0.02
-BOWL_RADIUS = 0.06
-BOWL_HEIGHT = 0.05
-BOX_COLOUR = (0.95, 0.60, 0.10)
-LABEL_COLOUR = (0.20, 0.55, 0.20)
-BOWL_COLOUR = (0.85, 0.20, 0.25)
+SPOUT_X, SPOUT_RADIUS, SPOUT_HEIGHT = 0.02, 0.012, 0.02
+"""The spout (the opening) on the box's top: its axis's x in the box frame,
+its radius and height, m."""
+BOWL_RADIUS, BOWL_HEIGHT = 0.06, 0.05
+"""Outer radius and height (its rim) of the bowl, m."""
+BOX_COLOUR, LABEL_COLOUR, BOWL_COLOUR = (0.95, 0.60, 0.10), (0.20, 0.55, 0.20), (0.85, 0.20, 0.25)
 BOX_VARIANTS = (("apple", (0.85, 0.80, 0.20), (0.75, 0.15, 0.12)),
                 ("grape", (0.45, 0.20, 0.55), (0.90, 0.90, 0.90)),
                 ("mango", (0.95, 0.75, 0.15), (0.15, 0.40, 0.70)))

@@ -26,11 +26,6 @@ __all__ = ["PrepareBreakfast", "plate_area_outcome"]
 
 CAN_RADIUS = 0.03
 CAN_HEIGHT = 0.075
-PLATE_RADIUS = BREAKFAST_PLATE.radius
-PLATE_THICKNESS = BREAKFAST_PLATE.thickness
-LARGE_AREA_CENTRE = BREAKFAST_PLATE.large_area_centre
-SMALL_AREA_CENTRE = BREAKFAST_PLATE.small_area_centre
-"""Where the person sets the box and the can (plate frame), m."""
 CAN_COLOUR = (0.80, 0.18, 0.12)
 LABEL_COLOUR = (0.95, 0.85, 0.35)
 
@@ -58,21 +53,21 @@ class PrepareBreakfast(RearrangeMugBox):
     name = "prepare_breakfast"
     objects = ("mug", "coaster", "cheese_box", "food_can", "breakfast_plate")
     footprints = {**RearrangeMugBox.footprints, "food_can": CAN_RADIUS,
-                  "breakfast_plate": PLATE_RADIUS}
+                  "breakfast_plate": BREAKFAST_PLATE.radius}
     demo_builders = {**RearrangeMugBox.demo_builders, "food_can": food_can_demo_object,
                      "breakfast_plate": breakfast_plate_demo_object}
     margin = 0.04
 
     def steps(self) -> list[TaskStep]:
         return [MUG_STEP,
-                TaskStep("cheese_box", "breakfast_plate", BOX_GRASP_HEIGHT, LARGE_AREA_CENTRE,
-                         PLATE_THICKNESS),
-                TaskStep("food_can", "breakfast_plate", CAN_HEIGHT - 0.025, SMALL_AREA_CENTRE,
-                         PLATE_THICKNESS)]
+                TaskStep("cheese_box", "breakfast_plate", BOX_GRASP_HEIGHT,
+                         BREAKFAST_PLATE.large_area_centre, BREAKFAST_PLATE.thickness),
+                TaskStep("food_can", "breakfast_plate", CAN_HEIGHT - 0.025,
+                         BREAKFAST_PLATE.small_area_centre, BREAKFAST_PLATE.thickness)]
 
     def demo_steps(self) -> list[tuple]:
         return [("mug", "coaster"), ("cheese_box", "breakfast_plate"),
-                ("food_can", "breakfast_plate", SMALL_AREA_CENTRE)]
+                ("food_can", "breakfast_plate", BREAKFAST_PLATE.small_area_centre)]
 
     def evaluate(self, plant, plant_context, query_object, contact_results) -> TaskOutcome:
         pose, held = objects_held(plant, plant_context, query_object, contact_results)

@@ -58,8 +58,7 @@ VASE_HALF_WIDTH = MOUTH_HALF_WIDTH + RIM_ROLL / np.sqrt(2)
 VASE_HEIGHT = 0.095
 """Height of the vase (its ears' tips), m."""
 
-POT_COLOUR = (0.78, 0.42, 0.26)
-VASE_COLOUR = (0.93, 0.90, 0.82)
+POT_COLOUR, VASE_COLOUR = (0.78, 0.42, 0.26), (0.93, 0.90, 0.82)
 #: Other pots (name, rgb) for the novel-instance axis.
 POT_VARIANT_COLOURS = (("blue glazed", (0.25, 0.40, 0.70)), ("white", (0.92, 0.92, 0.90)),
                        ("grey concrete", (0.55, 0.55, 0.56)), ("pink", (0.90, 0.60, 0.65)),
