@@ -324,20 +324,23 @@ def _policy_mode(policy_system, context):
 
 class _EpisodeEnd:
     """The simulator's monitor: the episode ends ``settle_time`` (s) after the
-    policy's mode is first seen ``done`` (counted from the next whole
-    ``EPISODE_STEP``), or at ``time_limit`` (s)."""
+    policy's mode is first seen ``done`` at one of the episode's checks (the
+    whole ``EPISODE_STEP`` times the runner advances to, ``check_time``), or
+    at ``time_limit`` (s)."""
 
     def __init__(self, policy_system, time_limit: float, settle_time: float):
         self.policy_system = policy_system
         self.end_time = time_limit
         self.settle_time = settle_time
+        self.check_time: float | None = None
         self.done_at: float | None = None
 
     def __call__(self, root_context) -> EventStatus:
         t = root_context.get_time()
-        if self.done_at is None and _policy_mode(self.policy_system, root_context).mode == "done":
-            self.done_at = EPISODE_STEP * np.ceil(t / EPISODE_STEP - 1e-9)
-            self.end_time = min(self.end_time, self.done_at + self.settle_time)
+        if self.done_at is None and t == self.check_time \
+                and _policy_mode(self.policy_system, root_context).mode == "done":
+            self.done_at = t
+            self.end_time = min(self.end_time, t + self.settle_time)
         if t >= self.end_time - 1e-9:
             return EventStatus.ReachedTermination(self.policy_system, "episode over")
         return EventStatus.DidNothing()
@@ -359,7 +362,7 @@ def _simulate(simulator, plant, policy_system, task, time_limit: float, settle_t
                bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} s")
     t, diverged = 0.0, None
     while t < end.end_time - 1e-9:
-        t = min(end.end_time, t + EPISODE_STEP)
+        t = end.check_time = min(end.end_time, t + EPISODE_STEP)
         try:
             simulator.AdvanceTo(t)
         except RuntimeError as e:
