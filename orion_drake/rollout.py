@@ -341,7 +341,7 @@ class _EpisodeEnd:
                 and _policy_mode(self.policy_system, root_context).mode == "done":
             self.done_at = t
             self.end_time = min(self.end_time, t + self.settle_time)
-        if t >= self.end_time - 1e-9:
+        if t >= self.end_time:  # The runner's last step ends exactly there.
             return EventStatus.ReachedTermination(self.policy_system, "episode over")
         return EventStatus.DidNothing()
 
