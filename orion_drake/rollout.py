@@ -260,11 +260,16 @@ def run_episode(
     if poller is not None:
         result.details["camera_frames"] = poller.frames(poller.GetMyContextFromRoot(context))
     if meshcat is not None and record is not None:
-        meshcat.StopRecording()
-        meshcat.PublishRecording()
-        write_atomically(Path(record), meshcat.StaticHtml())
+        _write_recording(meshcat, Path(record))
     return dc.replace(result, task=task_name, policy=policy, seed=seed,
                       wall_time_s=time.perf_counter() - wall_start)
+
+
+def _write_recording(meshcat, path: Path) -> None:
+    """The rollout's Meshcat recording as a standalone HTML file."""
+    meshcat.StopRecording()
+    meshcat.PublishRecording()
+    write_atomically(path, meshcat.StaticHtml())
 
 
 def _task_scenario(task, scenario):
