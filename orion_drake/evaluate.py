@@ -83,9 +83,9 @@ def _prepare_plans(tasks, settings, policy, progress) -> dict:
             demo = cached_demo(task, setting, 0, progress=progress)
             plan, path = plan_for_demo(demo, progress=progress, tracker=tracker)
             if policy == "hand-motion":
-                from orion_drake.systems.policies import _hand_paths
+                from orion_drake.systems.policies import hand_paths_for
 
-                _hand_paths(plan, path)  # measured once here, read by every trial
+                hand_paths_for(plan, path)  # measured once here, read by every trial
             plans[(task, setting)] = str(path)
     return plans
 

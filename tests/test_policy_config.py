@@ -102,3 +102,21 @@ def test_a_changed_setting_in_a_file_reaches_the_built_policy(kitchen_plan, scen
     default = _lifted_release(build(None))
     lifted = _lifted_release(build(load_policy_config(path)))
     assert lifted - default == pytest.approx(0.008, abs=1e-9)
+
+
+def test_evaluate_refuses_a_bad_policy_config_before_writing(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("placement: {rules: [!NoSuchRule {}]}\n")
+    out = tmp_path / "results"
+    proc = subprocess.run([sys.executable, "-m", "orion_drake.evaluate", "--policy-config",
+                           str(path), "--trials", "1", "--out", str(out), "--no-progress"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.startswith("error: ") and str(path) in proc.stderr
+    assert "Traceback" not in proc.stderr and not out.exists()
+
+
+def test_evaluate_knows_the_registered_policies():
+    from orion_drake.evaluate import EVAL_POLICIES
+    from orion_drake.systems.policies import POLICIES
+
+    assert set(EVAL_POLICIES) == set(POLICIES)

@@ -96,11 +96,13 @@ class WarpedStep:
     """The demo reference cloud registered into W, m (None: no reference)."""
     observed_W: dict[str, np.ndarray] = dc.field(default_factory=dict)
     """Plan object id -> its observed cloud (W, m), for every plan object seen."""
+    ends_in_contact: bool = False
+    """Whether the plan's final keyframe of the step has the target touching the reference."""
 
     def placement_context(self) -> PlacementContext:
-        """What the placement rules' carry hooks know of this step."""
+        """What the placement rules know of this step (as the goal hooks saw it)."""
         return PlacementContext(self.target_points_W, self.reference_points_W,
-                                self.obstacles_W, self.release)
+                                self.obstacles_W, self.release, self.ends_in_contact)
 
 
 @dc.dataclass
@@ -319,7 +321,8 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
                       reg_t.apply(demo_target), timings, None,
                       scene.seen_free if scene.depth is not None else None, step.release,
                       context.obstacles_W, context.reference_points_W, demo_reference,
-                      {pid: scene.cloud(pid) for pid in scene.correspondence})
+                      {pid: scene.cloud(pid) for pid in scene.correspondence},
+                      context.ends_in_contact)
 
 
 def remembered_hypothesis(r: Registration, tolerance: float):

@@ -77,11 +77,11 @@ def _orion(inputs: PolicyInputs, **stages) -> Diagram:
 def _hand_motion(inputs: PolicyInputs) -> Diagram:
     from orion_drake.policy.hand_motion import HandPathWarp, hand_path_motion
 
-    return _orion(inputs, warp=HandPathWarp(_hand_paths(inputs.plan, inputs.plan_dir)),
+    return _orion(inputs, warp=HandPathWarp(hand_paths_for(inputs.plan, inputs.plan_dir)),
                   motion_source=hand_path_motion)
 
 
-def _hand_paths(plan: ManipulationPlan, plan_dir: Path | None) -> dict:
+def hand_paths_for(plan: ManipulationPlan, plan_dir: Path | None) -> dict:
     """The demo hand's paths for the hand-motion baseline, kept next to the plan."""
     from orion_drake.policy.hand_motion import (
         HAND_PATHS_FILE,
