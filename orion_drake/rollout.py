@@ -46,6 +46,7 @@ from orion_drake.systems.orion_policy import connect_to_station
 from orion_drake.systems.policies import POLICIES as POLICY_BUILDERS
 from orion_drake.systems.policies import PolicyInputs, get_policy
 from orion_drake.tasks import get_task
+from orion_drake.variation import apply_variation
 from orion_drake.tasks.base import (
     MISSED_GRASPING,
     MISSED_TRACKING,
@@ -228,7 +229,8 @@ def run_episode(
     if record is not None and meshcat is None:
         meshcat = StartMeshcat()
     layout, variation = _trial_layout(task, seed, axes)
-    station = MakeStation(scenario, meshcat=meshcat, variation=variation)
+    scenario = apply_variation(scenario, variation)
+    station = MakeStation(scenario, meshcat=meshcat)
     plant = station_plant(station)
     plant_context = plant.GetMyMutableContextFromRoot(station.CreateDefaultContext())
     set_layout(plant, plant_context, layout)

@@ -26,7 +26,9 @@ import dataclasses as dc
 import re
 from pathlib import Path
 
+import numpy as np
 from pydrake.common.yaml import yaml_load_typed
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import ModelDirective, PackageMap
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.sensors import CameraConfig
@@ -70,6 +72,64 @@ class PandaConfig:
 
 
 @dc.dataclass
+class Pose:
+    """A rigid pose held exactly: translation (m) and rotation matrix rows.
+
+    (Drake's ``schema.Transform`` stores a rotation as roll-pitch-yaw degrees,
+    which does not give back a computed rotation bit for bit.)"""
+
+    translation: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """m."""
+    rotation: list[list[float]] = dc.field(
+        default_factory=lambda: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    """3x3 rotation matrix, row by row."""
+
+    @staticmethod
+    def of(X: RigidTransform) -> "Pose":
+        return Pose([float(v) for v in X.translation()],
+                    [[float(v) for v in row] for row in X.rotation().matrix()])
+
+    def rigid_transform(self) -> RigidTransform:
+        return RigidTransform(RotationMatrix(np.array(self.rotation, float)),
+                              np.array(self.translation, float))
+
+
+@dc.dataclass
+class ShapeConfig:
+    """One primitive of a ``BodyConfig``, in the body frame B."""
+
+    kind: str = "box"
+    """``box`` (size: x, y, z) or ``cylinder`` (size: radius, length along z_S)."""
+    size: list[float] = dc.field(default_factory=list)
+    """m."""
+    X_BS: Pose = dc.field(default_factory=Pose)
+    rgba: list[float] = dc.field(default_factory=lambda: [0.5, 0.5, 0.5, 1.0])
+    visual: bool = True
+    """Drawn and rendered by the cameras."""
+    friction: float | None = None
+    """Coulomb friction of its collision geometry (None: no collision geometry)."""
+    hydroelastic_modulus: float | None = None
+    """Pa: compliant hydroelastic contact (None: point contact)."""
+
+
+@dc.dataclass
+class BodyConfig:
+    """A body made of primitives, added to the plant after the directives:
+    a free rigid body in its own model instance ``name``, or with ``mass`` 0
+    geometry on the world body (e.g. a table cover)."""
+
+    name: str = ""
+    shapes: list[ShapeConfig] = dc.field(default_factory=list)
+    mass: float = 0.0
+    """kg (0: fixed to the world)."""
+    p_BoBcm: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """Centre of mass in B, m."""
+    unit_inertia: list[float] = dc.field(default_factory=list)
+    """Unit inertia about Bo, m^2: [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] (empty: that
+    of the first shape as a uniform solid, ``p_BoBcm`` then its centre)."""
+
+
+@dc.dataclass
 class Scenario:
     """Everything needed to build a station diagram."""
 
@@ -84,6 +144,12 @@ class Scenario:
     visualization: VisualizationConfig = dc.field(default_factory=VisualizationConfig)
     objects: list[str] = dc.field(default_factory=list)
     """Model instances of free task objects (their poses are set per episode)."""
+    bodies: list[BodyConfig] = dc.field(default_factory=list)
+    """Bodies of primitives added after the directives (a trial's distractors,
+    table cover, another instance of a task object)."""
+    camera_poses: dict[str, Pose] = dc.field(default_factory=dict)
+    """Camera key -> the pose X_WC of its colour frame, which then replaces
+    what its ``X_PB`` says (an exact pose, e.g. a trial's camera)."""
 
 
 def load_scenario(path_or_name: str | Path) -> Scenario:
@@ -147,6 +213,7 @@ def check_scenario(scenario: Scenario, source: str = "scenario") -> None:
                 f"{source}: directives[{i}].add_model.file: model file not found: "
                 f"{add_model.file} (resolved to {file})"
             )
+    names |= _check_bodies(scenario, source)
     if scenario.panda.model not in names:
         raise ScenarioError(
             f"{source}: panda.model: no model instance named "
@@ -156,7 +223,7 @@ def check_scenario(scenario: Scenario, source: str = "scenario") -> None:
         if obj not in names:
             raise ScenarioError(
                 f"{source}: objects: no model instance named '{obj}' among the "
-                f"directives ({sorted(names)})"
+                f"directives and bodies ({sorted(names)})"
             )
     for field_name, values in (("kp", scenario.panda.kp), ("kd", scenario.panda.kd),
                                ("q_home", scenario.panda.q_home)):
@@ -169,6 +236,31 @@ def check_scenario(scenario: Scenario, source: str = "scenario") -> None:
             camera.MakeCameras()  # Validates sizes, focal lengths and clipping.
         except Exception as e:
             raise ScenarioError(f"{source}: cameras.{name}: {e}") from None
+
+
+def _check_bodies(scenario: Scenario, source: str) -> set[str]:
+    """Checks the bodies' shapes and names and every pose's rotation; the bodies' names."""
+    from orion_drake.bodies import drake_shape
+    poses = [(f"camera_poses.{key}", pose) for key, pose in scenario.camera_poses.items()]
+    for key in scenario.camera_poses:
+        if key not in scenario.cameras:
+            raise ScenarioError(f"{source}: camera_poses.{key}: no such camera "
+                                f"(cameras: {sorted(scenario.cameras)})")
+    names = set()
+    for i, body in enumerate(scenario.bodies):
+        if body.name in names:
+            raise ScenarioError(f"{source}: bodies[{i}].name: '{body.name}' given twice")
+        names.add(body.name)
+        for k, shape in enumerate(body.shapes):
+            drake_shape(shape, f"{source}: bodies[{i}].shapes[{k}]")
+        poses += [(f"bodies[{i}].shapes[{k}].X_BS", s.X_BS) for k, s in enumerate(body.shapes)]
+    for where, pose in poses:
+        R = np.asarray(pose.rotation, float)
+        if len(pose.translation) != 3 or R.shape != (3, 3) or \
+                not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise ScenarioError(f"{source}: {where}: a pose takes a translation of 3 "
+                                f"values and a 3x3 rotation matrix")
+    return names
 
 
 def resolve_model_uri(package_map: PackageMap, uri: str, source: str, index: int) -> str:

@@ -27,6 +27,7 @@ that holds the Panda alone. Actuator efforts are clamped to the Panda's effort l
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
     MakeRenderEngineVtk,
     Meshcat,
@@ -47,10 +48,10 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource, MatrixGain, Multiplexer
-from pydrake.common.value import AbstractValue
 from pydrake.systems.sensors import RgbdSensor
 from pydrake.visualization import ApplyVisualizationConfig
 
+from orion_drake.bodies import add_bodies
 from orion_drake.errors import ScenarioError
 from orion_drake.resources import add_models_package
 from orion_drake.scenario import Scenario
@@ -69,14 +70,12 @@ def StartMeshcat() -> Meshcat:
     return Meshcat(MeshcatParams(host="localhost"))
 
 
-def _add_models(scenario: Scenario, plant: MultibodyPlant, skip: tuple[str, ...] = ()) -> Parser:
+def _add_models(scenario: Scenario, plant: MultibodyPlant) -> Parser:
     parser = Parser(plant)
     add_models_package(parser.package_map())
-    directives = [d for d in scenario.directives
-                  if not (d.add_model is not None and d.add_model.name in skip)]
     try:
         ProcessModelDirectives(
-            ModelDirectives(directives=directives), plant, parser
+            ModelDirectives(directives=scenario.directives), plant, parser
         )
     except Exception as e:
         raise ScenarioError("directives: " + " ".join(str(e).split())) from None
@@ -137,23 +136,21 @@ def _desired_state_gain(plant: MultibodyPlant, panda) -> np.ndarray:
     return gain
 
 
-def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None,
-                variation=None) -> Diagram:
+def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
     """Builds the station diagram described by ``scenario``.
 
     ``meshcat``: when given, the plant is drawn there (localhost only; see
     ``StartMeshcat``) and a rollout can be recorded with ``meshcat.StartRecording``.
-    ``variation``: a ``variation.StationVariation`` (camera pose, table colour,
-    lights, distractor objects, another instance of the target) for one trial.
+    A trial's variation is an edit of the scenario (``variation.apply_variation``).
     """
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     plant.set_name("plant")
-    panda = _add_station_models(scenario, plant, variation)
+    panda = _add_station_models(scenario, plant)
     _add_gravity_compensation(builder, scenario, plant, panda)
     _add_panda_command(builder, plant, panda)
     _add_panda_state(builder, plant, panda)
-    _add_cameras(builder, scene_graph, scenario, variation)
+    _add_cameras(builder, scene_graph, scenario)
     _export_ground_truth(builder, plant, scene_graph)
     if meshcat is not None:
         ApplyVisualizationConfig(
@@ -165,15 +162,11 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None,
     return diagram
 
 
-def _add_station_models(scenario: Scenario, plant: MultibodyPlant, variation):
-    """Adds the scenario's models (and the variation's) to ``plant``, sets the
-    Panda's gains and home positions, and finalises it; the Panda's instance."""
-    instance = getattr(variation, "instance", None)
-    _add_models(scenario, plant, skip=(instance.name,) if instance is not None else ())
-    if variation is not None:
-        from orion_drake.variation_models import add_variation_models
-
-        add_variation_models(plant, variation)
+def _add_station_models(scenario: Scenario, plant: MultibodyPlant):
+    """Adds the scenario's models (directives, then bodies) to ``plant``, sets
+    the Panda's gains and home positions, and finalises it; the Panda's instance."""
+    _add_models(scenario, plant)
+    add_bodies(plant, scenario.bodies)
     panda = plant.GetModelInstanceByName(scenario.panda.model)
     _set_panda_gains(plant, panda, scenario.panda)
     plant.Finalize()
@@ -247,30 +240,35 @@ def _add_panda_state(builder: DiagramBuilder, plant: MultibodyPlant, panda) -> N
     builder.ExportOutput(hand_state.get_output_port(), "hand.state_measured")
 
 
-def _add_cameras(builder: DiagramBuilder, scene_graph, scenario: Scenario, variation) -> None:
+def _add_cameras(builder: DiagramBuilder, scene_graph, scenario: Scenario) -> None:
     """Each scenario camera as an ``RgbdSensor`` (one VTK renderer per
-    ``renderer_name``); the first camera at the variation's pose, if any."""
+    ``renderer_name``), at its ``camera_poses`` entry if it has one."""
     renderers = set()
     for key, camera in scenario.cameras.items():
         if camera.renderer_name not in renderers:
             scene_graph.AddRenderer(camera.renderer_name,
-                                    MakeRenderEngineVtk(_renderer_params(camera, variation)))
+                                    MakeRenderEngineVtk(_renderer_params(camera)))
             renderers.add(camera.renderer_name)
         X_WB = _camera_body_pose(key, camera)
-        if variation is not None and variation.X_WC is not None and key == next(iter(scenario.cameras)):
-            X_WB = variation.X_WC @ camera.X_BC.GetDeterministicValue().inverse()
+        if key in scenario.camera_poses:
+            X_WC = scenario.camera_poses[key].rigid_transform()
+            X_WB = X_WC @ camera.X_BC.GetDeterministicValue().inverse()
         _add_camera(builder, scene_graph, camera, X_WB)
 
 
-def _renderer_params(camera, variation) -> RenderEngineVtkParams:
-    """The VTK renderer of ``camera``: its background colour, the variation's lights."""
+def _renderer_params(camera) -> RenderEngineVtkParams:
+    """The VTK renderer of ``camera``: its ``renderer_class`` parameters when
+    they are ``RenderEngineVtkParams`` (e.g. lights), its background colour."""
     params = RenderEngineVtkParams()
+    if isinstance(camera.renderer_class, RenderEngineVtkParams):
+        params.lights = list(camera.renderer_class.lights)
+        params.cast_shadows = camera.renderer_class.cast_shadows
+        params.shadow_map_size = camera.renderer_class.shadow_map_size
+    elif camera.renderer_class not in ("", "RenderEngineVtk"):
+        raise ScenarioError(f"cameras.{camera.name}.renderer_class: only RenderEngineVtk "
+                            f"is supported, got {camera.renderer_class!r}")
     params.default_clear_color = [camera.background.r(), camera.background.g(),
                                   camera.background.b()]
-    if variation is not None and variation.table_rgb is not None:
-        from orion_drake.variation_models import variation_lights
-
-        params.lights = variation_lights(variation)
     return params
 
 

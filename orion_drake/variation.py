@@ -9,19 +9,27 @@ sampled per trial from a seed and recorded with the result.
 - ``instance``: another instance of the target (the task's variants: the
   mug's or the can's colour, radius and height).
 
-An axis that is not varied keeps the nominal station. ``StationVariation``
-is applied by ``station.MakeStation(scenario, variation=...)``.
+An axis that is not varied keeps the nominal station. A ``StationVariation``
+is applied as an edit of the task's scenario (``apply_variation``): the
+camera's pose (``camera_poses``), its renderer's lights (``renderer_class``),
+the table cover, the distractors and the other instance as ``bodies`` (the
+instance replacing its directive); ``MakeStation`` then builds the edited
+scenario as any other.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses as dc
 
 import numpy as np
+from pydrake.geometry import Box, LightParameter, RenderEngineVtkParams, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.tree import SpatialInertia, UnitInertia
 
 from orion_drake.errors import OrionError
 from orion_drake.geometry import look_at
+from orion_drake.scenario import BodyConfig, Pose, Scenario, ShapeConfig
 
 AXES = ("layout", "camera", "background", "instance")
 
@@ -91,6 +99,88 @@ class StationVariation:
                                "description": self.instance.description,
                                "radius": round(d.grasp_radius, 4), "height": round(d.height, 4)}
         return out
+
+
+TABLE_COVER = (1.6, 1.2, 0.001)
+"""A visual-only sheet over the table top (its colour), m."""
+DISTRACTOR_MASS = 0.2
+"""kg."""
+DISTRACTOR_FRICTION = 0.6
+INSTANCE_FRICTION = 0.9
+INSTANCE_HYDROELASTIC_MODULUS = 2.0e6
+"""Pa."""
+
+
+def apply_variation(scenario: Scenario, variation: StationVariation | None) -> Scenario:
+    """The trial's scenario: a copy of ``scenario`` with the variation's edits
+    (the first camera's pose and lights, the table cover, the distractors,
+    the other instance in place of its directive)."""
+    if variation is None:
+        return scenario
+    out = copy.deepcopy(scenario)
+    first_camera = next(iter(out.cameras), None)
+    if variation.X_WC is not None and first_camera is not None:
+        out.camera_poses[first_camera] = Pose.of(variation.X_WC)
+    if variation.table_rgb is not None:
+        for camera in out.cameras.values():
+            camera.renderer_class = RenderEngineVtkParams(lights=variation_lights(variation))
+        out.bodies.append(BodyConfig("table_cover", [ShapeConfig(
+            "box", list(TABLE_COVER), Pose([0.25, 0.0, TABLE_COVER[2] / 2]),
+            [*variation.table_rgb, 1.0])]))
+    out.bodies += [distractor_body(d) for d in variation.distractors]
+    if variation.instance is not None:
+        name = variation.instance.name
+        out.directives = [d for d in out.directives
+                          if not (d.add_model is not None and d.add_model.name == name)]
+        out.bodies.append(instance_body(variation.instance))
+    return out
+
+
+def variation_lights(variation: StationVariation) -> list[LightParameter]:
+    """The trial's key light (world frame) and a weaker fill light."""
+    rgb = Rgba(*variation.light_rgb, 1.0)
+    return [
+        LightParameter(type="directional", color=rgb, intensity=variation.light_intensity,
+                       direction=np.asarray(variation.light_direction, float), frame="world"),
+        LightParameter(type="directional", color=Rgba(1, 1, 1, 1), intensity=0.6,
+                       direction=np.array([-0.7, -0.1, -0.4]), frame="world"),
+    ]
+
+
+def _unit_inertia_list(unit: UnitInertia) -> list[float]:
+    return [float(v) for v in (*unit.get_moments(), *unit.get_products())]
+
+
+def distractor_body(d: Distractor) -> BodyConfig:
+    """A distractor as a scenario body: a uniform solid box or cylinder, its
+    frame at the bottom centre, point contact."""
+    h = d.height
+    solid = (SpatialInertia.SolidBoxWithMass(DISTRACTOR_MASS, *d.size) if d.shape == "box" else
+             SpatialInertia.SolidCylinderWithMass(DISTRACTOR_MASS, d.size[0], d.size[1], [0, 0, 1]))
+    unit = solid.get_unit_inertia().ShiftFromCenterOfMass([0.0, 0.0, -h / 2])
+    shape = ShapeConfig(d.shape, list(d.size), Pose([0.0, 0.0, h / 2]), list(d.rgba),
+                        friction=DISTRACTOR_FRICTION)
+    return BodyConfig(d.name, [shape], DISTRACTOR_MASS, [0.0, 0.0, h / 2], _unit_inertia_list(unit))
+
+
+def instance_body(instance) -> BodyConfig:
+    """Another instance of a task object (``tasks.base.ObjectInstance``) as a
+    scenario body: its shapes (frame at the bottom centre), each visual and
+    compliant-hydroelastic collision geometry."""
+    d = instance.demo_object
+    unit = UnitInertia.SolidCylinder(max(d.grasp_radius, d.footprint_radius * 0.7), d.height,
+                                     [0, 0, 1]).ShiftFromCenterOfMass([0.0, 0.0, -d.height / 2])
+    shapes = []
+    for shape, X_OS, rgba in d.shapes:
+        if isinstance(shape, Box):
+            kind, size = "box", [shape.width(), shape.depth(), shape.height()]
+        else:
+            kind, size = "cylinder", [shape.radius(), shape.length()]
+        shapes.append(ShapeConfig(kind, size, Pose.of(X_OS), list(rgba),
+                                  friction=INSTANCE_FRICTION,
+                                  hydroelastic_modulus=INSTANCE_HYDROELASTIC_MODULUS))
+    return BodyConfig(instance.name, shapes, instance.mass, [0.0, 0.0, d.height / 2],
+                      _unit_inertia_list(unit))
 
 
 NOMINAL_CAMERA = (np.array([1.2, 0.2, 0.65]), np.array([0.45, 0.0, 0.1]))
