@@ -29,6 +29,7 @@ correspondence:
   registration_weight: 1.5
   memory_weight: 2.0
   memory_distance: 0.1
+  ungraspable_cost: 2.0
 registration:
   free_space: true
   visibility: true

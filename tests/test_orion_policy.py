@@ -18,11 +18,12 @@ from orion_drake.policy.scene import (
     REST_GAP,
     ObservedObject,
     correspond,
+    gripper_fits,
     observed_oog,
     registration_fit,
     split_merged,
 )
-from orion_drake.policy.config import OrionPolicyConfig, WarpingConfig
+from orion_drake.policy.config import GraspConfig, OrionPolicyConfig, WarpingConfig
 from orion_drake.policy.failures import Failure, FailureKind, StepFailure
 from orion_drake.policy.step_planning import StepPlan, StepPlanResult, WarpedStep, WarpResult
 from orion_drake.policy.trajectory_optimization import (
@@ -195,6 +196,31 @@ def test_registration_decides_a_contested_correspondence(kitchen_plan):
     assert observed_oog(plan, objects).correspondence["o0"] == 1  # Descriptors: the board.
     scene = observed_oog(plan, objects, fit_score=registration_fit(RegistrationConfig()))
     assert scene.correspondence == {"o0": 2, "o1": 0}
+
+
+def test_a_look_alike_no_grasp_fits_does_not_take_the_grasped_objects_place(kitchen_plan):
+    """A cylinder of the demo mug's height and colour but wider than the
+    gripper's opening beats a red mug (a novel instance) on descriptors; as
+    the plan grasps the mug, the one a grasp fits is taken."""
+    plan, _ = kitchen_plan
+    mug, coaster = plan.oogs[0].object("o0"), plan.oogs[0].object("o1")
+    rng = np.random.default_rng(6)
+    height = float(np.percentile(mug.points_W[:, 2], 98))
+    a, z = rng.uniform(0, 2 * np.pi, 1500), rng.uniform(0.0, height, 1500)
+    wide = np.c_[0.042 * np.cos(a), 0.042 * np.sin(a), z]
+    objects = [ObservedObject(coaster.points_W + [0.4, 0.1, 0], coaster.colors, None),
+               ObservedObject(wide + [0.5, 0.25, 0], np.tile(mug.colors.mean(0), (1500, 1)), None),
+               ObservedObject(mug.points_W - [*mug.points_W[:, :2].mean(0), 0] + [0.5, -0.2, 0],
+                              np.tile([0.75, 0.12, 0.10], (len(mug.points_W), 1)), None)]
+    fits = gripper_fits(GraspConfig())
+    assert [fits(o) for o in objects[1:]] == [False, True]
+    assert observed_oog(plan, objects).correspondence["o0"] == 1  # Descriptors: the cylinder.
+    scene = observed_oog(plan, objects, graspable=fits)
+    assert scene.correspondence == {"o0": 2, "o1": 0}
+    off = OrionPolicyConfig().correspondence
+    off.ungraspable_cost = 0.0
+    assert observed_oog(plan, objects, graspable=fits,
+                        correspondence_config=off).correspondence["o0"] == 1
 
 
 def test_memory_tells_twins_apart():

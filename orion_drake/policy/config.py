@@ -83,6 +83,9 @@ class CorrespondenceConfig:
     """Cost of an observed object ``memory_distance`` or more (m, horizontal)
     from where the policy last knew the plan object to be (linear below)."""
     memory_distance: float = 0.10
+    ungraspable_cost: float = 2.0
+    """Cost of a contested pair, for a plan object the plan grasps, whose
+    observed object no top-down grasp of the gripper fits (0: not judged)."""
 
 
 @dc.dataclass

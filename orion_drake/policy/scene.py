@@ -40,9 +40,11 @@ from orion_drake.perception.objects import (
 )
 from orion_drake.policy.config import (
     CorrespondenceConfig,
+    GraspConfig,
     PerceptionConfig,
     RegistrationConfig,
 )
+from orion_drake.policy.grasping import GraspError, plan_grasp
 from orion_drake.policy.registration import RegistrationError, register
 
 _PERCEPTION = PerceptionConfig()
@@ -233,6 +235,21 @@ def colour_cost(a: ShapeDescriptor, b: ShapeDescriptor,
 
 FitScore = Callable[[ObjectNode, ObservedObject], float]
 """How well a plan object's demo cloud registers onto an observed one (1: fully)."""
+Graspable = Callable[[ObservedObject], bool]
+"""Whether a top-down grasp of the robot's gripper fits an observed object."""
+
+
+def gripper_fits(config: GraspConfig, seed: int = 0) -> Graspable:
+    """A ``Graspable``: whether ``policy.grasping.plan_grasp`` finds a grasp on
+    the observed cloud alone (whether one exists does not depend on where the
+    robot base is, which only ranks the closing directions)."""
+    def graspable(obj: ObservedObject) -> bool:
+        try:
+            plan_grasp(obj.points_W, None, np.zeros(3), config=config, seed=seed)
+        except GraspError:
+            return False
+        return True
+    return graspable
 
 
 def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
@@ -240,6 +257,8 @@ def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
                fit_score: FitScore | None = None,
                memory: dict[str, np.ndarray] | None = None,
                config: CorrespondenceConfig = _CORRESPONDENCE,
+               graspable: Graspable | None = None,
+               grasped: frozenset[str] = frozenset(),
                ) -> tuple[dict[str, int], dict[str, float]]:
     """Plan object id -> observed index, by a minimum-cost assignment (or by
     name, for the oracle back-end). The cost is the shape and colour
@@ -248,7 +267,10 @@ def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
     colour), registration decides between them. ``memory``: plan object id ->
     where the policy last knew it to be (W, m): what the robot did not move
     stays where it was seen, what it moved went where it was put
-    (``config.memory_weight``)."""
+    (``config.memory_weight``). ``graspable``: where observed objects contest
+    a plan object the plan grasps (an id in ``grasped``), one that no grasp of
+    the gripper fits costs ``config.ungraspable_cost`` more (a distractor of
+    the mug's size but wider than the gripper's opening)."""
     if use_names:
         out = {}
         for node in plan_objects:
@@ -268,8 +290,9 @@ def correspond(plan_objects: list[ObjectNode], observed: list[ObservedObject],
         cost = cost + _memory_cost(plan_objects, observed, memory, config)
     # Impossible pairs cost more than any possible assignment.
     cost = np.where(shape <= config.max_shape_cost, cost, 1e3)
-    if fit_score is not None:
-        cost = _contested_by_registration(cost, shape, plan_objects, observed, fit_score, config)
+    if fit_score is not None or graspable is not None:
+        cost = _decide_contests(cost, shape, plan_objects, observed, config,
+                                fit_score, graspable, grasped)
     rows, cols = linear_sum_assignment(cost)
     out, costs = {}, {}
     for r, c in zip(rows, cols):
@@ -291,11 +314,13 @@ def _memory_cost(plan_objects: list[ObjectNode], observed: list[ObservedObject],
     return out
 
 
-def _contested_by_registration(cost: np.ndarray, shape: np.ndarray,
-                               plan_objects: list[ObjectNode], observed: list[ObservedObject],
-                               fit_score: FitScore, config: CorrespondenceConfig) -> np.ndarray:
-    """The cost matrix with the registration term added to each plan object's
-    contested pairs (and its full weight to the other possible pairs)."""
+def _decide_contests(cost: np.ndarray, shape: np.ndarray,
+                     plan_objects: list[ObjectNode], observed: list[ObservedObject],
+                     config: CorrespondenceConfig, fit_score: FitScore | None,
+                     graspable: Graspable | None, grasped: frozenset[str]) -> np.ndarray:
+    """The cost matrix with, for each plan object's contested pairs, the
+    registration term (its full weight to the other possible pairs) and, for
+    a grasped plan object, the cost of an observed object no grasp fits."""
     cost = cost.copy()
     for r, node in enumerate(plan_objects):
         possible = shape[r] <= config.max_shape_cost
@@ -305,8 +330,12 @@ def _contested_by_registration(cost: np.ndarray, shape: np.ndarray,
         if contested.sum() < 2:
             continue
         for c in np.flatnonzero(possible):
-            fit = float(np.clip(fit_score(node, observed[c]), 0.0, 1.0)) if contested[c] else 0.0
-            cost[r, c] += config.registration_weight * (1.0 - fit)
+            if fit_score is not None:
+                fit = float(np.clip(fit_score(node, observed[c]), 0.0, 1.0)) if contested[c] else 0.0
+                cost[r, c] += config.registration_weight * (1.0 - fit)
+            if graspable is not None and node.id in grasped and contested[c] and \
+                    config.ungraspable_cost > 0 and not graspable(observed[c]):
+                cost[r, c] += config.ungraspable_cost
     return cost
 
 
@@ -502,9 +531,10 @@ def observed_oog(plan: ManipulationPlan, objects: list[ObservedObject],
                  view: SceneObservation | None = None,
                  config: PerceptionConfig = _PERCEPTION,
                  correspondence_config: CorrespondenceConfig = _CORRESPONDENCE,
+                 graspable: Graspable | None = None,
                  ) -> SceneObservation:
-    """The scene's OOG with the plan's object ids (``fit_score``, ``memory``:
-    see ``correspond``). ``view``: an observation holding only the camera's
+    """The scene's OOG with the plan's object ids (``fit_score``, ``memory``,
+    ``graspable``: see ``correspond``; the plan's step targets are grasped). ``view``: an observation holding only the camera's
     view the objects were seen in (``depth``, ``K``, ``X_WC``); the result
     takes it over, with the free-space filtering already done on it."""
     plan_objects = plan.oogs[0].objects
@@ -512,7 +542,8 @@ def observed_oog(plan: ManipulationPlan, objects: list[ObservedObject],
         objects = split_merged(objects, len(plan_objects), plan_objects, memory, config,
                                correspondence_config)
     correspondence, costs = correspond(plan_objects, objects, use_names, fit_score, memory,
-                                       correspondence_config)
+                                       correspondence_config, graspable,
+                                       frozenset(step.target for step in plan.steps))
     nodes = [ObjectNode(pid, objects[i].points_W, objects[i].colors,
                         next(o.name for o in plan_objects if o.id == pid))
              for pid, i in sorted(correspondence.items())]

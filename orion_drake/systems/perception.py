@@ -33,6 +33,7 @@ from orion_drake.oog import ManipulationPlan
 from orion_drake.policy.ik import PandaKinematics
 from orion_drake.policy.scene import (
     SceneObservation,
+    gripper_fits,
     observed_oog,
     oracle_objects,
     propose_objects,
@@ -104,6 +105,7 @@ class OrionPerception(LeafSystem):
         scene: SceneObservation = observed_oog(
             self._plan, objects, closed, use_names=self._objects == "oracle", fit_score=fit,
             memory=memory or None, view=view, config=cfg.perception,
-            correspondence_config=cfg.correspondence)
+            correspondence_config=cfg.correspondence,
+            graspable=gripper_fits(cfg.motion.grasp, cfg.seed) if self._objects != "oracle" else None)
         scene.timings_s = {"render": t_render, "perception": time.perf_counter() - t0 - t_render}
         output.set_value(scene)
