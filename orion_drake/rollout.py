@@ -228,8 +228,7 @@ def run_episode(
         _resolve_plan(task_name, plan, demo, progress, timings, spec.tracker)
     if record is not None and meshcat is None:
         meshcat = StartMeshcat()
-    layout, variation = _trial_layout(task, seed, axes)
-    scenario = apply_variation(scenario, variation)
+    layout, variation, scenario = _trial_scenario(task, seed, axes, scenario)
     station = MakeStation(scenario, meshcat=meshcat)
     plant = station_plant(station)
     plant_context = plant.GetMyMutableContextFromRoot(station.CreateDefaultContext())
@@ -282,6 +281,12 @@ def _task_scenario(task, scenario):
         raise OrionError(f"scenario: objects: task '{task.name}' needs {missing}, "
                          f"the scenario has {scenario.objects}")
     return scenario
+
+
+def _trial_scenario(task, seed: int, axes: tuple[str, ...], scenario):
+    """(layout, variation or None, the scenario edited by the variation) of the trial."""
+    layout, variation = _trial_layout(task, seed, axes)
+    return layout, variation, apply_variation(scenario, variation)
 
 
 def _trial_layout(task, seed: int, axes: tuple[str, ...]):
