@@ -1,10 +1,13 @@
-"""Writing output files whole: to a temporary name, then renamed into place,
-so that an interrupted run never leaves a half-written file."""
+"""Writing outputs safely: files whole (a temporary name, then a rename), so
+that an interrupted run never leaves a half-written file; folders replaced
+only when this project wrote them; outputs kept apart from inputs."""
 
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -49,3 +52,77 @@ def write_png(path: Path, rgb: np.ndarray) -> None:
         tmp.unlink(missing_ok=True)
         raise OSError(f"cannot write {path}")
     tmp.replace(path)
+
+
+def check_apart(out: Path, inputs: dict[str, Path | None], flag: str = "--out") -> None:
+    """Refuses an output path that is, is inside, or contains one of the
+    ``inputs`` (name for the error -> path; None entries are skipped)."""
+    from orion_drake.errors import OrionError
+
+    out_r = Path(out).expanduser().resolve()
+    for name, path in inputs.items():
+        if path is None:
+            continue
+        in_r = Path(path).expanduser().resolve()
+        if out_r == in_r or in_r in out_r.parents or out_r in in_r.parents:
+            how = ("is" if out_r == in_r else "is inside" if in_r in out_r.parents
+                   else "contains")
+            raise OrionError(f"{flag}: {out} {how} the {name} {path}; write the output elsewhere")
+
+
+def check_replaceable(path: Path, is_ours: Callable[[Path], bool], what: str,
+                      overwrite: bool, flag: str = "--out") -> None:
+    """Before writing the folder ``path``: refuses an existing one unless
+    ``overwrite``, and with ``overwrite`` one that ``is_ours`` does not
+    recognise as a ``what`` this project wrote (so nothing else is replaced)."""
+    from orion_drake.errors import OrionError
+
+    path = Path(path)
+    if not path.exists() and not path.is_symlink():
+        parent = next((p for p in path.parents if p.exists()), None)
+        if parent is not None and not parent.is_dir():
+            raise OrionError(f"{flag}: {path}: {parent} is a file, not a folder")
+        return
+    if not overwrite:
+        raise OrionError(f"{flag}: {path} already exists (pass --overwrite to replace it)")
+    if not path.is_dir() or path.is_symlink() or not is_ours(path):
+        raise OrionError(f"{flag}: {path} exists and is not a {what} written by orion_drake; "
+                         "--overwrite replaces only those")
+
+
+def replace_folder(staged: Path, dest: Path) -> Path:
+    """Moves the finished folder ``staged`` to ``dest`` (same file system),
+    replacing a folder there: the old one is renamed aside, the new one
+    renamed in, the old one removed. Leftovers of a replacement interrupted
+    earlier (``.NAME.old-PID`` of a process no longer running) go too."""
+    staged, dest = Path(staged), Path(dest)
+    _remove_stale_backups(dest)
+    if not dest.exists():
+        os.replace(staged, dest)
+        return dest
+    backup = dest.with_name(f".{dest.name}.old-{os.getpid()}")
+    os.replace(dest, backup)
+    try:
+        os.replace(staged, dest)
+    except BaseException:
+        os.replace(backup, dest)
+        raise
+    shutil.rmtree(backup, ignore_errors=True)
+    return dest
+
+
+def _remove_stale_backups(dest: Path) -> None:
+    for old in dest.parent.glob(f".{dest.name}.old-*"):
+        pid = old.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
