@@ -116,24 +116,28 @@ def run_trial(job: dict) -> dict:
 
 
 def _read_finished(path: Path) -> list[dict]:
-    """Trials already in trials.jsonl; a torn last line (a crash) is dropped."""
+    """Trials already in trials.jsonl; a torn last line (a crash) is cut off
+    the file (``schemas.results.read_trial_rows``)."""
+    from orion_drake.schemas.results import read_trial_rows
+
     if not path.is_file():
         return []
-    rows, good = [], 0
-    raw = path.read_bytes()
-    for line in raw.split(b"\n"):
-        if not line.strip():
-            good += len(line) + 1
-            continue
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            break
-        good += len(line) + 1
-    if good < len(raw):
+    rows, good = read_trial_rows(path)
+    if good < path.stat().st_size:
         with open(path, "r+b") as f:
-            f.truncate(min(good, len(raw)))
+            f.truncate(good)
     return rows
+
+
+def _append_row(path: Path, row: dict) -> None:
+    """Appends one row to trials.jsonl as one write of a whole line, synced."""
+    line = (json.dumps(row) + "\n").encode()
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    try:
+        os.write(fd, line)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def summarize(rows: list[dict], policy: str) -> dict:
@@ -298,12 +302,19 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
 
     if policy not in EVAL_POLICIES:
         raise OrionError(f"--policy: unknown policy {policy!r} (known: {', '.join(EVAL_POLICIES)})")
+    if not tasks:
+        raise OrionError("--task: no task given")
     if trials < 1:
         raise OrionError("--trials must be at least 1")
+    if first_seed < 0:
+        raise OrionError(f"--first-seed: seeds are >= 0, got {first_seed}")
     if workers < 1:
         raise OrionError("--workers must be at least 1")
     if out.exists() and not out.is_dir():
         raise OrionError(f"--out: {out} is not a directory")
+    parent = next((p for p in out.parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise OrionError(f"--out: {out}: {parent} is a file, not a folder")
     ray = _connect_ray(ray_address) if ray_address is not None else None
     config = {"tasks": tasks, "policy": policy, "axes": list(axes), "perception": perception,
               "demo_settings": list(demo_settings), "first_seed": first_seed}
@@ -315,7 +326,9 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
     out.mkdir(parents=True, exist_ok=True)
     config_path = out / "config.json"
     if config_path.is_file():
-        old = json.loads(config_path.read_text())
+        from orion_drake.schemas.results import load_results_config
+
+        old = load_results_config(config_path)
         if _comparable(old) != _comparable(config):
             raise OrionError(f"{out}: holds results of another configuration ({config_path}); "
                              "use another --out")
@@ -335,13 +348,10 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
                          "axes": list(axes), "demo_setting": setting,
                          "plan": plans.get((task, setting)), "policy_config": policy_config})
     bar = tqdm(total=len(jobs), desc="trials", unit="trial", disable=not progress)
-    with open(trials_path, "a") as sink:
-        for row in _execute(jobs, workers, ray):
-            sink.write(json.dumps(row) + "\n")
-            sink.flush()
-            os.fsync(sink.fileno())
-            finished.append(row)
-            bar.update(1)
+    for row in _execute(jobs, workers, ray):
+        _append_row(trials_path, row)
+        finished.append(row)
+        bar.update(1)
     bar.close()
     wanted = {(t, s) for t in tasks for s in range(first_seed, first_seed + trials)}
     rows = sorted((r for r in finished if (r["task"], r["seed"]) in wanted),
@@ -452,7 +462,7 @@ def main(argv: list[str] | None = None) -> int:
         print(summary_table(summary), end="")
         print(f"results: {args.out}")
 
-    return run_cli(body)
+    return run_cli(body, "evaluate", resumable=True)
 
 
 if __name__ == "__main__":

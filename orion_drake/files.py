@@ -70,6 +70,21 @@ def check_apart(out: Path, inputs: dict[str, Path | None], flag: str = "--out") 
             raise OrionError(f"{flag}: {out} {how} the {name} {path}; write the output elsewhere")
 
 
+def check_output_file(path: Path, flag: str, suffix: str | None = None) -> None:
+    """Refuses an output file path that cannot be written: a folder, one
+    under a regular file, or (``suffix``) one of another kind."""
+    from orion_drake.errors import OrionError
+
+    path = Path(path)
+    if path.is_dir():
+        raise OrionError(f"{flag}: {path} is a folder")
+    parent = next((p for p in path.parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise OrionError(f"{flag}: {path}: {parent} is a file, not a folder")
+    if suffix and path.suffix.lower() != suffix:
+        raise OrionError(f"{flag}: {path} must end with {suffix}")
+
+
 def check_replaceable(path: Path, is_ours: Callable[[Path], bool], what: str,
                       overwrite: bool, flag: str = "--out") -> None:
     """Before writing the folder ``path``: refuses an existing one unless

@@ -55,12 +55,12 @@ def cached_demo(task: str, setting: str = DEFAULT_DEMO_SETTING, seed: int = 0,
     return path
 
 
-def demo_key(demo_dir: Path) -> str:
-    """A digest of the demo folder's files (names and bytes), of this version
-    and of the planner's revision."""
+def demo_key(demo_dir: Path, skip: tuple[str, ...] = ()) -> str:
+    """A digest of the folder's files (names and bytes; file names in ``skip``
+    left out), of this version and of the planner's revision."""
     h = hashlib.sha256(f"{__version__}/{PLANNER_REVISION}".encode())
     for p in sorted(Path(demo_dir).rglob("*")):
-        if p.is_file():
+        if p.is_file() and p.name not in skip:
             h.update(str(p.relative_to(demo_dir)).encode())
             with open(p, "rb") as f:
                 for chunk in iter(lambda: f.read(1 << 20), b""):

@@ -46,7 +46,6 @@ from orion_drake.systems.orion_policy import connect_to_station
 from orion_drake.systems.policies import POLICIES as POLICY_BUILDERS
 from orion_drake.systems.policies import PolicyInputs, get_policy
 from orion_drake.tasks import get_task
-from orion_drake.variation import apply_variation
 from orion_drake.tasks.base import (
     MISSED_GRASPING,
     MISSED_TRACKING,
@@ -55,6 +54,7 @@ from orion_drake.tasks.base import (
     body_pose,
     set_layout,
 )
+from orion_drake.variation import apply_variation
 
 POLICIES = tuple(POLICY_BUILDERS)
 """``orion``; ``scripted`` (true poses: the upper bound); the paper's baselines
@@ -261,16 +261,21 @@ def run_episode(
     if poller is not None:
         result.details["camera_frames"] = poller.frames(poller.GetMyContextFromRoot(context))
     if meshcat is not None and record is not None:
-        _write_recording(meshcat, Path(record))
+        _write_recording(meshcat, Path(record), result)
     return dc.replace(result, task=task_name, policy=policy, seed=seed,
                       wall_time_s=time.perf_counter() - wall_start)
 
 
-def _write_recording(meshcat, path: Path) -> None:
-    """The rollout's Meshcat recording as a standalone HTML file."""
+def _write_recording(meshcat, path: Path, result: EpisodeResult) -> None:
+    """The rollout's Meshcat recording as a standalone HTML file; when it
+    cannot be written, ``result.details["recording_error"]`` says why (the
+    result itself is kept for the caller to write)."""
     meshcat.StopRecording()
     meshcat.PublishRecording()
-    write_atomically(path, meshcat.StaticHtml())
+    try:
+        write_atomically(path, meshcat.StaticHtml())
+    except OSError as e:
+        result.details["recording_error"] = f"cannot be written ({e.strerror or e})"
 
 
 def _task_scenario(task, scenario):

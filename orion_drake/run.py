@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from orion_drake.errors import OrionError, run_cli
-from orion_drake.files import write_atomically
+from orion_drake.files import check_apart, check_output_file, write_atomically
 from orion_drake.rollout import PERCEPTIONS, POLICIES, run_episode
 from orion_drake.tasks import TASKS
 
@@ -82,13 +82,12 @@ def main(argv: list[str] | None = None) -> int:
             args.record = None
         elif args.record is None:
             args.record = Path(f"orion_drake_{args.task}_{args.policy}_seed{args.seed}.html")
+        if args.seed < 0:
+            raise OrionError(f"--seed: seeds are >= 0, got {args.seed}")
         for path, flag, suffix in ((args.json, "--json", None), (args.record, "--record", ".html")):
-            if path is None:
-                continue
-            if path.is_dir():
-                raise OrionError(f"{flag}: {path} is a directory")
-            if suffix and path.suffix.lower() != suffix:
-                raise OrionError(f"{flag}: {path} must end with {suffix}")
+            if path is not None:
+                check_output_file(path, flag, suffix)
+                check_apart(path, {"plan folder": args.plan, "demo folder": args.demo}, flag)
         meshcat = None
         if args.meshcat:
             from orion_drake.station import StartMeshcat
@@ -100,14 +99,17 @@ def main(argv: list[str] | None = None) -> int:
                              meshcat=meshcat,
                              record=args.record, progress=not args.no_progress,
                              scenario=args.scenario)
+        if args.json is not None:  # First: nothing after the rollout may lose it.
+            write_atomically(args.json, json.dumps(result.to_json(), indent=2) + "\n")
         print(result.summary_line())
         print("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in result.timings_s.items()))
         print(f"safety: table penetration {result.max_table_penetration_m * 1000:.1f} mm, "
               f"joint-limit violations {result.joint_limit_violations}, "
               f"largest joint step {result.max_joint_step_rad:.3f} rad")
-        if args.json is not None:
-            write_atomically(args.json, json.dumps(result.to_json(), indent=2) + "\n")
         if args.record is not None:
+            if "recording_error" in result.details:
+                raise OrionError(f"--record: {args.record}: {result.details['recording_error']}"
+                                 + (f" (the result is in {args.json})" if args.json else ""))
             print(f"recording: {args.record}")
         if args.meshcat:
             print("Serving Meshcat; press Ctrl-C to stop.", flush=True)
@@ -117,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
             except KeyboardInterrupt:
                 pass
 
-    return run_cli(body)
+    return run_cli(body, "run")
 
 
 if __name__ == "__main__":

@@ -170,7 +170,10 @@ def _load_file(path: Path, seen: tuple[Path, ...]) -> Scenario:
         raise ScenarioError(f"scenario file not found: {path}")
     if path.resolve() in seen:
         raise ScenarioError(f"{path}: base: the scenario extends itself")
-    text = path.read_text()
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {e.start})") from None
     bases = _BASE_KEY.findall(text)
     if len(bases) > 1:
         raise ScenarioError(f"{path}: base: given {len(bases)} times")
@@ -203,6 +206,8 @@ def check_scenario(scenario: Scenario, source: str = "scenario") -> None:
     add_models_package(package_map)
     names = set()
     for i, directive in enumerate(scenario.directives):
+        if directive.add_directives is not None:
+            resolve_model_uri(package_map, directive.add_directives.file, source, i)
         if directive.add_model is None:
             continue
         add_model = directive.add_model
@@ -256,7 +261,8 @@ def _check_bodies(scenario: Scenario, source: str) -> set[str]:
         poses += [(f"bodies[{i}].shapes[{k}].X_BS", s.X_BS) for k, s in enumerate(body.shapes)]
     for where, pose in poses:
         R = np.asarray(pose.rotation, float)
-        if len(pose.translation) != 3 or R.shape != (3, 3) or \
+        if len(pose.translation) != 3 or not np.all(np.isfinite(pose.translation)) or \
+                R.shape != (3, 3) or not np.all(np.isfinite(R)) or \
                 not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
             raise ScenarioError(f"{source}: {where}: a pose takes a translation of 3 "
                                 f"values and a 3x3 rotation matrix")
@@ -264,19 +270,23 @@ def _check_bodies(scenario: Scenario, source: str) -> set[str]:
 
 
 def resolve_model_uri(package_map: PackageMap, uri: str, source: str, index: int) -> str:
-    """A ``package://`` or ``file://`` URI (or plain path) as a file path.
+    """A ``package://`` URI of the project's models package as a file path
+    inside that package.
 
-    Only the project's own package is known: ``package://drake_models`` would
-    download at run time, which this project never does.
+    Model files are confined to the registered package: a ``file://`` URI, a
+    plain path, or a ``package://`` path that leaves the package (``..``) is
+    refused, and so is any other package (``package://drake_models`` would
+    download at run time, which this project never does).
     """
-    if uri.startswith("package://"):
-        package, _, rest = uri[len("package://"):].partition("/")
-        if package != MODELS_PACKAGE:
-            raise ScenarioError(
-                f"{source}: directives[{index}].add_model.file: unknown package "
-                f"'{package}' in {uri} (known: {MODELS_PACKAGE})"
-            )
-        return str(Path(package_map.GetPath(package)) / rest)
-    if uri.startswith("file://"):
-        return uri[len("file://"):]
-    return uri
+    where = f"{source}: directives[{index}].add_model.file"
+    if not uri.startswith("package://"):
+        raise ScenarioError(f"{where}: {uri}: name model files by package:// URI "
+                            f"(package://{MODELS_PACKAGE}/...); other paths are refused")
+    package, _, rest = uri[len("package://"):].partition("/")
+    if package != MODELS_PACKAGE:
+        raise ScenarioError(f"{where}: unknown package '{package}' in {uri} (known: {MODELS_PACKAGE})")
+    root = Path(package_map.GetPath(package)).resolve()
+    path = (root / rest).resolve()
+    if root not in path.parents:
+        raise ScenarioError(f"{where}: {uri} leaves the package {MODELS_PACKAGE}")
+    return str(path)

@@ -82,7 +82,10 @@ def _hand_motion(inputs: PolicyInputs) -> Diagram:
 
 
 def hand_paths_for(plan: ManipulationPlan, plan_dir: Path | None) -> dict:
-    """The demo hand's paths for the hand-motion baseline, kept next to the plan."""
+    """The demo hand's paths for the hand-motion baseline, measured once per
+    plan folder and kept in the cache (``plan_cache.cache_dir``), keyed by the
+    folder's digest: nothing is written into the user's plan folder."""
+    from orion_drake.plan_cache import cache_dir, demo_key
     from orion_drake.policy.hand_motion import (
         HAND_PATHS_FILE,
         demo_hand_paths,
@@ -90,11 +93,13 @@ def hand_paths_for(plan: ManipulationPlan, plan_dir: Path | None) -> dict:
         save_hand_paths,
     )
 
-    if plan_dir is not None and (plan_dir / HAND_PATHS_FILE).is_file():
-        return load_hand_paths(plan_dir)
+    if plan_dir is None:
+        return demo_hand_paths(plan)
+    folder = cache_dir() / "hand_paths" / demo_key(Path(plan_dir), skip=(HAND_PATHS_FILE,))
+    if (folder / HAND_PATHS_FILE).is_file():
+        return load_hand_paths(folder)
     paths = demo_hand_paths(plan)
-    if plan_dir is not None:
-        save_hand_paths(paths, plan_dir)
+    save_hand_paths(paths, folder)
     return paths
 
 
