@@ -32,8 +32,8 @@ class TrialRow(Open):
     policy: str
     success: bool
     failure_mode: str | None
-    reason: str
-    trajectory_digest: str
+    reason: str | None = None
+    trajectory_digest: str | None = None
 
 
 def load_results_config(path: Path) -> dict:
@@ -62,7 +62,8 @@ def read_trial_rows(path: Path) -> tuple[list[dict], int]:
         except (UnicodeDecodeError, ValueError) as e:
             raise OrionError(f"{path}: line {number}: not a JSON row ({e}); "
                              "the folder is damaged, use another --out") from None
-        rows.append(validated(TrialRow, value, f"{path}: line {number}").model_dump())
+        rows.append(validated(TrialRow, value, f"{path}: line {number}")
+                    .model_dump(exclude_unset=True))
     return rows, good
 
 
