@@ -23,11 +23,13 @@ Unknown keys and missing model or base files are reported as a
 
 
 import dataclasses as dc
+import math
 import re
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.yaml import yaml_load_typed
+import yaml
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import ModelDirective, PackageMap
 from pydrake.multibody.plant import MultibodyPlantConfig
@@ -241,6 +243,45 @@ def check_scenario(scenario: Scenario, source: str = "scenario") -> None:
             camera.MakeCameras()  # Validates sizes, focal lengths and clipping.
         except Exception as e:
             raise ScenarioError(f"{source}: cameras.{name}: {e}") from None
+        if not 0 < camera.fps < 1e4:
+            raise ScenarioError(f"{source}: cameras.{name}.fps: must be in (0, 1e4) Hz, got {camera.fps}")
+    _check_numbers(scenario, source)
+
+
+class _UntaggedLoader(yaml.SafeLoader):
+    """Reads Drake's tagged YAML (``!Rpy {...}``) as plain mappings and lists."""
+
+
+def _untagged(loader, suffix, node):
+    if isinstance(node, yaml.MappingNode):
+        return loader.construct_mapping(node, deep=True)
+    if isinstance(node, yaml.SequenceNode):
+        return loader.construct_sequence(node, deep=True)
+    return loader.construct_scalar(node)
+
+
+_UntaggedLoader.add_multi_constructor("!", _untagged)
+
+
+def _check_numbers(scenario: Scenario, source: str) -> None:
+    """Every number of the scenario finite; the step and gains positive."""
+    def walk(value, where):
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ScenarioError(f"{source}: {where}: must be a finite number, got {value}")
+        items = value.items() if isinstance(value, dict) else \
+            enumerate(value) if isinstance(value, list) else ()
+        for key, v in items:
+            walk(v, f"{where}[{key}]" if isinstance(key, int) else f"{where}.{key}" if where else key)
+
+    walk(yaml.load(yaml_dump_typed(scenario), Loader=_UntaggedLoader), "")
+    if not scenario.plant_config.time_step > 0:
+        raise ScenarioError(f"{source}: plant_config.time_step: must be > 0 s "
+                            f"(a discrete plant), got {scenario.plant_config.time_step}")
+    p = scenario.panda
+    for where, values in (("panda.kp", p.kp), ("panda.kd", p.kd),
+                          ("panda.hand", [p.hand.kp, p.hand.kd, p.hand.force_limit])):
+        if min(values) < 0:
+            raise ScenarioError(f"{source}: {where}: gains and limits must be >= 0, got {values}")
 
 
 def _check_bodies(scenario: Scenario, source: str) -> set[str]:
