@@ -36,7 +36,9 @@ def test_a_file_names_only_what_it_changes(tmp_path):
 
 
 @pytest.mark.parametrize("text", ["motion: {carry_sped: 0.05}\n", "motion: {carry_speed: fast}\n",
-                                  "placement: {rules: [!NoSuchRule {}]}\n", "motion: [\n"])
+                                  "placement: {rules: [!NoSuchRule {}]}\n", "motion: [\n",
+                                  "registration: {voxel: .nan}\n",
+                                  "placement: {rules: [!FinalLift {height: .inf}]}\n"])
 def test_a_bad_file_is_one_error_naming_it(tmp_path, text):
     path = tmp_path / "bad.yaml"
     path.write_text(text)

@@ -281,11 +281,28 @@ def load_policy_config(path: "str | Path | None" = None) -> OrionPolicyConfig:
     if not path.is_file():
         raise OrionError(f"{path}: no such policy config file")
     try:
-        return yaml_load_typed(schema=OrionPolicyConfig, filename=str(path),
-                               defaults=OrionPolicyConfig())
+        config = yaml_load_typed(schema=OrionPolicyConfig, filename=str(path),
+                                 defaults=OrionPolicyConfig())
     except (RuntimeError, ValueError, TypeError, KeyError, yaml.YAMLError, UnicodeDecodeError) as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise OrionError(f"{path}: {first}") from None
+    _check_finite(config, str(path))
+    return config
+
+
+def _check_finite(value, where: str) -> None:
+    """Every float setting of a config (dataclasses, lists) finite."""
+    import math
+
+    if isinstance(value, float) and not math.isfinite(value):
+        raise OrionError(f"{where}: must be a finite number, got {value}")
+    if dc.is_dataclass(value):
+        for f in dc.fields(value):
+            _check_finite(getattr(value, f.name), f"{where}: {f.name}" if ": " not in where
+                          else f"{where}.{f.name}")
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _check_finite(v, f"{where}[{i}]")
 
 
 def policy_config_to_yaml(config: OrionPolicyConfig) -> str:
