@@ -9,31 +9,43 @@ The format (``shared/demo-format.md``)::
       meta.json            optional: word descriptions of the objects and the task
       gt.json              optional: simulator ground truth (for scoring only)
 
-``open_demo(path)`` returns a ``Demo`` that reads frames lazily; ``DemoWriter``
-writes a folder through a temporary directory renamed at the end, so a failed
-write leaves nothing behind. Every problem is a ``DemoFormatError`` whose message
-names the file.
+``open_demo(path)`` checks the whole folder (every JSON file against its schema
+in ``orion_drake.schemas.demo``, every frame's PNG header, the counts and sizes
+against camera.json) and returns a ``Demo`` that decodes frames lazily.
+``DemoWriter`` refuses what the reader would refuse and writes a folder through
+a temporary directory renamed at the end, so a failed write leaves nothing
+behind. Every problem is a ``DemoFormatError`` whose message names the file.
 """
 
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 import json
-import os
 import re
 import shutil
 import struct
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import cv2
 import numpy as np
 
 from orion_drake.errors import OrionError
+from orion_drake.files import check_apart, check_replaceable, replace_folder
+from orion_drake.schemas.common import read_json, validated
+from orion_drake.schemas.demo import (
+    FORMAT,
+    MAX_FRAMES,
+    MAX_IMAGE_SIDE,
+    CameraJson,
+    GtJson,
+    MetaJson,
+    gt_problem,
+)
 
-FORMAT = "orion-demo/1"
-_FRAME_RE = re.compile(r"^(\d{6})\.png$")
+_FRAME_RE = re.compile(r"^([0-9]{6})\.png$", re.ASCII)
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # PNG colour types: 0 grey, 2 RGB, 3 palette, 4 grey+alpha, 6 RGBA.
 _RGB_COLOUR_TYPES = {2: "RGB", 6: "RGBA"}
@@ -41,6 +53,37 @@ _RGB_COLOUR_TYPES = {2: "RGB", 6: "RGBA"}
 
 class DemoFormatError(OrionError):
     """A demonstration folder that does not follow the orion-demo/1 format."""
+
+
+def check_schema(schema, value, source):
+    """``value`` validated as ``schema`` (a ``DemoFormatError`` naming ``source``
+    and the field otherwise)."""
+    try:
+        return validated(schema, value, source)
+    except DemoFormatError:
+        raise
+    except OrionError as e:
+        raise DemoFormatError(str(e)) from None
+
+
+def _load(schema, path: Path):
+    """(raw JSON value, validated model) of the JSON file ``path``."""
+    try:
+        value = read_json(path)
+    except DemoFormatError:
+        raise
+    except OrionError as e:
+        raise DemoFormatError(str(e)) from None
+    return value, check_schema(schema, value, path)
+
+
+def _plain(x):
+    """A numpy scalar as the Python number JSON writes; anything else as is."""
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.floating):
+        return float(x)
+    return x
 
 
 @dc.dataclass(frozen=True)
@@ -64,50 +107,43 @@ class CameraInfo:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
     def to_json(self) -> dict:
-        out = {"format": FORMAT, "width": self.width, "height": self.height,
-               "fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy, "fps": self.fps}
+        """camera.json's content (not checked: see ``check``)."""
+        out = {"format": FORMAT, **{k: _plain(getattr(self, k)) for k in
+                                    ("width", "height", "fx", "fy", "cx", "cy", "fps")}}
         if self.depth_scale is not None:
-            out["depth_scale"] = self.depth_scale
+            out["depth_scale"] = _plain(self.depth_scale)
         if self.X_WC is not None:
-            out["X_WC"] = np.asarray(self.X_WC, float).reshape(4, 4).tolist()
+            try:
+                out["X_WC"] = np.asarray(self.X_WC, float).reshape(4, 4).tolist()
+            except (ValueError, TypeError):
+                out["X_WC"] = repr(self.X_WC)[:40]  # Refused by the schema.
         return out
 
+    def check(self, source: str, need_depth_scale: bool = False) -> None:
+        """Refuses (``DemoFormatError`` naming ``source``) a camera that
+        camera.json could not hold."""
+        CameraInfo.from_json(self.to_json(), source, need_depth_scale)
+
     @staticmethod
-    def from_json(data: dict, source: str, need_depth_scale: bool) -> "CameraInfo":
-        if not isinstance(data, dict):
-            raise DemoFormatError(f"{source}: expected a JSON object")
-        fmt = data.get("format")
-        if fmt != FORMAT:
-            raise DemoFormatError(f"{source}: field 'format' must be \"{FORMAT}\", got {fmt!r}")
-        values = {}
-        for key, kind in (("width", int), ("height", int), ("fx", float), ("fy", float),
-                          ("cx", float), ("cy", float), ("fps", float)):
-            if key not in data:
-                raise DemoFormatError(f"{source}: missing field '{key}'")
-            value = data[key]
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise DemoFormatError(f"{source}: field '{key}' must be a number, got {value!r}")
-            if kind is int and int(value) != value:
-                raise DemoFormatError(f"{source}: field '{key}' must be an integer, got {value!r}")
-            if value <= 0 and key not in ("cx", "cy"):
-                raise DemoFormatError(f"{source}: field '{key}' must be positive, got {value!r}")
-            values[key] = kind(value)
-        depth_scale = data.get("depth_scale")
-        if need_depth_scale and depth_scale is None:
-            raise DemoFormatError(f"{source}: missing field 'depth_scale' (required with depth/)")
-        if depth_scale is not None:
-            if isinstance(depth_scale, bool) or not isinstance(depth_scale, (int, float)) \
-                    or depth_scale <= 0:
-                raise DemoFormatError(
-                    f"{source}: field 'depth_scale' must be a positive number, got {depth_scale!r}")
-            depth_scale = float(depth_scale)
-        X_WC = data.get("X_WC")
-        if X_WC is not None:
-            try:
-                X_WC = np.asarray(X_WC, float).reshape(4, 4)
-            except (ValueError, TypeError):
-                raise DemoFormatError(f"{source}: field 'X_WC' must be a 4x4 list") from None
-        return CameraInfo(depth_scale=depth_scale, X_WC=X_WC, **values)
+    def from_json(data, source: str, need_depth_scale: bool) -> CameraInfo:
+        """The camera of camera.json's content ``data`` (``DemoFormatError``
+        naming ``source`` and the field when it breaks the format)."""
+        cam = check_schema(CameraJson, data, source)
+        if need_depth_scale and cam.depth_scale is None:
+            raise DemoFormatError(f"{source}: depth_scale: required when depth/ exists")
+        return CameraInfo(width=cam.width, height=cam.height, fx=cam.fx, fy=cam.fy, cx=cam.cx,
+                          cy=cam.cy, fps=cam.fps, depth_scale=cam.depth_scale,
+                          X_WC=None if cam.X_WC is None else np.asarray(cam.X_WC, float))
+
+
+def is_demo_folder(path: Path) -> bool:
+    """Whether ``path`` is a folder whose camera.json holds the orion-demo
+    format marker (a demonstration folder, which ``--overwrite`` may replace)."""
+    try:
+        data = read_json(Path(path) / "camera.json")
+    except OrionError:
+        return False
+    return isinstance(data, dict) and data.get("format") == FORMAT
 
 
 def png_header(path: Path) -> tuple[int, int, int, int]:
@@ -124,27 +160,41 @@ def png_header(path: Path) -> tuple[int, int, int, int]:
     return width, height, bit_depth, colour_type
 
 
+def check_png(path: Path, camera: CameraInfo, depth: bool) -> None:
+    """Refuses a frame file whose PNG header breaks the format: colour 8-bit
+    RGB(A), depth 16-bit single channel, both of camera.json's size."""
+    w, h, bits, colour = png_header(path)
+    if depth and (bits != 16 or colour != 0):
+        raise DemoFormatError(
+            f"{path}: depth must be a 16-bit single-channel PNG (bit depth {bits}, colour type {colour})")
+    if not depth and (bits != 8 or colour not in _RGB_COLOUR_TYPES):
+        raise DemoFormatError(f"{path}: must be an 8-bit RGB PNG (bit depth {bits}, colour type {colour})")
+    if (w, h) != (camera.width, camera.height):
+        raise DemoFormatError(
+            f"{path}: size {w}x{h} differs from camera.json ({camera.width}x{camera.height})")
+
+
 def _frame_files(folder: Path) -> list[Path]:
     """The frame files 000000.png ... of ``folder``, checked for gaps."""
-    files = sorted(p for p in folder.iterdir() if _FRAME_RE.match(p.name))
-    others = sorted(p.name for p in folder.iterdir()
-                    if not _FRAME_RE.match(p.name) and not p.name.startswith("."))
+    if not folder.is_dir():
+        raise DemoFormatError(f"{folder}: not a folder (frames go in {folder.name}/000000.png, ...)")
+    try:
+        entries = [p for p in folder.iterdir() if not p.name.startswith(".")]
+    except OSError as e:
+        raise DemoFormatError(f"{folder}: cannot list ({e.strerror})") from None
+    files = sorted(p for p in entries if _FRAME_RE.match(p.name))
+    others = sorted(p.name for p in entries if not _FRAME_RE.match(p.name))
     if others:
         raise DemoFormatError(
             f"{folder}: unexpected files {others[:3]} (frames are named 000000.png, 000001.png, ...)")
+    if len(files) > MAX_FRAMES:
+        raise DemoFormatError(f"{folder}: {len(files)} frames, more than the {MAX_FRAMES} allowed")
     for i, path in enumerate(files):
         if int(_FRAME_RE.match(path.name).group(1)) != i:
             raise DemoFormatError(f"{folder}: frame {i:06d}.png is missing (frames must have no gaps)")
+    if not files:
+        raise DemoFormatError(f"{folder}: no frames (the video is empty)")
     return files
-
-
-def _read_json(path: Path):
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise DemoFormatError(f"{path}: invalid JSON ({e.msg} at line {e.lineno})") from None
-    except OSError as e:
-        raise DemoFormatError(f"{path}: cannot read ({e.strerror})") from None
 
 
 class Demo:
@@ -189,6 +239,7 @@ class Demo:
         i = self._check_index(i)
         if self._rgb_files is not None:
             path = self._rgb_files[i]
+            check_png(path, self.camera, depth=False)  # Before decoding: a bounded size.
             image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
             if image is None or image.dtype != np.uint8 or image.ndim != 3:
                 raise DemoFormatError(f"{path}: not an 8-bit RGB PNG")
@@ -208,6 +259,8 @@ class Demo:
         if self._capture is None or self._next_index != i:
             if self._capture is None:
                 self._capture = cv2.VideoCapture(str(self._mp4))
+                if not self._capture.isOpened():
+                    raise DemoFormatError(f"{self._mp4}: cannot open the video")
             self._capture.set(cv2.CAP_PROP_POS_FRAMES, i)
         ok, frame = self._capture.read()
         if not ok:
@@ -220,6 +273,7 @@ class Demo:
             raise DemoFormatError(f"{self.path}: RGB-only demonstration (no depth/ folder)")
         i = self._check_index(i)
         path = self._depth_files[i]
+        check_png(path, self.camera, depth=True)
         raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if raw is None or raw.dtype != np.uint16 or raw.ndim != 2:
             raise DemoFormatError(f"{path}: not a 16-bit single-channel PNG")
@@ -247,166 +301,177 @@ class Demo:
         self.close()
 
 
-def _count_mp4_frames(path: Path) -> tuple[int, int, int]:
-    """(frames, width, height) of an mp4, counted by decoding (container counts
-    are unreliable)."""
-    capture = cv2.VideoCapture(str(path))
+@functools.lru_cache(maxsize=8)
+def _count_mp4_cached(path: str, size: int, mtime_ns: int) -> tuple[int, int, int]:
+    capture = cv2.VideoCapture(path)
     if not capture.isOpened():
         raise DemoFormatError(f"{path}: cannot open the video (unreadable or not a video)")
-    count, size = 0, None
+    count, size_wh = 0, None
     try:
-        while True:
-            ok = capture.grab()
-            if not ok:
-                break
-            if size is None:
+        stated = (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+        if max(stated) > MAX_IMAGE_SIDE:
+            raise DemoFormatError(f"{path}: frames of {stated[0]}x{stated[1]} pixels, more than the "
+                                  f"{MAX_IMAGE_SIDE} a side may have")
+        while capture.grab():
+            if size_wh is None:
                 ok, frame = capture.retrieve()
                 if not ok:
                     break
-                size = frame.shape[1], frame.shape[0]
+                size_wh = frame.shape[1], frame.shape[0]
             count += 1
+            if count > MAX_FRAMES:
+                raise DemoFormatError(f"{path}: more than the {MAX_FRAMES} frames a video may have")
     finally:
         capture.release()
-    if count == 0 or size is None:
+    if count == 0 or size_wh is None:
         raise DemoFormatError(f"{path}: the video has no decodable frames")
-    return count, size[0], size[1]
+    if max(size_wh) > MAX_IMAGE_SIDE:
+        raise DemoFormatError(f"{path}: frames of {size_wh[0]}x{size_wh[1]} pixels, more than the "
+                              f"{MAX_IMAGE_SIDE} a side may have")
+    return count, size_wh[0], size_wh[1]
+
+
+def _count_mp4_frames(path: Path) -> tuple[int, int, int]:
+    """(frames, width px, height px) of an mp4, counted by decoding (container
+    counts are unreliable); remembered for a file not changed since."""
+    try:
+        st = Path(path).stat()
+    except OSError as e:
+        raise DemoFormatError(f"{path}: cannot read ({e.strerror})") from None
+    return _count_mp4_cached(str(path), st.st_size, st.st_mtime_ns)
+
+
+def _open_colour(path: Path, camera: CameraInfo, check_all_frames: bool):
+    """(rgb frame files or None, rgb.mp4 or None, number of frames) of the folder."""
+    rgb_dir, mp4 = path / "rgb", path / "rgb.mp4"
+    if rgb_dir.exists() and mp4.exists():
+        raise DemoFormatError(f"{path}: has both rgb/ and rgb.mp4 (use one)")
+    if rgb_dir.exists():
+        rgb_files = _frame_files(rgb_dir)
+        for f in rgb_files if check_all_frames else rgb_files[:1]:
+            check_png(f, camera, depth=False)
+        return rgb_files, None, len(rgb_files)
+    if mp4.exists():
+        if not mp4.is_file():
+            raise DemoFormatError(f"{mp4}: not a file")
+        num_frames, w, h = _count_mp4_frames(mp4)
+        if (w, h) != (camera.width, camera.height):
+            raise DemoFormatError(
+                f"{mp4}: size {w}x{h} differs from camera.json ({camera.width}x{camera.height})")
+        return None, mp4, num_frames
+    raise DemoFormatError(f"{path}: missing rgb/ (or rgb.mp4): a demonstration needs its colour frames")
+
+
+def _open_depth(path: Path, camera: CameraInfo, num_frames: int, check_all_frames: bool):
+    """The depth frame files of the folder, or None for an RGB-only one."""
+    depth_dir = path / "depth"
+    if not depth_dir.exists():
+        return None
+    depth_files = _frame_files(depth_dir)
+    if len(depth_files) != num_frames:
+        raise DemoFormatError(
+            f"{depth_dir}: {len(depth_files)} depth frames but {num_frames} rgb frames "
+            "(counts must match)")
+    for f in depth_files if check_all_frames else depth_files[:1]:
+        check_png(f, camera, depth=True)
+    return depth_files
+
+
+def _open_json(path: Path, num_frames: int) -> tuple[dict | None, dict | None]:
+    """(meta.json, gt.json) of the folder, checked; None where absent."""
+    meta = gt = None
+    if (path / "meta.json").exists():
+        meta, _ = _load(MetaJson, path / "meta.json")
+    if (path / "gt.json").exists():
+        gt, model = _load(GtJson, path / "gt.json")
+        problem = gt_problem(model, num_frames)
+        if problem:
+            raise DemoFormatError(f"{path / 'gt.json'}: {problem}")
+    return meta, gt
 
 
 def open_demo(path: str | Path, check_all_frames: bool = True) -> Demo:
     """Opens and checks a demonstration folder.
 
-    Checks camera.json, that frames exist with no gaps, that rgb and depth have
-    the same count, and (``check_all_frames``, from the PNG headers only, fast)
-    that every frame has the camera's size and depth frames are 16-bit.
+    Checks camera.json, meta.json and gt.json against their schemas, that
+    frames exist with no gaps, that rgb and depth have the same count, that
+    gt.json agrees with the video, and (``check_all_frames``, from the PNG
+    headers only, fast) that every frame has the camera's size and depth frames
+    are 16-bit. Frames are decoded later, one at a time.
     """
     path = Path(path)
     if not path.is_dir():
-        raise DemoFormatError(f"{path}: not a demonstration folder (no such directory)")
+        what = "not a folder" if path.exists() else "no such directory"
+        raise DemoFormatError(f"{path}: not a demonstration folder ({what})")
     camera_path = path / "camera.json"
-    if not camera_path.is_file():
+    if not camera_path.exists():
         raise DemoFormatError(f"{camera_path}: missing (every demonstration needs camera.json)")
-    depth_dir = path / "depth"
-    has_depth = depth_dir.is_dir()
-    camera = CameraInfo.from_json(_read_json(camera_path), str(camera_path), has_depth)
-
-    rgb_dir, mp4 = path / "rgb", path / "rgb.mp4"
-    rgb_files = None
-    if rgb_dir.is_dir():
-        if mp4.exists():
-            raise DemoFormatError(f"{path}: has both rgb/ and rgb.mp4 (use one)")
-        rgb_files = _frame_files(rgb_dir)
-        num_frames = len(rgb_files)
-        if num_frames == 0:
-            raise DemoFormatError(f"{rgb_dir}: no frames (the video is empty)")
-        for i, f in enumerate(rgb_files if check_all_frames else rgb_files[:1]):
-            w, h, bits, colour = png_header(f)
-            if bits != 8 or colour not in _RGB_COLOUR_TYPES:
-                raise DemoFormatError(f"{f}: must be an 8-bit RGB PNG (bit depth {bits}, colour type {colour})")
-            if (w, h) != (camera.width, camera.height):
-                raise DemoFormatError(
-                    f"{f}: size {w}x{h} differs from camera.json ({camera.width}x{camera.height})")
-    elif mp4.is_file():
-        num_frames, w, h = _count_mp4_frames(mp4)
-        if (w, h) != (camera.width, camera.height):
-            raise DemoFormatError(
-                f"{mp4}: size {w}x{h} differs from camera.json ({camera.width}x{camera.height})")
-    else:
-        raise DemoFormatError(f"{path}: missing rgb/ (or rgb.mp4): a demonstration needs its colour frames")
-
-    depth_files = None
-    if has_depth:
-        depth_files = _frame_files(depth_dir)
-        if len(depth_files) != num_frames:
-            raise DemoFormatError(
-                f"{depth_dir}: {len(depth_files)} depth frames but {num_frames} rgb frames "
-                "(counts must match)")
-        for f in depth_files if check_all_frames else depth_files[:1]:
-            w, h, bits, colour = png_header(f)
-            if bits != 16 or colour != 0:
-                raise DemoFormatError(
-                    f"{f}: depth must be a 16-bit single-channel PNG (bit depth {bits}, colour type {colour})")
-            if (w, h) != (camera.width, camera.height):
-                raise DemoFormatError(
-                    f"{f}: size {w}x{h} differs from the rgb frames ({camera.width}x{camera.height})")
-
-    meta = _read_json(path / "meta.json") if (path / "meta.json").is_file() else None
-    if meta is not None:
-        _check_meta(meta, path / "meta.json")
-    gt = _read_json(path / "gt.json") if (path / "gt.json").is_file() else None
-    if gt is not None:
-        _check_gt(gt, path / "gt.json", num_frames)
-    return Demo(path, camera, rgb_files, mp4 if rgb_files is None else None, num_frames,
-                depth_files, meta, gt)
-
-
-def _check_meta(meta, source: Path) -> None:
-    if not isinstance(meta, dict):
-        raise DemoFormatError(f"{source}: expected a JSON object")
-    objects = meta.get("objects", [])
-    if not isinstance(objects, list) or not all(isinstance(o, str) for o in objects):
-        raise DemoFormatError(f"{source}: field 'objects' must be a list of strings")
-    if "description" in meta and not isinstance(meta["description"], str):
-        raise DemoFormatError(f"{source}: field 'description' must be a string")
-
-
-def _check_gt(gt, source: Path, num_frames: int) -> None:
-    if not isinstance(gt, dict):
-        raise DemoFormatError(f"{source}: expected a JSON object")
-    for key in ("frames", "objects", "steps", "hand"):
-        if key not in gt:
-            raise DemoFormatError(f"{source}: missing field '{key}'")
-    if gt["frames"] != num_frames:
-        raise DemoFormatError(f"{source}: field 'frames' is {gt['frames']} but the video has {num_frames}")
-    for name, obj in gt["objects"].items():
-        poses = obj.get("X_WO") if isinstance(obj, dict) else None
-        if not isinstance(poses, list) or len(poses) != num_frames \
-                or any(not isinstance(p, list) or len(p) != 16 for p in poses):
-            raise DemoFormatError(
-                f"{source}: objects.{name}.X_WO must hold {num_frames} lists of 16 numbers")
-    for k, step in enumerate(gt["steps"]):
-        for key in ("target", "reference", "motion_start_frame", "motion_end_frame",
-                    "grasp_frame", "release_frame"):
-            if key not in step:
-                raise DemoFormatError(f"{source}: steps[{k}] misses field '{key}'")
-        if step["target"] not in gt["objects"]:
-            raise DemoFormatError(f"{source}: steps[{k}].target '{step['target']}' is not in objects")
-    grip = gt["hand"].get("grip_closed") if isinstance(gt["hand"], dict) else None
-    if not isinstance(grip, list) or len(grip) != num_frames:
-        raise DemoFormatError(f"{source}: hand.grip_closed must hold {num_frames} booleans")
+    data, _ = _load(CameraJson, camera_path)
+    camera = CameraInfo.from_json(data, str(camera_path), (path / "depth").exists())
+    rgb_files, mp4, num_frames = _open_colour(path, camera, check_all_frames)
+    depth_files = _open_depth(path, camera, num_frames, check_all_frames)
+    meta, gt = _open_json(path, num_frames)
+    return Demo(path, camera, rgb_files, mp4, num_frames, depth_files, meta, gt)
 
 
 class DemoWriter:
     """Writes a demonstration folder; nothing appears at ``path`` until
     ``close()`` renames the finished temporary folder into place.
 
-    Use as a context manager: an exception inside the block removes the
-    temporary folder and leaves ``path`` untouched.
+    Refuses, before writing anything, what the reader would refuse: a camera
+    camera.json cannot hold, an ``rgb_mp4`` of another size, a ``path`` that is
+    not free (or, with ``overwrite``, not a demonstration folder), or is the
+    input video. Use as a context manager: an exception inside the block
+    removes the temporary folder and leaves ``path`` untouched.
     """
 
     def __init__(self, path: str | Path, camera: CameraInfo, with_depth: bool,
-                 overwrite: bool = False, rgb_mp4: Path | None = None):
+                 overwrite: bool = False, rgb_mp4: Path | None = None, flag: str = "--out"):
         self.path = Path(path)
-        if self.path.exists() and not overwrite:
-            raise OrionError(f"{self.path}: already exists (pass overwrite to replace it)")
-        if with_depth and camera.depth_scale is None:
-            raise OrionError("DemoWriter: depth needs camera.depth_scale")
+        camera.check("DemoWriter: camera", need_depth_scale=with_depth)
+        self._mp4_frames = self._check_mp4(rgb_mp4, camera, flag) if rgb_mp4 is not None else None
+        check_replaceable(self.path, is_demo_folder, "demo folder", overwrite, flag)
         self.camera = camera
         self.with_depth = with_depth
         self.overwrite = overwrite
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = Path(tempfile.mkdtemp(dir=self.path.parent, prefix=f".{self.path.name}.tmp-"))
         self._count = 0
         self._mp4 = rgb_mp4
-        if rgb_mp4 is not None:
-            shutil.copyfile(rgb_mp4, self._tmp / "rgb.mp4")
-        else:
-            (self._tmp / "rgb").mkdir()
-        if with_depth:
-            (self._tmp / "depth").mkdir()
+        self._gt: GtJson | None = None
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._tmp = Path(tempfile.mkdtemp(dir=self.path.parent, prefix=f".{self.path.name}.tmp-"))
+        except OSError as e:
+            raise OrionError(f"{flag}: {self.path}: cannot be written ({e.strerror})") from None
+        try:
+            if rgb_mp4 is not None:
+                shutil.copyfile(rgb_mp4, self._tmp / "rgb.mp4")
+            else:
+                (self._tmp / "rgb").mkdir()
+            if with_depth:
+                (self._tmp / "depth").mkdir()
+        except OSError as e:
+            self.abort()
+            raise OrionError(f"{flag}: {self.path}: cannot be written ({e.strerror})") from None
+
+    def _check_mp4(self, rgb_mp4: Path, camera: CameraInfo, flag: str) -> int:
+        """The number of frames of ``rgb_mp4``, checked against ``camera``."""
+        if not Path(rgb_mp4).is_file():
+            raise DemoFormatError(f"{rgb_mp4}: no such file")
+        check_apart(self.path, {"input video": Path(rgb_mp4)}, flag)
+        frames, w, h = _count_mp4_frames(Path(rgb_mp4))
+        if (w, h) != (camera.width, camera.height):
+            raise DemoFormatError(f"{rgb_mp4}: size {w}x{h} differs from the camera "
+                                  f"({camera.width}x{camera.height})")
+        return frames
 
     @property
     def num_frames(self) -> int:
         return self._count
+
+    def _next_name(self) -> str:
+        if self._count >= MAX_FRAMES:
+            raise DemoFormatError(f"DemoWriter: more than the {MAX_FRAMES} frames a demonstration may have")
+        return f"{self._count:06d}.png"
 
     def add_frame(self, rgb: np.ndarray, depth_m: np.ndarray | None = None) -> None:
         """Appends one frame: ``rgb`` (H, W, 3) uint8; ``depth_m`` (H, W) metres,
@@ -417,22 +482,25 @@ class DemoWriter:
         if rgb.shape != (c.height, c.width, 3) or rgb.dtype != np.uint8:
             raise OrionError(f"DemoWriter: rgb frame must be ({c.height}, {c.width}, 3) uint8, "
                              f"got {rgb.shape} {rgb.dtype}")
-        name = f"{self._count:06d}.png"
+        if self.with_depth and depth_m is None:
+            raise OrionError("DemoWriter: this demonstration has depth; pass depth_m")
+        if not self.with_depth and depth_m is not None:
+            raise OrionError("DemoWriter: RGB-only demonstration; depth_m must be None")
+        if depth_m is not None and np.shape(depth_m) != (c.height, c.width):
+            raise OrionError(f"DemoWriter: depth frame must be ({c.height}, {c.width}), "
+                             f"got {np.shape(depth_m)}")
+        name = self._next_name()
         if not cv2.imwrite(str(self._tmp / "rgb" / name), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
             raise OrionError(f"DemoWriter: cannot write {self._tmp / 'rgb' / name}")
         if self.with_depth:
-            if depth_m is None:
-                raise OrionError("DemoWriter: this demonstration has depth; pass depth_m")
             self._write_depth(name, depth_m)
-        elif depth_m is not None:
-            raise OrionError("DemoWriter: RGB-only demonstration; depth_m must be None")
         self._count += 1
 
     def add_depth(self, depth_m: np.ndarray) -> None:
         """Appends one depth frame to a demonstration whose colour is rgb.mp4."""
         if self._mp4 is None or not self.with_depth:
             raise OrionError("DemoWriter: add_depth is for rgb.mp4 demonstrations with depth")
-        self._write_depth(f"{self._count:06d}.png", depth_m)
+        self._write_depth(self._next_name(), depth_m)
         self._count += 1
 
     def _write_depth(self, name: str, depth_m: np.ndarray) -> None:
@@ -444,22 +512,49 @@ class DemoWriter:
             raise OrionError(f"DemoWriter: cannot write depth frame {name}")
 
     def write_json(self, name: str, data: dict) -> None:
-        """Writes meta.json or gt.json."""
-        if name not in ("meta.json", "gt.json"):
+        """Writes meta.json or gt.json, refusing content the reader would refuse
+        (checked against its schema first, read back after)."""
+        schemas = {"meta.json": MetaJson, "gt.json": GtJson}
+        if name not in schemas:
             raise OrionError(f"DemoWriter: unknown file {name} (meta.json or gt.json)")
-        (self._tmp / name).write_text(json.dumps(data, separators=(",", ":")) + "\n")
+        model = check_schema(schemas[name], data, f"DemoWriter: {name}")
+        try:
+            text = json.dumps(data, separators=(",", ":"), allow_nan=False) + "\n"
+        except (TypeError, ValueError) as e:
+            raise DemoFormatError(f"DemoWriter: {name}: cannot be written as JSON ({e})") from None
+        target = self._tmp / name
+        target.write_text(text, encoding="utf-8")
+        try:
+            _load(schemas[name], target)
+        except DemoFormatError as e:
+            target.unlink(missing_ok=True)
+            raise DemoFormatError(f"DemoWriter: {e}") from None
+        if name == "gt.json":
+            self._gt = model
+
+    def _check_complete(self) -> None:
+        """Refuses a folder the reader would refuse: no frames, a depth count
+        that is not rgb.mp4's, or gt.json disagreeing with the video."""
+        frames = self._mp4_frames if self._mp4 is not None else self._count
+        if self._mp4 is None and self._count == 0:
+            raise DemoFormatError(f"DemoWriter: {self.path}: no frames were added")
+        if self._mp4 is not None and self.with_depth and self._count != frames:
+            raise DemoFormatError(f"DemoWriter: {self._count} depth frames but rgb.mp4 has {frames}")
+        problem = gt_problem(self._gt, frames) if self._gt is not None else None
+        if problem:
+            raise DemoFormatError(f"DemoWriter: gt.json: {problem}")
 
     def close(self) -> Path:
-        """Writes camera.json and moves the folder into place."""
-        (self._tmp / "camera.json").write_text(json.dumps(self.camera.to_json(), indent=1) + "\n")
-        if self.path.exists():
-            backup = self.path.with_name(f".{self.path.name}.old-{os.getpid()}")
-            os.replace(self.path, backup)
-            os.replace(self._tmp, self.path)
-            shutil.rmtree(backup, ignore_errors=True)
-        else:
-            os.replace(self._tmp, self.path)
-        return self.path
+        """Writes camera.json and moves the folder into place (replacing the
+        demonstration folder there, if any, with nothing left aside)."""
+        try:
+            self._check_complete()
+            (self._tmp / "camera.json").write_text(
+                json.dumps(self.camera.to_json(), indent=1, allow_nan=False) + "\n", encoding="utf-8")
+            return replace_folder(self._tmp, self.path)
+        except BaseException:
+            self.abort()
+            raise
 
     def abort(self) -> None:
         shutil.rmtree(self._tmp, ignore_errors=True)

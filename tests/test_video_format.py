@@ -171,7 +171,7 @@ def test_missing_camera_field(tmp_path, field):
     data = json.loads(path.read_text())
     del data[field]
     path.write_text(json.dumps(data))
-    with pytest.raises(DemoFormatError, match=f"camera.json.*'{field}'"):
+    with pytest.raises(DemoFormatError, match=rf"camera\.json: {field}: "):
         open_demo(tmp_path / "demo")
 
 
