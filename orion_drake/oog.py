@@ -16,7 +16,10 @@ contact with the target changes at the next keyframe).
 
 On disk, ``PLAN_DIR/plan.json`` (format ``orion-plan/1``) holds everything but
 the arrays, which are in ``PLAN_DIR/arrays.npz`` under the names plan.json
-gives. ``save_plan`` writes to a temporary folder and renames it.
+gives (``schemas.plan`` validates both). ``save_plan`` refuses a plan that
+``load_plan`` would reject, and writes the folder whole (staged, then moved in);
+``check_plan_for_policy`` refuses a plan the robot policy cannot execute (an
+RGB-only plan: no 3D points).
 """
 
 from __future__ import annotations
@@ -26,17 +29,22 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from orion_drake.errors import OrionError
-
-PLAN_FORMAT = "orion-plan/1"
-
-
-class PlanFormatError(OrionError):
-    """A plan folder that cannot be read."""
+from orion_drake.schemas.common import read_json
+from orion_drake.schemas.plan import (
+    PLAN_FORMAT,
+    PlanDoc,
+    PlanFormatError,
+    check_arrays,
+    check_document,
+    check_plan,
+    read_npz,
+)
 
 
 @dc.dataclass
@@ -169,16 +177,20 @@ class ManipulationPlan:
 # Save / load
 # ----------------------------------------------------------------------------
 
-def save_plan(plan: ManipulationPlan, path: str | Path, overwrite: bool = False) -> Path:
-    """Writes ``plan`` to the folder ``path`` (plan.json + arrays.npz)."""
-    path = Path(path)
-    if path.exists() and not overwrite:
-        raise OrionError(f"{path}: already exists (pass overwrite to replace it)")
+def _plan_document(plan: ManipulationPlan) -> tuple[dict, dict[str, np.ndarray]]:
+    """plan.json's value and arrays.npz's arrays (by name) of ``plan``."""
     arrays: dict[str, np.ndarray] = {}
 
     def put(name: str, value) -> str:
+        base, n = name, 1
+        while name in arrays:  # Two objects of one id: the check names them, not this.
+            n += 1
+            name = f"{base}~{n}"
         arrays[name] = np.asarray(value)
         return name
+
+    def opt(name: str, value) -> str | None:
+        return None if value is None else put(name, value)
 
     oogs = []
     for k, g in enumerate(plan.oogs):
@@ -187,12 +199,10 @@ def save_plan(plan: ManipulationPlan, path: str | Path, overwrite: bool = False)
             "objects": [{"id": o.id, "name": o.name, "description": o.description,
                          "points_W": put(f"oog{k}/{o.id}/points_W", o.points_W),
                          "colors": put(f"oog{k}/{o.id}/colors", o.colors),
-                         "uv": None if o.uv is None else put(f"oog{k}/{o.id}/uv", o.uv)}
+                         "uv": opt(f"oog{k}/{o.id}/object_uv", o.uv)}
                         for o in g.objects],
-            "grasp": {"contact_W": None if g.grasp.contact_W is None
-                      else put(f"oog{k}/grasp/contact_W", g.grasp.contact_W),
-                      "contact_uv": None if g.grasp.contact_uv is None
-                      else put(f"oog{k}/grasp/contact_uv", g.grasp.contact_uv),
+            "grasp": {"contact_W": opt(f"oog{k}/grasp/contact_W", g.grasp.contact_W),
+                      "contact_uv": opt(f"oog{k}/grasp/contact_uv", g.grasp.contact_uv),
                       "closed": bool(g.grasp.closed), "object_id": g.grasp.object_id},
             "points": [{"object_id": p.object_id,
                         "keypoints_W": put(f"oog{k}/{p.object_id}/keypoints_W", p.keypoints_W),
@@ -216,68 +226,152 @@ def save_plan(plan: ManipulationPlan, path: str | Path, overwrite: bool = False)
         "oogs": oogs,
         "notes": plan.notes,
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.tmp-"))
+    return doc, arrays
+
+
+def _plain(value):
+    """A numpy scalar or array as the Python value JSON can hold."""
+    if isinstance(value, (np.generic, np.ndarray)):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not a JSON value")
+
+
+def _checked_document(plan: ManipulationPlan, path: Path | str,
+                      refusal: str) -> tuple[str, dict[str, np.ndarray]]:
+    """plan.json's text and the arrays of ``plan`` as they would be written to
+    the folder ``path``, checked as ``load_plan`` checks them; a
+    ``PlanFormatError`` starting with ``refusal`` otherwise."""
+    doc, arrays = _plan_document(plan)
     try:
-        (tmp / "plan.json").write_text(json.dumps(doc, indent=1) + "\n")
-        np.savez_compressed(tmp / "arrays.npz", **arrays)
-        if path.exists():
-            shutil.rmtree(path)
-        os.replace(tmp, path)
+        text = json.dumps(doc, indent=1, default=_plain) + "\n"
+        check_plan(json.loads(text), arrays, Path(path) / "plan.json", Path(path) / "arrays.npz")
+    except (OrionError, TypeError, ValueError) as e:
+        raise PlanFormatError(f"{refusal}: {e}") from None
+    return text, arrays
+
+
+def is_plan_folder(path: str | Path) -> bool:
+    """Whether ``path`` is a plan folder this project wrote: a plan.json whose
+    ``format`` is ``orion-plan/...``."""
+    path = Path(path)
+    if not path.is_dir() or path.is_symlink():
+        return False
+    try:
+        value = read_json(path / "plan.json")
+    except OrionError:
+        return False
+    return isinstance(value, dict) and str(value.get("format", "")).startswith("orion-plan/")
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def save_plan(plan: ManipulationPlan, path: str | Path, overwrite: bool = False,
+              extra: Callable[[Path], object] | None = None, flag: str = "--out") -> Path:
+    """Writes ``plan`` to the folder ``path`` (plan.json + arrays.npz, and
+    what ``extra(folder)`` adds: pictures). A plan ``load_plan`` would reject
+    is refused before anything is written; the folder is staged beside
+    ``path`` and moved in whole (``files.replace_folder``). ``overwrite``
+    replaces only a plan folder (``is_plan_folder``); ``flag`` names the
+    option in the errors."""
+    from orion_drake.files import check_replaceable, replace_folder
+
+    path = Path(path)
+    text, arrays = _checked_document(plan, path, f"cannot save the plan to {path}")
+    check_replaceable(path, is_plan_folder, "plan folder", overwrite, flag)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    staged = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.tmp-"))
+    try:
+        os.chmod(staged, 0o777 & ~_umask())
+        (staged / "plan.json").write_text(text, encoding="utf-8")
+        np.savez_compressed(staged / "arrays.npz", **arrays)
+        if extra is not None:
+            extra(staged)
+        replace_folder(staged, path)
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(staged, ignore_errors=True)
         raise
     return path
 
 
+def _plan_from(doc: PlanDoc, arrays: dict[str, np.ndarray]) -> ManipulationPlan:
+    """The plan of a validated plan.json and its arrays."""
+    def opt(name: str | None) -> np.ndarray | None:
+        return None if name is None else arrays[name]
+
+    oogs = []
+    for g in doc.oogs:
+        grasp = g.grasp
+        oogs.append(Oog(
+            frame=g.frame,
+            objects=[ObjectNode(o.id, arrays[o.points_W], arrays[o.colors], o.name,
+                                o.description, opt(o.uv)) for o in g.objects],
+            grasp=GraspNode(opt(grasp.contact_W), grasp.closed, grasp.object_id,
+                            opt(grasp.contact_uv)),
+            points=[PointNode(p.object_id, arrays[p.keypoints_W], arrays[p.trajectory_W],
+                              arrays[p.visible], arrays[p.uv]) for p in g.points],
+            object_contacts=[tuple(c) for c in g.object_contacts],
+            hand_contacts=list(g.hand_contacts),
+        ))
+    return ManipulationPlan(
+        oogs=oogs, steps=[Step(**s.model_dump()) for s in doc.steps],
+        num_frames=doc.num_frames, fps=doc.fps, X_WC=arrays[doc.X_WC], K=arrays[doc.K],
+        has_depth=doc.has_depth, object_p_C=dict(doc.object_p_C), source=doc.source,
+        notes=list(doc.notes))
+
+
+def _read_json_plan(path: Path):
+    """The JSON value of the plan.json ``path`` (``schemas.common.read_json``)."""
+    try:
+        return read_json(path)
+    except OrionError as e:
+        raise PlanFormatError(str(e)) from None
+
+
 def load_plan(path: str | Path) -> ManipulationPlan:
-    """Reads a plan folder written by ``save_plan``."""
+    """Reads a plan folder written by ``save_plan``, validated whole
+    (``schemas.plan``): one ``PlanFormatError`` naming plan.json or
+    arrays.npz and the field or array otherwise. An RGB-only plan loads (for
+    ``plan show``); ``check_plan_for_policy`` refuses it to the robot."""
     path = Path(path)
+    if not path.is_dir():
+        raise PlanFormatError(f"{path}: {'not a folder' if path.exists() else 'no such plan folder'}")
     doc_path, npz_path = path / "plan.json", path / "arrays.npz"
-    for p in (doc_path, npz_path):
-        if not p.is_file():
-            raise PlanFormatError(f"{p}: missing (not a plan folder)")
-    try:
-        doc = json.loads(doc_path.read_text())
-    except json.JSONDecodeError as e:
-        raise PlanFormatError(f"{doc_path}: invalid JSON ({e.msg})") from None
-    if doc.get("format") != PLAN_FORMAT:
-        raise PlanFormatError(f"{doc_path}: field 'format' must be \"{PLAN_FORMAT}\", "
-                              f"got {doc.get('format')!r}")
-    try:
-        with np.load(npz_path, allow_pickle=False) as npz:
-            arrays = {k: npz[k] for k in npz.files}
-    except Exception as e:
-        raise PlanFormatError(f"{npz_path}: cannot read ({e})") from None
+    if not doc_path.exists():
+        raise PlanFormatError(f"{doc_path}: missing (not a plan folder)")
+    doc = check_document(_read_json_plan(doc_path), doc_path)
+    arrays = read_npz(npz_path)
+    check_arrays(doc, arrays, doc_path, npz_path)
+    return _plan_from(doc, arrays)
 
-    def get(name):
-        if name not in arrays:
-            raise PlanFormatError(f"{npz_path}: missing array '{name}'")
-        return arrays[name]
 
-    try:
-        oogs = []
-        for g in doc["oogs"]:
-            grasp = g["grasp"]
-            oogs.append(Oog(
-                frame=int(g["frame"]),
-                objects=[ObjectNode(o["id"], get(o["points_W"]), get(o["colors"]), o["name"],
-                                    o.get("description"),
-                                    None if o.get("uv") is None else get(o["uv"]))
-                         for o in g["objects"]],
-                grasp=GraspNode(None if grasp["contact_W"] is None else get(grasp["contact_W"]),
-                                bool(grasp["closed"]), grasp["object_id"],
-                                None if grasp.get("contact_uv") is None else get(grasp["contact_uv"])),
-                points=[PointNode(p["object_id"], get(p["keypoints_W"]), get(p["trajectory_W"]),
-                                  get(p["visible"]), get(p["uv"])) for p in g["points"]],
-                object_contacts=[tuple(c) for c in g["object_contacts"]],
-                hand_contacts=list(g["hand_contacts"]),
-            ))
-        return ManipulationPlan(
-            oogs=oogs, steps=[Step(**s) for s in doc["steps"]],
-            num_frames=int(doc["num_frames"]), fps=float(doc["fps"]),
-            X_WC=get(doc["X_WC"]), K=get(doc["K"]), has_depth=bool(doc["has_depth"]),
-            object_p_C=doc["object_p_C"], source=doc.get("source", ""),
-            notes=list(doc.get("notes", [])))
-    except (KeyError, TypeError) as e:
-        raise PlanFormatError(f"{doc_path}: missing or malformed field {e}") from None
+def check_plan_for_policy(plan: ManipulationPlan, source: str | Path) -> None:
+    """Refuses (one ``OrionError`` naming ``source``, the plan's folder or
+    origin) a plan the robot policy cannot execute: one ``load_plan`` would
+    reject (a plan built in memory is checked as ``save_plan`` checks it),
+    one without depth (RGB-only: no 3D points), an object without points at
+    some keyframe, no steps, or a step whose target has no 3D keypoint
+    trajectory at its start keyframe."""
+    _checked_document(plan, source, f"{source}: not a valid plan")
+    need = "the robot policy needs a plan from an RGB-D demonstration"
+    if not plan.has_depth:
+        raise OrionError(f"{source}: an RGB-only plan (made without depth, its objects have "
+                         f"no 3D points); {need}")
+    for k, g in enumerate(plan.oogs):
+        for node in g.objects:
+            if len(node.points_W) == 0:
+                raise OrionError(f"{source}: object {node.id} has no 3D points at keyframe {k} "
+                                 f"(frame {g.frame}); {need}")
+    if not plan.steps:
+        raise OrionError(f"{source}: the plan has no steps: nothing for the robot to do")
+    index = {g.frame: k for k, g in enumerate(plan.oogs)}
+    for l, step in enumerate(plan.steps):
+        g = plan.oogs[index[step.start_frame]]
+        nodes = [p for p in g.points if p.object_id == step.target]
+        P = nodes[0].trajectory_W if nodes else np.zeros((0, 0, 3))
+        if P.size == 0 or np.isnan(P).any():
+            raise OrionError(f"{source}: step {l}: its target {step.target} has no 3D keypoint "
+                             f"trajectory at frame {g.frame}; {need}")

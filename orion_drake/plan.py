@@ -4,41 +4,69 @@
     python -m orion_drake.plan show PLAN_DIR
 
 Writes PLAN_DIR/plan.json + arrays.npz (format orion-plan/1), and pictures:
-PLAN_DIR/velocity.png (velocity signal and keyframes) and keyframe_NN.png.
-Bad input prints one ``error:`` line and exits with status 2.
+PLAN_DIR/velocity.png (velocity signal and keyframes) and keyframe_NN.png,
+the folder whole (staged, then moved in). ``--out`` is kept apart from the
+demo and the boxes file, and ``--overwrite`` replaces only a plan folder.
+Bad input (a flag, the demo, boxes.json) prints one ``error:`` line and exits
+with status 2, before anything is written.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 from orion_drake.errors import OrionError, run_cli
 
+MAX_KEYPOINTS = 10_000
+"""Most keypoints per object ``--keypoints`` may ask for."""
+MAX_SEED = 2 ** 31 - 1
+"""Largest ``--seed`` (OpenCV's random generator takes a C int)."""
+
+
+def _planner_defaults() -> dict[str, float | int]:
+    """The changepoint flags' defaults (``planning.keyframes``, which imports
+    ruptures: only read for the help text and for a run)."""
+    from orion_drake.planning.keyframes import DEFAULT_MIN_SIZE, DEFAULT_PENALTY
+
+    return {"penalty": DEFAULT_PENALTY, "min_size": DEFAULT_MIN_SIZE}
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one ``OrionError`` line (exit 2),
+    and whose planner defaults are read only when needed (a bad flag is
+    answered at once)."""
+
+    def error(self, message: str):
+        raise OrionError(message)
+
+    def format_help(self) -> str:
+        defaults = _planner_defaults()
+        for action in self._actions:
+            if action.dest in defaults:
+                action.default = defaults[action.dest]
+        return super().format_help()
+
+    def parse_args(self, args=None, namespace=None):
+        parsed = super().parse_args(args, namespace)
+        check_numbers(parsed)
+        return parsed
+
 
 def load_boxes(path: Path) -> list[tuple[str | None, tuple[float, float, float, float]]]:
     """First-frame object boxes from JSON: ``{"objects": [{"name": "mug",
-    "box": [x0, y0, x1, y1]}, ...]}`` (pixels; name optional)."""
+    "box": [x0, y0, x1, y1]}, ...]}`` (pixels; name optional), validated
+    whole (``schemas.boxes``): one ``OrionError`` naming the file and the box."""
+    from orion_drake.schemas.boxes import load_boxes_file
+
     try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise OrionError(f"--boxes: {path}: no such file") from None
-    except json.JSONDecodeError as e:
-        raise OrionError(f"--boxes: {path}: invalid JSON ({e.msg})") from None
-    items = data.get("objects") if isinstance(data, dict) else data
-    if not isinstance(items, list) or not items:
-        raise OrionError(f"--boxes: {path}: expected {{\"objects\": [{{\"box\": [x0, y0, x1, y1]}}, ...]}}")
-    boxes = []
-    for i, item in enumerate(items):
-        box = item.get("box") if isinstance(item, dict) else None
-        if not isinstance(box, list) or len(box) != 4 or not all(isinstance(v, (int, float)) for v in box):
-            raise OrionError(f"--boxes: {path}: objects[{i}].box must be [x0, y0, x1, y1]")
-        if box[2] <= box[0] or box[3] <= box[1]:
-            raise OrionError(f"--boxes: {path}: objects[{i}].box has x1 <= x0 or y1 <= y0")
-        boxes.append((item.get("name"), tuple(float(v) for v in box)))
-    return boxes
+        boxes = load_boxes_file(Path(path))
+    except OrionError as e:
+        raise OrionError(f"--boxes: {e}") from None
+    return [(b.name, tuple(b.box)) for b in boxes.objects]
 
 
 def show(plan_dir: Path) -> str:
@@ -65,9 +93,8 @@ def show(plan_dir: Path) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     from orion_drake.perception.tracking import TRACKERS
-    from orion_drake.planning.keyframes import DEFAULT_MIN_SIZE, DEFAULT_PENALTY
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="python -m orion_drake.plan",
         description="Extract a manipulation plan (Open-world Object Graphs) from one "
                     "demonstration video. 'python -m orion_drake.plan show PLAN_DIR' prints a plan.")
@@ -84,9 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--rgb-only", action="store_true",
                         help="tracking-only mode: ignore depth even if the demo has it")
     parser.add_argument("--keypoints", type=int, default=40, help="keypoints per object")
-    parser.add_argument("--penalty", type=float, default=DEFAULT_PENALTY,
+    parser.add_argument("--penalty", type=float, default=None,
                         help="KernelCPD penalty (default: %(default)s)")
-    parser.add_argument("--min-size", type=int, default=DEFAULT_MIN_SIZE,
+    parser.add_argument("--min-size", type=int, default=None,
                         help="frames between changepoints at least (default: %(default)s)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-pictures", action="store_true")
@@ -95,38 +122,72 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def check_numbers(args: argparse.Namespace) -> None:
+    """Refuses numeric flags out of their range (NaN, infinite, negative);
+    ``--penalty`` and ``--min-size`` not given are left None (the planner's
+    defaults, ``_planner_defaults``)."""
+    if not 3 <= args.keypoints <= MAX_KEYPOINTS:
+        raise OrionError(f"--keypoints: must be from 3 to {MAX_KEYPOINTS}, got {args.keypoints}")
+    if args.penalty is not None and not (math.isfinite(args.penalty) and args.penalty > 0):
+        raise OrionError(f"--penalty: must be a finite number > 0, got {args.penalty}")
+    if args.min_size is not None and args.min_size < 1:
+        raise OrionError(f"--min-size: must be at least 1 frame, got {args.min_size}")
+    if not 0 <= args.seed <= MAX_SEED:
+        raise OrionError(f"--seed: must be from 0 to {MAX_SEED}, got {args.seed}")
+
+
+def _check_file_path(path: Path, flag: str) -> None:
+    """Refuses an output file path that is a folder or lies under a file."""
+    if path.is_dir():
+        raise OrionError(f"{flag}: {path} is a folder")
+    parent = next((p for p in path.parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise OrionError(f"{flag}: {path}: {parent} is a file, not a folder")
+
+
+def check_paths(args: argparse.Namespace) -> None:
+    """Before anything is read or written: the plan folder (``--out``) and the
+    summary (``--json``) are kept apart from the inputs, and ``--out``
+    replaces only a plan folder, with ``--overwrite``."""
+    from orion_drake.files import check_apart, check_replaceable
+    from orion_drake.oog import is_plan_folder
+
+    check_apart(args.out, {"demo": args.demo, "boxes file": args.boxes})
+    check_replaceable(args.out, is_plan_folder, "plan folder", args.overwrite)
+    if args.json is not None:
+        _check_file_path(args.json, "--json")
+        check_apart(args.json, {"demo": args.demo, "boxes file": args.boxes,
+                                "plan folder": args.out}, flag="--json")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
 
     def body():
         if argv[:1] == ["show"]:
             if len(argv) != 2 or argv[1].startswith("-"):
-                print("usage: python -m orion_drake.plan show PLAN_DIR", file=sys.stderr)
-                return 2
+                raise OrionError("usage: python -m orion_drake.plan show PLAN_DIR")
             print(show(Path(argv[1])))
             return 0
         args = build_parser().parse_args(argv)
+        check_paths(args)
+        boxes = load_boxes(args.boxes) if args.boxes else None
+        for key, value in _planner_defaults().items():
+            if getattr(args, key) is None:
+                setattr(args, key, value)
+        from orion_drake.files import write_atomically
         from orion_drake.oog import save_plan
         from orion_drake.planning.build_plan import PlanConfig, build_plan
         from orion_drake.planning.pictures import write_pictures
-        from orion_drake.files import write_atomically
 
-        if args.out.exists() and not args.overwrite:
-            raise OrionError(f"--out: {args.out} already exists (pass --overwrite to replace it)")
-        if args.json is not None and args.json.is_dir():
-            raise OrionError(f"--json: {args.json} is a directory")
-        if args.keypoints < 3:
-            raise OrionError("--keypoints must be at least 3")
         config = PlanConfig(keypoints_per_object=args.keypoints, tracker=args.tracker,
-                            objects=args.objects,
-                            boxes=load_boxes(args.boxes) if args.boxes else None,
+                            objects=args.objects, boxes=boxes,
                             penalty=args.penalty, min_size=args.min_size,
                             use_depth=not args.rgb_only, seed=args.seed,
                             progress=not args.no_progress)
         plan, artifacts = build_plan(args.demo, config)
-        save_plan(plan, args.out, overwrite=args.overwrite)
-        if not args.no_pictures:
-            write_pictures(plan, artifacts, args.out)
+        save_plan(plan, args.out, overwrite=args.overwrite,
+                  extra=None if args.no_pictures else lambda f: write_pictures(plan, artifacts, f))
         if args.json is not None:
             write_atomically(args.json, json.dumps(plan.summary_json(), indent=1) + "\n")
         summary = plan.summary_json()
