@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 from orion_drake.errors import OrionError
 from orion_drake.files import write_atomically
-from orion_drake.oog import ManipulationPlan, load_plan
+from orion_drake.oog import ManipulationPlan, check_plan_for_policy, load_plan
 from orion_drake.policy.config import OrionPolicyConfig
 from orion_drake.policy.failures import FailureKind
 from orion_drake.policy.ik import CLEARANCE_POINTS
@@ -461,7 +461,14 @@ def _add_decision_timings(timings: dict, decisions: list, elapsed_s: float) -> N
 def _resolve_plan(task_name, plan, demo, progress, timings,
                   tracker: str = "lk") -> tuple[ManipulationPlan, Path | None]:
     """The plan (and its folder, when it has one) from a plan, a plan folder,
-    a demo folder, or the task's cached demo."""
+    a demo folder, or the task's cached demo, refused with one error when it
+    lacks what the policy needs (``oog.check_plan_for_policy``)."""
+    result, path = _find_plan(task_name, plan, demo, progress, timings, tracker)
+    check_plan_for_policy(result, path if path is not None else "the plan given")
+    return result, path
+
+
+def _find_plan(task_name, plan, demo, progress, timings, tracker):
     from orion_drake.plan_cache import cached_demo, plan_for_demo
 
     if plan is not None and demo is not None:

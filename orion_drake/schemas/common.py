@@ -68,10 +68,11 @@ def read_json(path: Path) -> Any:
     ``OrionError`` naming the file otherwise."""
     path = Path(path)
     try:
-        size = path.stat().st_size
-        if size > MAX_JSON_BYTES:
-            raise OrionError(f"{path}: {size} bytes, more than the {MAX_JSON_BYTES} a JSON file may have")
-        text = path.read_bytes().decode("utf-8")
+        with open(path, "rb") as f:  # A bounded read: a device or a pipe may not end.
+            data = f.read(MAX_JSON_BYTES + 1)
+        if len(data) > MAX_JSON_BYTES:
+            raise OrionError(f"{path}: more than the {MAX_JSON_BYTES} bytes a JSON file may have")
+        text = data.decode("utf-8")
     except UnicodeDecodeError as e:
         raise OrionError(f"{path}: not UTF-8 text (byte {e.start})") from None
     except FileNotFoundError:
