@@ -25,6 +25,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from fuzzing import examples
 from orion_drake import importers
 from orion_drake.contact_sheet import contact_sheet, write_sheet
 from orion_drake.errors import OrionError
@@ -47,7 +48,7 @@ GT = {"frames": N,
       "steps": [{"target": "mug", "reference": "coaster", "motion_start_frame": 1,
                  "motion_end_frame": 2, "grasp_frame": 0, "release_frame": N}],
       "hand": {"grip_closed": [False, True, False]}}
-SETTINGS = settings(max_examples=30, deadline=None, derandomize=True,
+SETTINGS = settings(**examples(30), deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
 
 
@@ -214,7 +215,7 @@ def test_mutated_meta_json_accepted_or_one_error(template, data):
     _check_verdict(_verdict(template, "meta.json", data.draw(_mutated(META))), "meta.json")
 
 
-@settings(SETTINGS, max_examples=40)
+@settings(SETTINGS, **examples(40))
 @given(data=st.data())
 def test_mutated_gt_json_accepted_or_one_error(template, data):
     _check_verdict(_verdict(template, "gt.json", data.draw(_mutated(GT))), "gt.json")

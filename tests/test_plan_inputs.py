@@ -27,6 +27,7 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from fuzzing import examples
 from orion_drake.errors import OrionError
 from orion_drake.oog import (
     GraspNode,
@@ -43,7 +44,7 @@ from orion_drake.oog import (
 from orion_drake.plan import load_boxes
 
 ROOT = Path(__file__).resolve().parents[1]
-HYPOTHESIS = settings(max_examples=30, deadline=None, derandomize=True,
+HYPOTHESIS = settings(**examples(30), deadline=None,
                       suppress_health_check=[HealthCheck.function_scoped_fixture,
                                              HealthCheck.too_slow])
 """Each property test draws 30 examples, the same ones on every run."""

@@ -9,6 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydrake.common.yaml import yaml_dump_typed
 
+from fuzzing import examples
 from orion_drake.errors import ScenarioError
 from orion_drake.scenario import _UntaggedLoader, load_scenario
 
@@ -54,7 +55,7 @@ def _finite_numbers(value) -> bool:
     return True
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(**examples(60), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(index=st.integers(0, 10**6), value=VALUES, delete=st.booleans())
 def test_a_mutated_scenario_loads_checked_or_is_one_scenario_error(tmp_path, index, value, delete):
     path = tmp_path / "s.scenario.yaml"
