@@ -35,32 +35,43 @@ def test_summary_counts_failure_modes():
     assert s["average_rate"] == 0.25
 
 
-def _evaluate(out, cache, *extra):
+def _evaluate(out, cache, *extra, tasks="all"):
     return subprocess.run(
-        [sys.executable, "-m", "orion_drake.evaluate", "--task", "all", "--trials", "1",
+        [sys.executable, "-m", "orion_drake.evaluate", "--task", tasks, "--trials", "1",
          "--axes", "all", "--demo-settings", "kitchen", "--workers", "2", "--out", str(out),
          "--no-progress", *extra],
         capture_output=True, text=True, env={**__import__("os").environ,
                                              "ORION_DRAKE_CACHE": str(cache)})
 
 
+@pytest.mark.slow
 def test_one_trial_of_every_task_then_resume(demos, tmp_path):
+    _one_trial_then_resume(demos, tmp_path, sorted(TASKS))
+
+
+def test_one_trial_then_resume(demos, tmp_path):
+    """The default suite's share: one task (its demo made once for the suite)."""
+    _one_trial_then_resume(demos, tmp_path, ["mug_on_coaster"])
+
+
+def _one_trial_then_resume(demos, tmp_path, tasks):
     cache = tmp_path / "cache"
     shutil.copytree(demos["kitchen"], cache / "demos" / "mug_on_coaster_kitchen_seed0")
     out = tmp_path / "results"
-    proc = _evaluate(out, cache)
+    names = ",".join(tasks)
+    proc = _evaluate(out, cache, tasks=names)
     assert proc.returncode == 0, proc.stderr[-2000:]
     lines = (out / "trials.jsonl").read_text().splitlines()
-    assert len(lines) == len(TASKS)
+    assert len(lines) == len(tasks)
     rows = [json.loads(line) for line in lines]
-    assert sorted(r["task"] for r in rows) == sorted(TASKS)
+    assert sorted(r["task"] for r in rows) == tasks
     row = next(r for r in rows if r["task"] == "mug_on_coaster")
     assert {"task", "seed", "axes", "success", "failure_mode", "timings_s",
             "demo_setting"} <= set(row)
     assert row["demo_setting"] == "kitchen"
     assert {"camera_p_WC", "table_rgb", "distractors", "instance"} <= set(row["axes"])
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["policy"] == "orion" and set(summary["tasks"]) == set(TASKS)
+    assert summary["policy"] == "orion" and set(summary["tasks"]) == set(tasks)
     t = summary["tasks"]["mug_on_coaster"]
     assert t["trials"] == 1 and t["successes"] == int(row["success"])
     lo, hi = t["ci95"]
@@ -73,13 +84,13 @@ def test_one_trial_of_every_task_then_resume(demos, tmp_path):
     # A torn last line (a crash mid-write) is dropped; finished trials are not redone.
     with open(out / "trials.jsonl", "a") as f:
         f.write('{"task": "mug_on')
-    again = _evaluate(out, cache)
+    again = _evaluate(out, cache, tasks=names)
     assert again.returncode == 0, again.stderr[-2000:]
     assert (out / "trials.jsonl").read_text().splitlines() == lines
     assert json.loads((out / "summary.json").read_text()) == summary
 
     # Another configuration into the same folder is refused, named.
-    other = _evaluate(out, cache, "--policy", "scripted")
+    other = _evaluate(out, cache, "--policy", "scripted", tasks=names)
     assert other.returncode == 2 and "another configuration" in other.stderr
 
 
