@@ -2,6 +2,7 @@
 the scripted upper bound doing both steps in physics."""
 
 import numpy as np
+import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
 from orion_drake.rollout import run_episode
@@ -41,12 +42,14 @@ def test_layout_and_demo_steps():
         assert np.linalg.norm(p[:2] - centre) < 0.015 and abs(p[2] - DECK_TOP) < 1e-6
 
 
+@pytest.mark.slow
 def test_scripted_policy_assembles_the_boat():
     r = run_episode("complex_boat_assembly", "scripted", 0, progress=False)
     assert r.success, r.reason
     assert r.details["parts_done"] == ["chimney", "block"]
 
 
+@pytest.mark.slow
 def test_plan_keeps_the_bottle_the_arm_passes_out_of_it(tmp_path):
     """Kitchen seed 0: the arm carrying the chimney passes over a bottle (a
     distractor) and hides it. One hand carries one object at a time: the

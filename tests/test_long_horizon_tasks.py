@@ -81,6 +81,7 @@ def test_demonstrator_does_the_steps_one_after_another():
     assert not any(plan.grip_closed[r] for _, _, _, r in events)
 
 
+@pytest.mark.slow
 def test_scripted_policy_does_both_steps_of_rearrange_mug_box():
     r = run_episode("rearrange_mug_box", "scripted", 0, progress=False)
     assert r.success, r.reason

@@ -58,7 +58,8 @@ def test_scripted_policy_pours_over_the_bowl():
     assert 45 < r.details["tilt_deg"] < 70
 
 
-@pytest.mark.parametrize("setting, seed", [("office", 1), ("outdoor", 0)])
+@pytest.mark.parametrize("setting, seed", [("office", 1),
+                                           pytest.param("outdoor", 0, marks=pytest.mark.slow)])
 def test_plan_of_a_pour_ends_holding(tmp_path, setting, seed):
     """The plan from the pouring video: the box's reference is the bowl it ends
     over, and the step ends with the box still held. (Outdoor seed 0 tilts
