@@ -49,17 +49,20 @@ def test_one_trial_of_every_task_then_resume(demos, tmp_path):
     _one_trial_then_resume(demos, tmp_path, sorted(TASKS))
 
 
-def test_one_trial_then_resume(demos, tmp_path):
-    """The default suite's share: one task (its demo made once for the suite)."""
-    _one_trial_then_resume(demos, tmp_path, ["mug_on_coaster"])
+def test_one_trial_then_resume(tmp_path):
+    """The default suite's share: the harness on one task with the scripted
+    policy (ORION's plans through evaluate: the slow test above)."""
+    _one_trial_then_resume(None, tmp_path, ["mug_on_coaster"], policy="scripted")
 
 
-def _one_trial_then_resume(demos, tmp_path, tasks):
+def _one_trial_then_resume(demos, tmp_path, tasks, policy="orion"):
     cache = tmp_path / "cache"
-    shutil.copytree(demos["kitchen"], cache / "demos" / "mug_on_coaster_kitchen_seed0")
+    if demos is not None:
+        shutil.copytree(demos["kitchen"], cache / "demos" / "mug_on_coaster_kitchen_seed0")
     out = tmp_path / "results"
     names = ",".join(tasks)
-    proc = _evaluate(out, cache, tasks=names)
+    other_policy = "orion" if policy == "scripted" else "scripted"
+    proc = _evaluate(out, cache, "--policy", policy, tasks=names)
     assert proc.returncode == 0, proc.stderr[-2000:]
     lines = (out / "trials.jsonl").read_text().splitlines()
     assert len(lines) == len(tasks)
@@ -68,10 +71,10 @@ def _one_trial_then_resume(demos, tmp_path, tasks):
     row = next(r for r in rows if r["task"] == "mug_on_coaster")
     assert {"task", "seed", "axes", "success", "failure_mode", "timings_s",
             "demo_setting"} <= set(row)
-    assert row["demo_setting"] == "kitchen"
+    assert row["demo_setting"] == ("kitchen" if policy != "scripted" else None)
     assert {"camera_p_WC", "table_rgb", "distractors", "instance"} <= set(row["axes"])
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["policy"] == "orion" and set(summary["tasks"]) == set(tasks)
+    assert summary["policy"] == policy and set(summary["tasks"]) == set(tasks)
     t = summary["tasks"]["mug_on_coaster"]
     assert t["trials"] == 1 and t["successes"] == int(row["success"])
     lo, hi = t["ci95"]
@@ -84,13 +87,13 @@ def _one_trial_then_resume(demos, tmp_path, tasks):
     # A torn last line (a crash mid-write) is dropped; finished trials are not redone.
     with open(out / "trials.jsonl", "a") as f:
         f.write('{"task": "mug_on')
-    again = _evaluate(out, cache, tasks=names)
+    again = _evaluate(out, cache, "--policy", policy, tasks=names)
     assert again.returncode == 0, again.stderr[-2000:]
     assert (out / "trials.jsonl").read_text().splitlines() == lines
     assert json.loads((out / "summary.json").read_text()) == summary
 
     # Another configuration into the same folder is refused, named.
-    other = _evaluate(out, cache, "--policy", "scripted", tasks=names)
+    other = _evaluate(out, cache, "--policy", other_policy, tasks=names)
     assert other.returncode == 2 and "another configuration" in other.stderr
 
 
@@ -216,6 +219,7 @@ def test_a_run_resumes_with_its_tasks_named_in_another_order(tmp_path):
                  progress=False, figures=False)
 
 
+@pytest.mark.slow
 def test_a_resumed_acceptance_run_checks_its_finished_trials_first(tmp_path):
     # A results folder carried across commits is resumed only while the code
     # still behaves the same: its finished trials, run again, must match.
