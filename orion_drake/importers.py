@@ -22,7 +22,6 @@ frames), so a small archive cannot inflate without bound. Every failure is a
 
 from __future__ import annotations
 
-import json
 import lzma
 import math
 import re
@@ -36,7 +35,7 @@ import numpy as np
 
 from orion_drake.errors import OrionError
 from orion_drake.files import check_apart, check_replaceable
-from orion_drake.schemas.common import MAX_JSON_DEPTH, _depth
+from orion_drake.schemas.common import parse_json
 from orion_drake.schemas.demo import MAX_FOCAL_PX, MAX_FPS, MAX_FRAMES, R3dMetadata
 from orion_drake.video import (
     CameraInfo,
@@ -175,26 +174,13 @@ def _read_member(archive: zipfile.ZipFile, name: str, budget: _Budget) -> bytes:
     return data
 
 
-def _reject_constant(name: str):
-    raise ValueError(f"{name} is not a number JSON allows")
-
-
 def _r3d_metadata(archive: zipfile.ZipFile, budget: _Budget) -> R3dMetadata:
     """The archive's ``metadata``: UTF-8 strict JSON, checked as ``R3dMetadata``."""
     src = budget.src
     if "metadata" not in archive.namelist():
         raise DemoFormatError(f"{src}: missing 'metadata' in the archive")
     raw = _read_member(archive, "metadata", budget)
-    try:
-        value = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
-    except UnicodeDecodeError as e:
-        raise DemoFormatError(f"{src}: metadata: not UTF-8 text (byte {e.start})") from None
-    except RecursionError:
-        raise DemoFormatError(f"{src}: metadata: nested more than {MAX_JSON_DEPTH} deep") from None
-    except ValueError as e:
-        raise DemoFormatError(f"{src}: metadata: not valid JSON ({e})") from None
-    if _depth(value, MAX_JSON_DEPTH) > MAX_JSON_DEPTH:
-        raise DemoFormatError(f"{src}: metadata: nested more than {MAX_JSON_DEPTH} deep")
+    value = parse_json(raw, f"{src}: metadata", DemoFormatError)
     meta = check_schema(R3dMetadata, value, f"{src}: metadata")
     if meta.dw * meta.dh * 4 > MAX_R3D_MEMBER_BYTES:
         raise DemoFormatError(f"{src}: metadata: a {meta.dw}x{meta.dh} depth frame is more than "

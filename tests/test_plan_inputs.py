@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fuzzing import examples
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from fuzzing import examples
 from orion_drake.errors import OrionError
 from orion_drake.oog import (
     GraspNode,
@@ -415,6 +415,17 @@ def _mutate_json(doc, data) -> None:
         parent[path[-1]] = data.draw(JSON_VALUES)
 
 
+def _refused_or_read_by_the_policy(plan, folder):
+    """A loaded plan is refused to the policy with one error, or the policy reads it."""
+    try:
+        check_plan_for_policy(plan, folder)
+    except OrionError as e:
+        _one_error(e, str(folder))
+        event("refused to the policy")
+    else:
+        _policy_reads(plan)
+
+
 @HYPOTHESIS
 @given(data=st.data())
 def test_a_mutated_plan_json_loads_or_is_one_error(plan_dir, tmp_path, data):
@@ -426,13 +437,7 @@ def test_a_mutated_plan_json_loads_or_is_one_error(plan_dir, tmp_path, data):
     (folder / "plan.json").write_text(json.dumps(doc))
     plan = _loads_or_one_error(folder, "plan.json", "arrays.npz")
     if plan is not None:
-        try:
-            check_plan_for_policy(plan, folder)
-        except OrionError as e:
-            _one_error(e, str(folder))
-            event("refused to the policy")
-        else:
-            _policy_reads(plan)
+        _refused_or_read_by_the_policy(plan, folder)
 
 
 ARRAY_EDITS = ["nan", "inf", "scale", "drop_row", "drop_column", "transpose", "bool", "int",
@@ -480,13 +485,7 @@ def test_mutated_arrays_load_or_are_one_error(plan_dir, tmp_path, data):
     _write_arrays(folder, arrays)
     plan = _loads_or_one_error(folder, "arrays.npz", "plan.json")
     if plan is not None:
-        try:
-            check_plan_for_policy(plan, folder)
-        except OrionError as e:
-            _one_error(e, str(folder))
-            event("refused to the policy")
-        else:
-            _policy_reads(plan)
+        _refused_or_read_by_the_policy(plan, folder)
 
 
 @HYPOTHESIS

@@ -72,23 +72,28 @@ def read_json(path: Path) -> Any:
             data = f.read(MAX_JSON_BYTES + 1)
         if len(data) > MAX_JSON_BYTES:
             raise OrionError(f"{path}: more than the {MAX_JSON_BYTES} bytes a JSON file may have")
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise OrionError(f"{path}: not UTF-8 text (byte {e.start})") from None
     except FileNotFoundError:
         raise OrionError(f"{path}: file not found") from None
     except IsADirectoryError:
         raise OrionError(f"{path}: is a folder, not a JSON file") from None
     except OSError as e:
         raise OrionError(f"{path}: cannot be read ({e.strerror})") from None
+    return parse_json(data, path)
+
+
+def parse_json(data: bytes, source: str | Path, error: type[OrionError] = OrionError) -> Any:
+    """The JSON value of ``data``: UTF-8, strict JSON (no NaN or Infinity), at
+    most ``MAX_JSON_DEPTH`` deep; an ``error`` naming ``source`` otherwise."""
     try:
-        value = json.loads(text, parse_constant=_reject_constant)
+        value = json.loads(data.decode("utf-8"), parse_constant=_reject_constant)
+    except UnicodeDecodeError as e:
+        raise error(f"{source}: not UTF-8 text (byte {e.start})") from None
     except RecursionError:
-        raise OrionError(f"{path}: nested more than {MAX_JSON_DEPTH} deep") from None
+        raise error(f"{source}: nested more than {MAX_JSON_DEPTH} deep") from None
     except ValueError as e:
-        raise OrionError(f"{path}: not valid JSON ({e})") from None
+        raise error(f"{source}: not valid JSON ({e})") from None
     if _depth(value, MAX_JSON_DEPTH) > MAX_JSON_DEPTH:
-        raise OrionError(f"{path}: nested more than {MAX_JSON_DEPTH} deep")
+        raise error(f"{source}: nested more than {MAX_JSON_DEPTH} deep")
     return value
 
 
