@@ -29,3 +29,10 @@ def test_wheel_contains_models_and_scenarios(wheel):
             assert f"orion_drake/models/{model.relative_to(ROOT / 'models')}" in names
     for scenario in (ROOT / "diagrams").glob("*.yaml"):
         assert f"orion_drake/diagrams/{scenario.name}" in names
+
+
+def test_wheel_contains_every_subpackage(wheel):
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for init in sorted((ROOT / "orion_drake").rglob("__init__.py")):
+        module = init.relative_to(ROOT).as_posix()
+        assert module in names, f"{module} is missing from the wheel (pyproject's packages)"
