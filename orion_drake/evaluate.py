@@ -129,9 +129,26 @@ def _read_finished(path: Path) -> list[dict]:
     return rows
 
 
+def _finite_or_none(value):
+    """``value`` with NaN and infinite floats (in dicts and lists) as None:
+    strict JSON has no such numbers, and a measured figure may be missing."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    return value
+
+
 def _append_row(path: Path, row: dict) -> None:
-    """Appends one row to trials.jsonl as one write of a whole line, synced."""
-    line = (json.dumps(row) + "\n").encode()
+    """Appends one row to trials.jsonl as one write of a whole line, synced
+    (checked first as the reader will check it)."""
+    from orion_drake.schemas.common import validated
+    from orion_drake.schemas.results import TrialRow
+
+    validated(TrialRow, row, f"{path}: new row")
+    line = (json.dumps(_finite_or_none(row), allow_nan=False) + "\n").encode()
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
     try:
         os.write(fd, line)

@@ -209,3 +209,12 @@ def test_a_scenario_that_is_not_utf8_is_one_error(tmp_path):
     path.write_bytes(b"base: station_base.yaml\nobjects: [\xff\xfe]\n")
     with pytest.raises(ScenarioError, match="not UTF-8"):
         load_scenario(path)
+
+
+def test_a_new_row_is_strict_json_and_checked_before_it_is_written(tmp_path):
+    path = tmp_path / "trials.jsonl"
+    evaluate_module._append_row(path, _row(0, timings_s={"ik": float("nan")}))
+    assert json.loads(path.read_text())["timings_s"] == {"ik": None}
+    with pytest.raises(OrionError, match="new row: seed"):
+        evaluate_module._append_row(path, _row(-1))
+    assert len(path.read_text().splitlines()) == 1
