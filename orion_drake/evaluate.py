@@ -39,7 +39,7 @@ from collections import Counter
 from pathlib import Path
 
 from orion_drake.errors import OrionError, run_cli
-from orion_drake.files import write_atomically
+from orion_drake.files import check_not_under_a_file, write_atomically
 
 EVAL_POLICIES = ("orion", "scripted", "hand-motion", "dense-correspondence")
 FAILURE_MODES = ("missed_tracking", "missed_grasping", "unsatisfied_contacts")
@@ -329,9 +329,7 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
         raise OrionError("--workers must be at least 1")
     if out.exists() and not out.is_dir():
         raise OrionError(f"--out: {out} is not a directory")
-    parent = next((p for p in out.parents if p.exists()), None)
-    if parent is not None and not parent.is_dir():
-        raise OrionError(f"--out: {out}: {parent} is a file, not a folder")
+    check_not_under_a_file(out, "--out")
     ray = _connect_ray(ray_address) if ray_address is not None else None
     config = {"tasks": tasks, "policy": policy, "axes": list(axes), "perception": perception,
               "demo_settings": list(demo_settings), "first_seed": first_seed}

@@ -70,6 +70,15 @@ def check_apart(out: Path, inputs: dict[str, Path | None], flag: str = "--out") 
             raise OrionError(f"{flag}: {out} {how} the {name} {path}; write the output elsewhere")
 
 
+def check_not_under_a_file(path: Path, flag: str) -> None:
+    """Refuses a path whose nearest existing ancestor is a regular file."""
+    from orion_drake.errors import OrionError
+
+    parent = next((p for p in Path(path).parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise OrionError(f"{flag}: {path}: {parent} is a file, not a folder")
+
+
 def check_output_file(path: Path, flag: str, suffix: str | None = None) -> None:
     """Refuses an output file path that cannot be written: a folder, one
     under a regular file, or (``suffix``) one of another kind."""
@@ -78,9 +87,7 @@ def check_output_file(path: Path, flag: str, suffix: str | None = None) -> None:
     path = Path(path)
     if path.is_dir():
         raise OrionError(f"{flag}: {path} is a folder")
-    parent = next((p for p in path.parents if p.exists()), None)
-    if parent is not None and not parent.is_dir():
-        raise OrionError(f"{flag}: {path}: {parent} is a file, not a folder")
+    check_not_under_a_file(path, flag)
     if suffix and path.suffix.lower() != suffix:
         raise OrionError(f"{flag}: {path} must end with {suffix}")
 
@@ -94,9 +101,7 @@ def check_replaceable(path: Path, is_ours: Callable[[Path], bool], what: str,
 
     path = Path(path)
     if not path.exists() and not path.is_symlink():
-        parent = next((p for p in path.parents if p.exists()), None)
-        if parent is not None and not parent.is_dir():
-            raise OrionError(f"{flag}: {path}: {parent} is a file, not a folder")
+        check_not_under_a_file(path, flag)
         return
     if not overwrite:
         raise OrionError(f"{flag}: {path} already exists (pass --overwrite to replace it)")

@@ -136,26 +136,17 @@ def check_numbers(args: argparse.Namespace) -> None:
         raise OrionError(f"--seed: must be from 0 to {MAX_SEED}, got {args.seed}")
 
 
-def _check_file_path(path: Path, flag: str) -> None:
-    """Refuses an output file path that is a folder or lies under a file."""
-    if path.is_dir():
-        raise OrionError(f"{flag}: {path} is a folder")
-    parent = next((p for p in path.parents if p.exists()), None)
-    if parent is not None and not parent.is_dir():
-        raise OrionError(f"{flag}: {path}: {parent} is a file, not a folder")
-
-
 def check_paths(args: argparse.Namespace) -> None:
     """Before anything is read or written: the plan folder (``--out``) and the
     summary (``--json``) are kept apart from the inputs, and ``--out``
     replaces only a plan folder, with ``--overwrite``."""
-    from orion_drake.files import check_apart, check_replaceable
+    from orion_drake.files import check_apart, check_output_file, check_replaceable
     from orion_drake.oog import is_plan_folder
 
     check_apart(args.out, {"demo": args.demo, "boxes file": args.boxes})
     check_replaceable(args.out, is_plan_folder, "plan folder", args.overwrite)
     if args.json is not None:
-        _check_file_path(args.json, "--json")
+        check_output_file(args.json, "--json")
         check_apart(args.json, {"demo": args.demo, "boxes file": args.boxes,
                                 "plan folder": args.out}, flag="--json")
 

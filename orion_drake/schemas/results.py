@@ -9,7 +9,13 @@ from pathlib import Path
 from pydantic import Field
 
 from orion_drake.errors import OrionError
-from orion_drake.schemas.common import Open, Strict, load_validated, validated
+from orion_drake.schemas.common import (
+    Open,
+    Strict,
+    _reject_constant,
+    load_validated,
+    validated,
+)
 
 
 class ResultsConfig(Strict):
@@ -58,14 +64,10 @@ def read_trial_rows(path: Path) -> tuple[list[dict], int]:
         if not line.strip():
             continue
         try:
-            value = json.loads(line.decode("utf-8"), parse_constant=_no_constant)
+            value = json.loads(line.decode("utf-8"), parse_constant=_reject_constant)
         except (UnicodeDecodeError, ValueError) as e:
             raise OrionError(f"{path}: line {number}: not a JSON row ({e}); "
                              "the folder is damaged, use another --out") from None
         rows.append(validated(TrialRow, value, f"{path}: line {number}")
                     .model_dump(exclude_unset=True))
     return rows, good
-
-
-def _no_constant(name: str):
-    raise ValueError(f"{name} is not a number JSON allows")
