@@ -72,7 +72,7 @@ def main() -> None:
     unknown = [t for t in tasks if t not in TASKS]
     if unknown:
         parser.error(f"--tasks: unknown task {', '.join(unknown)} (one of: {', '.join(TASKS)}, or all)")
-    rows, totals, rests = [], {"frames": 0}, []
+    rows, totals, rests, turns = [], {"frames": 0}, [], []
     for task, setting, seed in ((t, s, n) for t in tasks for s in args.settings.split(",")
                                 for n in _seeds(args.seeds)):
         if args.demos is None and not args.depth_noise:
@@ -95,9 +95,10 @@ def main() -> None:
             totals[k] = totals.get(k, 0.0) + v
         err = "n/a" if score.median_keypoint_error_m is None else f"{1000 * score.median_keypoint_error_m:.1f} mm"
         rest = rest_errors(plan, art) if plan.has_depth else []
-        rests += [e for _, _, e in rest]
-        rest_text = ", ".join(f"{name} {'let go' if release else 'held'} {100 * e:.1f} cm"
-                              for name, release, e in rest)
+        rests += [e for _, _, e, _ in rest]
+        turns += [a for _, _, _, a in rest]
+        rest_text = ", ".join(f"{name} {'let go' if release else 'held'} {100 * e:.1f} cm "
+                              f"{a:.1f} deg" for name, release, e, a in rest)
         print(f"{task} {setting:8s} seed {seed}: keyframes {plan.keyframes} vs gt "
               f"[{gt['motion_start_frame']}, {gt['motion_end_frame']}]  event errors "
               f"{score.event_errors} extra {score.extra_keyframes}  target/reference "
@@ -117,7 +118,9 @@ def main() -> None:
           if medians else "")
     if rests:
         print(f"targets at the video's end: {len(rests)} steps, mean {100 * np.mean(rests):.1f} cm "
-              f"from the truth, {sum(e > 0.01 for e in rests)} over 1 cm, worst {100 * max(rests):.1f} cm")
+              f"from the truth, {sum(e > 0.01 for e in rests)} over 1 cm, worst {100 * max(rests):.1f} cm; "
+              f"turned {np.mean(turns):.1f} deg from the truth on average, "
+              f"{sum(a > 10 for a in turns)} over 10 deg, worst {max(turns):.1f} deg")
     work = sum(v for k, v in totals.items() if k != "frames")
     print(f"throughput: {totals['frames'] / work:.1f} frames/s over {totals['frames']} frames of "
           f"640x480 RGB-D; stage shares: " + ", ".join(

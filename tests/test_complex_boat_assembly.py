@@ -72,6 +72,6 @@ def test_plan_keeps_the_bottle_the_arm_passes_out_of_it(tmp_path):
     # the hand has left it: 2.3 cm off before its own colour stopped counting
     # as the hand.
     rests = rest_errors(plan, art)
-    assert [name for name, _, _ in rests] == ["chimney", "toy_block"]
-    for name, released, error in rests:
+    assert [name for name, _, _, _ in rests] == ["chimney", "toy_block"]
+    for name, released, error, _ in rests:
         assert released and error < 0.01, (name, error)

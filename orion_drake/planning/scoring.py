@@ -103,11 +103,14 @@ def score_plan(plan: ManipulationPlan, art: PlanArtifacts) -> PlanScore:
     return PlanScore(errors, extra, bool(steps_ok), mapping, median)
 
 
-def rest_errors(plan: ManipulationPlan, art: PlanArtifacts) -> list[tuple[str, bool, float]]:
+def rest_errors(plan: ManipulationPlan, art: PlanArtifacts) -> list[tuple[str, bool, float, float]]:
     """Per plan step (in order, against the gt steps): the gt target, whether
-    the hand lets go, and the distance (m) at the video's last frame between
+    the hand lets go, the distance (m) at the video's last frame between
     the target's tracked keypoint centroid and where the truth puts it (the
-    goal the policy warps to). Needs a plan with depth and gt.json."""
+    goal the policy warps to), and the angle (deg) between the tracked and
+    the true rotation of the target from the first frame to the step's last
+    keyframe (the keypoints' end there is the goal's pose). Needs a plan with
+    depth and gt.json."""
     demo = art.demo
     X_WC = np.asarray(demo.camera.X_WC, float).reshape(4, 4)
     T = demo.num_frames
@@ -119,5 +122,11 @@ def rest_errors(plan: ManipulationPlan, art: PlanArtifacts) -> list[tuple[str, b
                   for f in (0, T - 1))
         truth = X1 @ np.linalg.inv(X0) @ X_WC @ c0
         tracked = X_WC @ art.tracks.X_C0C[k, T - 1] @ c0
-        out.append((gt_step["target"], step.release, float(np.linalg.norm(truth[:3] - tracked[:3]))))
+        f = step.end_frame
+        X_end = np.asarray(demo.gt["objects"][gt_step["target"]]["X_WO"][f], float).reshape(4, 4)
+        R_true = (X_end @ np.linalg.inv(X0))[:3, :3]
+        R_tracked = X_WC[:3, :3] @ art.tracks.X_C0C[k, f][:3, :3] @ X_WC[:3, :3].T
+        turn = np.clip((np.trace(R_true.T @ R_tracked) - 1.0) / 2.0, -1.0, 1.0)
+        out.append((gt_step["target"], step.release, float(np.linalg.norm(truth[:3] - tracked[:3])),
+                    float(np.degrees(np.arccos(turn)))))
     return out
