@@ -129,3 +129,31 @@ def test_mediapipe_finds_the_real_hand_at_metric_scale():
     assert 0.25 < np.median(ranges) < 1.2
     for h in found:
         assert h.uv.shape == (21, 2) and h.p_H.shape == (21, 3) and 0 < h.score <= 1
+
+
+def test_rgb_only_grasp_node_from_landmarks():
+    """The contact point between thumb and index tips closes the grip on the
+    object whose mask it touches, if that object moves with the hand."""
+    from orion_drake.planning.build_plan import _landmark_grasp_node
+
+    masks = {0: np.zeros((100, 100), bool), 1: np.zeros((100, 100), bool)}
+    masks[0][40:60, 40:60] = True
+    masks[1][40:60, 80:95] = True
+    uv = np.zeros((21, 2))
+    uv[THUMB_TIP], uv[INDEX_TIP] = [60.0, 45.0], [66.0, 55.0]  # Contact (63, 50): 3 px off mask 0.
+    hand = HandLandmarks(uv, np.zeros((21, 3)), 1.0)
+    ids = {0: "o0", 1: "o1"}
+    node = _landmark_grasp_node(hand, masks, [0, 1], ids, moving_near={0}, contact_pixels=12.0)
+    assert node.closed and node.object_id == "o0"
+    np.testing.assert_allclose(node.contact_uv, [63.0, 50.0])
+    # The object it touches does not move with it: the grip is open.
+    assert not _landmark_grasp_node(hand, masks, [0, 1], ids, set(), 12.0).closed
+    # Too far from any object.
+    assert not _landmark_grasp_node(hand, masks, [0, 1], ids, {0, 1}, 2.0).closed
+
+
+def test_plan_refuses_an_unknown_hand_detector(tmp_path):
+    from orion_drake.planning.build_plan import PlanConfig, build_plan
+
+    with pytest.raises(OrionError, match="unknown hand detector 'nope'"):
+        build_plan(tmp_path / "missing-demo-is-not-reached", PlanConfig(hand_detector="nope"))

@@ -256,6 +256,10 @@ def test_real_place_mug_video(tmp_path):
     step = plan.steps[0]
     names = {n.id: n.name for n in plan.oogs[0].objects}
     assert names[step.target] == "mug" and names[step.reference] == "coaster"
+    # The hand (its landmarks where MediaPipe is installed) holds the mug
+    # at the grasp keyframe.
+    grasp = plan.oogs[0].grasp
+    assert grasp.closed and names[grasp.object_id] == "mug", grasp
     # The mug's keypoints stay on the mug: at the end they sit over the coaster.
     end = plan.oogs[-1].point_node(step.target).uv[0]
     u, v = np.median(end, axis=0)

@@ -18,6 +18,7 @@ returns None and the planner keeps its skin-colour hand
 from __future__ import annotations
 
 import dataclasses as dc
+import inspect
 from typing import Callable, Protocol
 
 import cv2
@@ -95,14 +96,17 @@ class MediaPipeHandDetector:
     the models its wheel ships."""
 
     def __init__(self, max_hands: int = 2, min_detection_confidence: float = 0.5,
-                 min_tracking_confidence: float = 0.5, model_complexity: int = 1):
+                 min_tracking_confidence: float = 0.5, model_complexity: int = 1,
+                 static: bool = False):
+        """``static``: every frame searched afresh (frames not in sequence);
+        else a hand found is tracked into the next frame."""
         try:
             from mediapipe.python.solutions import hands
         except ImportError as e:
             raise OrionError("the MediaPipe hand detector needs mediapipe: pip install -e "
                              "'.[hands]' && pip install --no-deps mediapipe==0.10.14 "
                              f"(see the README) ({e})") from None
-        self._hands = hands.Hands(static_image_mode=False, max_num_hands=max_hands,
+        self._hands = hands.Hands(static_image_mode=static, max_num_hands=max_hands,
                                   model_complexity=model_complexity,
                                   min_detection_confidence=min_detection_confidence,
                                   min_tracking_confidence=min_tracking_confidence)
@@ -150,15 +154,18 @@ def mediapipe_available() -> bool:
     return True
 
 
-def make_hand_detector(name: str = "auto") -> HandDetector | None:
+def make_hand_detector(name: str = "auto", static: bool = False) -> HandDetector | None:
     """A new detector: ``auto`` (MediaPipe when installed, else None),
     ``skin`` (None: the skin-colour hand of ``perception.hands``), or a
-    registered name."""
+    registered name. ``static``: for frames that are not in sequence (a
+    registered factory that takes no ``static`` argument is called without)."""
     if name == "skin":
         return None
     if name == "auto":
-        return MediaPipeHandDetector() if mediapipe_available() else None
+        return MediaPipeHandDetector(static=static) if mediapipe_available() else None
     if name not in HAND_DETECTORS:
         raise OrionError(f"unknown hand detector '{name}' (known: auto, skin, "
                          f"{', '.join(HAND_DETECTORS)})")
-    return HAND_DETECTORS[name]()
+    factory = HAND_DETECTORS[name]
+    takes_static = "static" in inspect.signature(factory).parameters
+    return factory(static=static) if takes_static else factory()

@@ -109,6 +109,14 @@ class PlanConfig:
     """The same for RGB-only videos, px."""
     use_depth: bool = True
     """False: the tracking-only mode (keypoints in the image) even with depth."""
+    hand_detector: str = "auto"
+    """The hand of the grasp node in RGB-only videos: ``auto`` (MediaPipe's
+    hand landmarks when installed, else the skin-colour hand), ``skin``, or
+    a name given to ``perception.hand_landmarks.register_hand_detector``.
+    RGB-D videos keep the skin-colour hand (its points in 3D)."""
+    hand_contact_pixels: float = 12.0
+    """RGB-only: the landmarks' contact point (between thumb and index tips)
+    touches an object's mask closer than this, px."""
     seed: int = 0
     progress: bool = False
 
@@ -843,7 +851,13 @@ class PlanStages:
 
 
 def _open_for_planning(demo_or_path, config: PlanConfig) -> Demo:
-    """The demo, checked to be long enough for keyframes; the config's tracker checked."""
+    """The demo, checked to be long enough for keyframes; the config's
+    tracker and hand detector checked (before the demo is read)."""
+    from orion_drake.perception.hand_landmarks import HAND_DETECTORS
+
+    if config.hand_detector not in ("auto", "skin", *HAND_DETECTORS):
+        raise OrionError(f"unknown hand detector '{config.hand_detector}' (known: auto, skin, "
+                         f"{', '.join(HAND_DETECTORS)})")
     demo = demo_or_path if isinstance(demo_or_path, Demo) else open_demo(demo_or_path)
     if demo.num_frames < MIN_FRAMES:
         raise OrionError(f"{demo.path}: the video has {demo.num_frames} frame(s); plan "
@@ -851,6 +865,17 @@ def _open_for_planning(demo_or_path, config: PlanConfig) -> Demo:
     if config.tracker not in TRACKERS:
         raise OrionError(f"unknown tracker '{config.tracker}' (known: {', '.join(TRACKERS)})")
     return demo
+
+
+def _hand_note(config: PlanConfig) -> str:
+    """Which hand the RGB-only grasp nodes come from (a plan note)."""
+    from orion_drake.perception.hand_landmarks import mediapipe_available
+
+    name = config.hand_detector
+    if name == "auto":
+        name = "mediapipe" if mediapipe_available() else "skin"
+    return ("grasp nodes: the skin-colour hand" if name == "skin" else
+            f"grasp nodes: hand landmarks ({name}), the skin-colour hand where none is found")
 
 
 def _timed(ctx: PlanContext, name: str, stage: Callable, *inputs):
@@ -874,6 +899,8 @@ def build_plan(demo_or_path, config: PlanConfig | None = None, *,
     ctx = PlanContext(demo, config, demo.has_depth and config.use_depth, [], {})
     if demo.has_depth and not config.use_depth:
         ctx.notes.append("tracking-only mode: depth ignored")
+    if not ctx.use_depth:
+        ctx.notes.append(_hand_note(config))
     objects = stages.objects(ctx)
     ctx.timings_s["objects"] = time.perf_counter() - t0  # Opening the demo included.
     tracks = _timed(ctx, "tracking", stages.tracking, objects)
@@ -1091,6 +1118,10 @@ def _grasp_node(rgb, depth, K, plane, masks, order, ids, tracks, index, f, use_d
         uv = project(p[None], K)[0]
         closed = d < config.hand_contact_distance and k in moving_near
         return GraspNode(p_W, bool(closed), ids[k] if closed else None, uv)
+    landmarks = _hand_landmarks(rgb, config.hand_detector)
+    if landmarks is not None:
+        return _landmark_grasp_node(landmarks, masks, order, ids, moving_near,
+                                    config.hand_contact_pixels)
     # RGB-only: skin that has changed since the first frame, outside the objects.
     changed = np.linalg.norm(rgb.astype(float) - rgb0.astype(float), axis=2) > 30
     hand = skin_mask(rgb) & changed
@@ -1112,6 +1143,43 @@ def _grasp_node(rgb, depth, K, plane, masks, order, ids, tracks, index, f, use_d
             best = (k, float(d[j]), np.array([uu[j], vv[j]], float))
     k, d, uv = best
     closed = k is not None and d < 6 and k in moving_near
+    return GraspNode(None, bool(closed), ids[k] if closed else None, uv)
+
+
+def _hand_landmarks(rgb: np.ndarray, detector_name: str):
+    """The likeliest hand's landmarks in one frame (a detector of
+    ``detector_name`` made for the frame alone), or None: no detector, or
+    no hand found."""
+    from orion_drake.perception.hand_landmarks import make_hand_detector
+
+    detector = make_hand_detector(detector_name, static=True)
+    if detector is None:
+        return None
+    try:
+        hands = detector.detect(rgb)
+    finally:
+        detector.close()
+    return hands[0] if hands else None
+
+
+def _landmark_grasp_node(landmarks, masks, order, ids, moving_near,
+                         contact_pixels: float) -> GraspNode:
+    """RGB-only grasp node from hand landmarks: the contact point between
+    thumb and index tips (px); closed on the object whose mask it touches
+    (within ``contact_pixels``) if that object moves with the hand."""
+    from scipy.spatial import cKDTree
+
+    uv = landmarks.contact_uv()
+    best = (None, float("inf"))
+    for k in order:
+        ov, ou = np.nonzero(masks[k])
+        if len(ou) == 0:
+            continue
+        d, _ = cKDTree(np.stack([ou, ov], 1)).query(uv, k=1)
+        if d < best[1]:
+            best = (k, float(d))
+    k, d = best
+    closed = k is not None and d < contact_pixels and k in moving_near
     return GraspNode(None, bool(closed), ids[k] if closed else None, uv)
 
 
