@@ -39,7 +39,8 @@ class HandLandmarks:
     """(21, 2) landmark pixels (u right, v down), px."""
     p_H: np.ndarray
     """(21, 3) metric landmarks in the detector's hand frame H (origin near
-    the hand's centre, axes parallel to the camera's), m."""
+    the hand's centre; its rotation in the camera frame comes from
+    ``pose_in_camera``), m."""
     score: float
     """The detector's confidence that this is a hand, in [0, 1]."""
     handedness: str = ""
