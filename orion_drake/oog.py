@@ -87,6 +87,11 @@ class PointNode:
     """(T, K) whether each keypoint is seen in each of those frames."""
     uv: np.ndarray
     """(T, K, 2) the keypoints' pixels in those frames."""
+    poses_W: np.ndarray | None = None
+    """(T, 4, 4) the object's rigid motion from this keyframe to each of
+    those frames, in the table frame W: X_t maps a point of the object at
+    the keyframe to where it is at frame t (X_0 = I; translations in m). The
+    paper's 6-DoF point node; None where the plan has no metric motion."""
 
 
 @dc.dataclass
@@ -208,7 +213,8 @@ def _plan_document(plan: ManipulationPlan) -> tuple[dict, dict[str, np.ndarray]]
                         "keypoints_W": put(f"oog{k}/{p.object_id}/keypoints_W", p.keypoints_W),
                         "trajectory_W": put(f"oog{k}/{p.object_id}/trajectory_W", p.trajectory_W),
                         "visible": put(f"oog{k}/{p.object_id}/visible", p.visible),
-                        "uv": put(f"oog{k}/{p.object_id}/uv", p.uv)}
+                        "uv": put(f"oog{k}/{p.object_id}/uv", p.uv),
+                        "poses_W": opt(f"oog{k}/{p.object_id}/poses_W", p.poses_W)}
                        for p in g.points],
             "object_contacts": [list(c) for c in g.object_contacts],
             "hand_contacts": list(g.hand_contacts),
@@ -312,7 +318,7 @@ def _plan_from(doc: PlanDoc, arrays: dict[str, np.ndarray]) -> ManipulationPlan:
             grasp=GraspNode(opt(grasp.contact_W), grasp.closed, grasp.object_id,
                             opt(grasp.contact_uv)),
             points=[PointNode(p.object_id, arrays[p.keypoints_W], arrays[p.trajectory_W],
-                              arrays[p.visible], arrays[p.uv]) for p in g.points],
+                              arrays[p.visible], arrays[p.uv], opt(p.poses_W)) for p in g.points],
             object_contacts=[tuple(c) for c in g.object_contacts],
             hand_contacts=list(g.hand_contacts),
         ))

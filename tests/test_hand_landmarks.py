@@ -157,3 +157,33 @@ def test_plan_refuses_an_unknown_hand_detector(tmp_path):
 
     with pytest.raises(OrionError, match="unknown hand detector 'nope'"):
         build_plan(tmp_path / "missing-demo-is-not-reached", PlanConfig(hand_detector="nope"))
+
+
+def test_rgbd_grasp_node_lifts_the_landmark_contact_by_depth():
+    """With depth, the contact pixel between thumb and index tips becomes a
+    3D point (table frame) on the surface it touches; no depth there: None
+    (the skin-colour hand takes over)."""
+    from orion_drake.planning.build_plan import _landmark_grasp_node_3d
+
+    depth = np.zeros((480, 640), np.float32)
+    depth[200:280, 280:360] = 0.5  # A patch of surface half a metre away.
+    vv, uu = np.mgrid[200:280:4, 280:360:4]
+    z = np.full(uu.size, 0.5)
+    cloud = np.stack([(uu.ravel() - K[0, 2]) * z / K[0, 0],
+                      (vv.ravel() - K[1, 2]) * z / K[1, 1], z], axis=1)
+    uv = np.zeros((21, 2))
+    uv[THUMB_TIP], uv[INDEX_TIP] = [310.0, 230.0], [330.0, 250.0]
+    hand = HandLandmarks(uv, np.zeros((21, 3)), 1.0)
+    X_WC = np.eye(4)
+    X_WC[:3, 3] = [0.1, 0.0, 0.0]
+    clouds = {0: cloud, 1: cloud + [0.3, 0.0, 0.0]}
+    node = _landmark_grasp_node_3d(hand, depth, K, X_WC, [0, 1], {0: "o0", 1: "o1"},
+                                   clouds.__getitem__, {0}, 0.02)
+    assert node.closed and node.object_id == "o0"
+    expected_C = np.array([(320 - K[0, 2]) * 0.5 / K[0, 0], (240 - K[1, 2]) * 0.5 / K[1, 1], 0.5])
+    np.testing.assert_allclose(node.contact_W, expected_C + [0.1, 0.0, 0.0], atol=1e-9)
+    assert not _landmark_grasp_node_3d(hand, depth, K, X_WC, [0, 1], {0: "o0", 1: "o1"},
+                                       clouds.__getitem__, set(), 0.02).closed
+    depth[:] = 0.0
+    assert _landmark_grasp_node_3d(hand, depth, K, X_WC, [0, 1], {0: "o0", 1: "o1"},
+                                   clouds.__getitem__, {0}, 0.02) is None

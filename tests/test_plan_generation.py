@@ -67,6 +67,33 @@ def test_oogs_hold_the_paper_nodes(kitchen_plan):
     assert start.object(target).name == "mug" and start.object(reference).name == "coaster"
 
 
+def test_point_nodes_hold_the_targets_6dof_motion(kitchen_plan):
+    """The point node's pose trajectory (the paper's 6-DoF point node) is
+    the target's motion in the table frame: it starts at the identity, moves
+    the keyframe's keypoints along their trajectory, and ends where the
+    truth (gt.json) moved the mug, to within 1.5 cm and 10 degrees."""
+    plan, art = kitchen_plan
+    step = plan.steps[0]
+    start = plan.oogs[0]
+    pn = start.point_node(step.target)
+    X = pn.poses_W
+    assert X.shape == (len(pn.trajectory_W), 4, 4)
+    np.testing.assert_allclose(X[0], np.eye(4), atol=1e-9)
+    moved = pn.keypoints_W @ np.swapaxes(X[:, :3, :3], 1, 2) + X[:, None, :3, 3]
+    assert np.median(np.linalg.norm(moved - pn.trajectory_W, axis=2)) < 0.005
+    # Both motions in the camera frame (the plan's table frame is its own estimate).
+    gt = np.asarray(art.demo.gt["objects"]["mug"]["X_WO"], float).reshape(-1, 4, 4)
+    X_WC_true = np.asarray(art.demo.camera.X_WC, float).reshape(4, 4)
+    truth_C = np.linalg.inv(X_WC_true) @ gt[step.end_frame] @ np.linalg.inv(gt[step.start_frame]) \
+        @ X_WC_true
+    plan_C = np.linalg.inv(plan.X_WC) @ X[-1] @ plan.X_WC
+    c = np.linalg.inv(plan.X_WC)[:3, :3] @ pn.keypoints_W.mean(axis=0) + np.linalg.inv(plan.X_WC)[:3, 3]
+    end_error = np.linalg.norm((plan_C[:3, :3] @ c + plan_C[:3, 3]) - (truth_C[:3, :3] @ c + truth_C[:3, 3]))
+    assert end_error < 0.015, end_error
+    turn = np.degrees(np.arccos(np.clip((np.trace(truth_C[:3, :3].T @ plan_C[:3, :3]) - 1) / 2, -1, 1)))
+    assert turn < 10.0, turn
+
+
 def test_plan_file_round_trip(kitchen_plan, tmp_path):
     plan, _ = kitchen_plan
     save_plan(plan, tmp_path / "plan")
@@ -85,6 +112,7 @@ def test_plan_file_round_trip(kitchen_plan, tmp_path):
             np.testing.assert_array_equal(pa.trajectory_W, pb.trajectory_W)
             np.testing.assert_array_equal(pa.visible, pb.visible)
             np.testing.assert_array_equal(pa.uv, pb.uv)
+            np.testing.assert_array_equal(pa.poses_W, pb.poses_W)
     np.testing.assert_array_equal(again.X_WC, plan.X_WC)
     with np.load(tmp_path / "plan" / "arrays.npz", allow_pickle=False) as npz:
         assert all(npz[k].dtype != object for k in npz.files)

@@ -72,7 +72,11 @@ def _points(rng, object_id: str, frames: int, start, end, depth: bool = True) ->
     if not depth:
         traj = np.full_like(traj, np.nan)
     uv = rng.uniform(50, 400, size=(frames, 4, 2)).astype(np.float32)
-    return PointNode(object_id, traj[0].copy(), traj, np.ones((frames, 4), bool), uv)
+    poses = None
+    if depth:  # The translation of the straight motion.
+        poses = np.repeat(np.eye(4)[None], frames, axis=0)
+        poses[:, :3, 3] = s[:, 0] * (np.asarray(end) - np.asarray(start))
+    return PointNode(object_id, traj[0].copy(), traj, np.ones((frames, 4), bool), uv, poses)
 
 
 def small_plan(depth: bool = True) -> ManipulationPlan:
@@ -267,12 +271,19 @@ def _bad_arrays(name: str, arrays: dict) -> None:
         del arrays["oog1/o1/colors"]
     elif name == "strings instead of numbers":
         arrays[p] = np.array([["a", "b", "c"]] * 3)
+    elif name == "poses not rigid":
+        arrays["oog0/o0/poses_W"][2, :3, :3] *= 1.5
+    elif name == "poses of other frames":
+        arrays["oog0/o0/poses_W"] = arrays["oog0/o0/poses_W"][1:]
+    elif name == "poses with NaN":
+        arrays["oog0/o0/poses_W"][1, 0, 3] = np.nan
 
 
 BAD_ARRAYS = ["points (N, 2)", "points with infinity", "points with NaN", "colours out of [0, 1]",
               "fewer colours than points", "visibility not bool", "trajectory of other keypoints",
               "trajectory without frames", "keypoint pixels (T, K, 3)", "X_WC scaled",
-              "X_WC with NaN", "K (4, 4)", "array missing", "strings instead of numbers"]
+              "X_WC with NaN", "K (4, 4)", "array missing", "strings instead of numbers",
+              "poses not rigid", "poses of other frames", "poses with NaN"]
 
 
 def _bad_npz_file(name: str, folder: Path) -> None:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import inspect
+import os
 from typing import Callable, Protocol
 
 import cv2
@@ -101,6 +102,8 @@ class MediaPipeHandDetector:
                  static: bool = False):
         """``static``: every frame searched afresh (frames not in sequence);
         else a hand found is tracked into the next frame."""
+        # MediaPipe's C++ side logs a warning line per graph it builds.
+        os.environ.setdefault("GLOG_minloglevel", "2")
         try:
             from mediapipe.python.solutions import hands
         except ImportError as e:

@@ -39,6 +39,7 @@ from orion_drake.errors import OrionError
 from orion_drake.geometry import (
     CONTACT_DISTANCE,
     REST_GAP,
+    backproject,
     depth_to_points,
     gap_above,
     icp_point_to_point,
@@ -110,10 +111,11 @@ class PlanConfig:
     use_depth: bool = True
     """False: the tracking-only mode (keypoints in the image) even with depth."""
     hand_detector: str = "auto"
-    """The hand of the grasp node in RGB-only videos: ``auto`` (MediaPipe's
-    hand landmarks when installed, else the skin-colour hand), ``skin``, or
-    a name given to ``perception.hand_landmarks.register_hand_detector``.
-    RGB-D videos keep the skin-colour hand (its points in 3D)."""
+    """The hand of the grasp nodes: ``auto`` (MediaPipe's hand landmarks when
+    installed, the skin-colour hand in frames where they find none),
+    ``skin``, or a name given to
+    ``perception.hand_landmarks.register_hand_detector``. With depth, the
+    landmarks' contact point is lifted by the depth under it."""
     hand_contact_pixels: float = 12.0
     """RGB-only: the landmarks' contact point (between thumb and index tips)
     touches an object's mask closer than this, px."""
@@ -733,12 +735,26 @@ def _object_and_point_node(scene: TrackedObjects, k: int, object_id: str, descri
                       description, uv_pix)
     sel = kp.object_index == k
     span = slice(f, f_next + 1)
+    poses_W = None
     if use_depth:
         traj = kp.p_C[span][:, sel]
         traj_W = traj @ X_WC[:3, :3].T + X_WC[:3, 3]
+        poses_W = _motion_in_table_frame(kp.X_C0C[k, span], X_WC)
     else:
         traj_W = np.full((f_next + 1 - f, int(sel.sum()), 3), np.nan)
-    return node, PointNode(object_id, traj_W[0], traj_W, kp.visible[span][:, sel], kp.uv[span][:, sel])
+    return node, PointNode(object_id, traj_W[0], traj_W, kp.visible[span][:, sel],
+                           kp.uv[span][:, sel], poses_W)
+
+
+def _motion_in_table_frame(X_C0C: np.ndarray, X_WC: np.ndarray) -> np.ndarray:
+    """(T, 4, 4) an object's rigid motion from the first of the frames of
+    ``X_C0C`` ((T, 4, 4): its motion since the video's first frame, camera
+    frame) to each of them, in the table frame W (``X_WC``: the camera in W)."""
+    X_CW = np.linalg.inv(X_WC)
+    start_inv = np.linalg.inv(X_C0C[0])
+    poses = X_WC @ X_C0C @ start_inv @ X_CW
+    poses[:, 3] = [0.0, 0.0, 0.0, 1.0]
+    return poses
 
 
 def _keyframe_oog(ctx: PlanContext, scene: TrackedObjects, keyframes: Keyframes, l: int,
@@ -868,7 +884,7 @@ def _open_for_planning(demo_or_path, config: PlanConfig) -> Demo:
 
 
 def _hand_note(config: PlanConfig) -> str:
-    """Which hand the RGB-only grasp nodes come from (a plan note)."""
+    """Which hand the grasp nodes come from (a plan note)."""
     from orion_drake.perception.hand_landmarks import mediapipe_available
 
     name = config.hand_detector
@@ -899,8 +915,7 @@ def build_plan(demo_or_path, config: PlanConfig | None = None, *,
     ctx = PlanContext(demo, config, demo.has_depth and config.use_depth, [], {})
     if demo.has_depth and not config.use_depth:
         ctx.notes.append("tracking-only mode: depth ignored")
-    if not ctx.use_depth:
-        ctx.notes.append(_hand_note(config))
+    ctx.notes.append(_hand_note(config))
     objects = stages.objects(ctx)
     ctx.timings_s["objects"] = time.perf_counter() - t0  # Opening the demo included.
     tracks = _timed(ctx, "tracking", stages.tracking, objects)
@@ -1104,6 +1119,13 @@ def _grasp_node(rgb, depth, K, plane, masks, order, ids, tracks, index, f, use_d
                 config, moving_near, rgb0, cloud_at) -> GraspNode:
     """The grasp node of one keyframe, from the frame itself: the hand point
     nearest to an object it touches; closed if that object moves with it."""
+    landmarks = _hand_landmarks(rgb, config.hand_detector)
+    if use_depth and landmarks is not None:
+        node = _landmark_grasp_node_3d(landmarks, depth, K, X_WC, order, ids,
+                                       lambda k: cloud_at(k, f), moving_near,
+                                       config.hand_contact_distance)
+        if node is not None:
+            return node
     if use_depth:
         hand = observe_hand(rgb, depth, K, plane, list(masks.values()))
         if len(hand.points_C) == 0:
@@ -1118,7 +1140,6 @@ def _grasp_node(rgb, depth, K, plane, masks, order, ids, tracks, index, f, use_d
         uv = project(p[None], K)[0]
         closed = d < config.hand_contact_distance and k in moving_near
         return GraspNode(p_W, bool(closed), ids[k] if closed else None, uv)
-    landmarks = _hand_landmarks(rgb, config.hand_detector)
     if landmarks is not None:
         return _landmark_grasp_node(landmarks, masks, order, ids, moving_near,
                                     config.hand_contact_pixels)
@@ -1181,6 +1202,39 @@ def _landmark_grasp_node(landmarks, masks, order, ids, moving_near,
     k, d = best
     closed = k is not None and d < contact_pixels and k in moving_near
     return GraspNode(None, bool(closed), ids[k] if closed else None, uv)
+
+
+def _landmark_grasp_node_3d(landmarks, depth, K, X_WC, order, ids, cloud_at, moving_near,
+                            contact_distance: float, window: int = 3) -> GraspNode | None:
+    """RGB-D grasp node from hand landmarks: the contact pixel between thumb
+    and index tips lifted by the median valid depth within ``window`` px of
+    it (camera frame, then the table frame W); closed on the object whose
+    surface (``cloud_at(k)``: camera frame, m) lies within
+    ``contact_distance`` m of that point, if it moves with the hand. None
+    when the depth shows nothing there."""
+    from scipy.spatial import cKDTree
+
+    uv = landmarks.contact_uv()
+    H, W = depth.shape[:2]
+    u, v = int(round(uv[0])), int(round(uv[1]))
+    if not (0 <= u < W and 0 <= v < H):
+        return None
+    patch = depth[max(v - window, 0):v + window + 1, max(u - window, 0):u + window + 1]
+    z = patch[patch > 0]
+    if len(z) == 0:
+        return None
+    p_C = backproject(np.array([uv[0]]), np.array([uv[1]]), np.array([np.median(z)]), K)[0]
+    best = (None, float("inf"))
+    for k in order:
+        cloud = cloud_at(k)
+        if len(cloud):
+            d = float(cKDTree(cloud).query(p_C, k=1)[0])
+            if d < best[1]:
+                best = (k, d)
+    k, d = best
+    closed = k is not None and d < contact_distance and k in moving_near
+    p_W = X_WC[:3, :3] @ p_C + X_WC[:3, 3]
+    return GraspNode(p_W, bool(closed), ids[k] if closed else None, uv)
 
 
 class _RgbOnly:

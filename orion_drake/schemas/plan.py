@@ -85,6 +85,7 @@ class PointDoc(_Doc):
     trajectory_W: ArrayName
     visible: ArrayName
     uv: ArrayName
+    poses_W: ArrayName | None = None
 
 
 class OogDoc(_Doc):
@@ -356,6 +357,24 @@ def _check_nodes(ar: _Arrays, g: OogDoc, where: str) -> None:
         ar.values(traj, p.trajectory_W, f"{at}.trajectory_W", nan=True)
         ar.get(p.visible, f"{at}.visible", ("T", "K"), kind="bool", sizes=n)
         ar.values(ar.get(p.uv, f"{at}.uv", ("T", "K", 2), sizes=n), p.uv, f"{at}.uv", nan=True)
+        if p.poses_W is not None:
+            poses = ar.get(p.poses_W, f"{at}.poses_W", ("T", 4, 4), sizes=n)
+            ar.values(poses, p.poses_W, f"{at}.poses_W")
+            _check_rigid_motions(ar, poses, p.poses_W, f"{at}.poses_W")
+
+
+def _check_rigid_motions(ar: _Arrays, poses: np.ndarray, name: str, field: str,
+                         tolerance: float = 1e-4) -> None:
+    """Refuses a stack of 4x4 matrices that are not rigid transforms (a
+    rotation within ``tolerance``, last row [0, 0, 0, 1])."""
+    R = poses[:, :3, :3].astype(float)
+    eye = np.broadcast_to(np.eye(3), R.shape)
+    rigid = (np.abs(R @ np.swapaxes(R, 1, 2) - eye).max(initial=0.0) < tolerance
+             and (np.linalg.det(R) > 0).all()
+             and np.allclose(poses[:, 3], [0.0, 0.0, 0.0, 1.0], atol=tolerance))
+    if not rigid:
+        _fail(ar.npz, f"array '{name}' ({Path(ar.doc).name} {field})",
+              "not rigid transforms (a rotation and last row [0, 0, 0, 1] each)")
 
 
 def check_arrays(doc: PlanDoc, arrays: dict[str, np.ndarray], doc_source: Path | str,
@@ -365,7 +384,8 @@ def check_arrays(doc: PlanDoc, arrays: dict[str, np.ndarray], doc_source: Path |
     (N, 3) finite, m; colours (N, 3) in [0, 1]; pixels (M, 2) finite;
     keypoints (K, 3), trajectories (T >= 1, K, 3), visibility (T, K) bool and
     keypoint pixels (T, K, 2) agreeing, NaN where unknown (RGB-only plans)
-    and never infinite; X_WC rigid; K intrinsics."""
+    and never infinite; pose trajectories (T, 4, 4), when given, finite
+    rigid transforms; X_WC rigid; K intrinsics."""
     ar = _Arrays(arrays, doc_source, npz_source)
     _check_camera(ar, doc)
     for k, g in enumerate(doc.oogs):
