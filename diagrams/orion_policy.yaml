@@ -72,6 +72,8 @@ warping:
   memory_tolerance: 0.05
   max_noise_tilt_deg: 28.0
   hidden_keypoint_weight: 0.1
+  task_frame_min_separation: 0.02
+  observed_keypoints: 40
 placement:
   rules:
   - !RestOnReference

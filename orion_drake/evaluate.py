@@ -41,7 +41,7 @@ from pathlib import Path
 from orion_drake.errors import OrionError, run_cli
 from orion_drake.files import check_not_under_a_file, write_atomically
 
-EVAL_POLICIES = ("orion", "scripted", "hand-motion", "dense-correspondence")
+EVAL_POLICIES = ("orion", "pose-trajectory", "scripted", "hand-motion", "dense-correspondence")
 FAILURE_MODES = ("missed_tracking", "missed_grasping", "unsatisfied_contacts")
 
 

@@ -183,6 +183,13 @@ class WarpingConfig:
     upright: its tilt is tracking noise. A larger one (a pour) is kept."""
     hidden_keypoint_weight: float = 0.1
     """Weight in eq. (1) of a keypoint in a frame where it was not seen."""
+    task_frame_min_separation: float = 0.02
+    """The RGB case (``pose-trajectory``): target and reference footprint
+    centres closer than this (m) give the task frame no heading (it takes
+    the table frame's x axis)."""
+    observed_keypoints: int = 40
+    """The RGB case: points of the observed target cloud that serve as its
+    keypoints."""
 
 
 @dc.dataclass

@@ -2,8 +2,9 @@
 ``Diagram`` with the ports of ``MakeOrionPolicy`` (camera0.*, panda.state,
 hand.state in; panda.desired_state, hand.position_command, mode out).
 
-``orion`` is ORION; ``hand-motion`` and ``dense-correspondence`` are the
-paper's baselines (ORION's diagram with stages swapped, or from a plan whose
+``orion`` is ORION; ``pose-trajectory`` is ORION's RGB case (the
+target's 6-DoF motion, the reference not registered: ``policy.pose_warping``);
+``hand-motion`` and ``dense-correspondence`` are the paper's baselines (ORION's diagram with stages swapped, or from a plan whose
 keypoints were tracked by dense optical flow); ``scripted`` is the upper
 bound, built from the simulator's true poses (the only ``privileged`` policy:
 the runner hands it ground truth, no other policy gets any).
@@ -81,6 +82,12 @@ def _hand_motion(inputs: PolicyInputs) -> Diagram:
                   motion_source=hand_path_motion)
 
 
+def _pose_trajectory(inputs: PolicyInputs) -> Diagram:
+    from orion_drake.policy.pose_warping import pose_trajectory_warp
+
+    return _orion(inputs, warp=pose_trajectory_warp)
+
+
 def hand_paths_for(plan: ManipulationPlan, plan_dir: Path | None) -> dict:
     """The demo hand's paths for the hand-motion baseline, measured once per
     plan folder and kept in the cache (``plan_cache.cache_dir``), keyed by the
@@ -131,6 +138,10 @@ def get_policy(name: str) -> PolicySpec:
 register_policy(PolicySpec("orion", _orion, "lk", "ORION: the demo's keypoints, warped"))
 register_policy(PolicySpec("hand-motion", _hand_motion, "lk",
                            "the paper's baseline: the demo hand's warped path"))
+register_policy(PolicySpec("pose-trajectory", _pose_trajectory, "lk",
+                           "the paper's RGB case: the target's demo 6-DoF motion replayed "
+                           "from its observed start to its end pose relative to the "
+                           "observed reference (not registered)"))
 register_policy(PolicySpec("dense-correspondence", _orion, "dense",
                            "the paper's baseline: keypoints tracked by dense optical flow"))
 register_policy(PolicySpec("scripted", _scripted, None,
