@@ -3,6 +3,7 @@
     python -m benchmarks.plan_accuracy [--tasks mug_on_coaster|all|T1,T2] [--seeds 0-4]
                                        [--settings kitchen,office,outdoor]
                                        [--demos DIR] [--penalty P] [--tracker lk|dense]
+                                       [--no-depth]
 
 Demos are synthesized into --demos, by default the plan cache's demo folder
 (kept, reused). Prints per demo: the
@@ -16,17 +17,43 @@ throughput (frames/s) and the share of each stage.
 from __future__ import annotations
 
 import argparse
+import dataclasses as dc
 from pathlib import Path
 
 import numpy as np
 
 from orion_drake.errors import OrionError
+from orion_drake.geometry import backproject
 from orion_drake.plan_cache import cached_demo
 from orion_drake.planning.build_plan import PlanConfig, build_plan
 from orion_drake.planning.scoring import TOLERANCE_FRAMES, rest_errors, score_plan
 from orion_drake.synth.demonstrator import DemoSpec, synthesize
 from orion_drake.tasks import TASKS
 from orion_drake.video import open_demo
+
+
+def gt_boxes(demo, task) -> list[tuple[str, tuple[int, int, int, int]]]:
+    """First-frame boxes of the task's objects from the simulator's truth
+    (what a user would draw, for RGB-only planning): the pixels of the first
+    frame's depth within each object's footprint radius of its true position
+    and above the table, padded by 3 px. Scoring only: the boxes stand in
+    for the user's."""
+    X_WC = np.asarray(demo.camera.X_WC, float).reshape(4, 4)
+    K = np.asarray(demo.camera.K, float)
+    depth = demo.depth(0)
+    vv, uu = np.nonzero(depth > 0)
+    p_C = backproject(uu.astype(float), vv.astype(float), depth[vv, uu].astype(float), K)
+    p_W = p_C @ X_WC[:3, :3].T + X_WC[:3, 3]
+    boxes = []
+    for name in task.objects:
+        X_WO = np.asarray(demo.gt["objects"][name]["X_WO"][0], float).reshape(4, 4)
+        near = (np.linalg.norm(p_W[:, :2] - X_WO[:2, 3], axis=1) < task.footprints[name]) \
+            & (p_W[:, 2] > 0.002)
+        if near.sum() < 20:
+            continue
+        u, v = uu[near], vv[near]
+        boxes.append((name, (int(u.min()) - 3, int(v.min()) - 3, int(u.max()) + 3, int(v.max()) + 3)))
+    return boxes
 
 
 def _seeds(text: str) -> list[int]:
@@ -64,8 +91,12 @@ def main() -> None:
     parser.add_argument("--penalty", type=float, default=None)
     parser.add_argument("--tracker", default="lk")
     parser.add_argument("--depth-noise", action="store_true", help="demos with depth noise")
+    parser.add_argument("--no-depth", action="store_true",
+                        help="plan from the RGB frames alone (the demos' depth ignored), with "
+                             "first-frame boxes from the truth standing in for the user's")
     args = parser.parse_args()
-    config = PlanConfig(tracker=args.tracker, object_colours_not_hand=not args.no_own_colours)
+    config = PlanConfig(tracker=args.tracker, object_colours_not_hand=not args.no_own_colours,
+                        use_depth=not args.no_depth)
     if args.penalty is not None:
         config.penalty = args.penalty
     tasks = list(TASKS) if args.tasks == "all" else args.tasks.split(",")
@@ -83,7 +114,8 @@ def main() -> None:
         demo = open_demo(path)
         gt = demo.gt["steps"][0]
         try:
-            plan, art = build_plan(demo, config)
+            plan, art = build_plan(demo, config if not args.no_depth else
+                                   dc.replace(config, boxes=gt_boxes(demo, TASKS[task]())))
         except OrionError as e:
             print(f"{task} {setting:8s} seed {seed}: FAILED: {e}", flush=True)
             rows.append(None)
@@ -113,17 +145,19 @@ def main() -> None:
     ok_steps = sum(r.steps_correct for r in rows)
     medians = [r.median_keypoint_error_m for r in rows if r.median_keypoint_error_m is not None]
     print(f"\n{n} demos: keyframes within +-{TOLERANCE_FRAMES} frames with <= 1 extra: {ok_kf}/{n}; "
-          f"target and reference right: {ok_steps}/{n}; median 3D keypoint error: "
-          f"{1000 * np.median(medians):.1f} mm (worst demo {1000 * max(medians):.1f} mm)"
-          if medians else "")
+          f"target and reference right: {ok_steps}/{n}" + (
+              f"; median 3D keypoint error: {1000 * np.median(medians):.1f} mm "
+              f"(worst demo {1000 * max(medians):.1f} mm)" if medians else ""))
     if rests:
         print(f"targets at the video's end: {len(rests)} steps, mean {100 * np.mean(rests):.1f} cm "
               f"from the truth, {sum(e > 0.01 for e in rests)} over 1 cm, worst {100 * max(rests):.1f} cm; "
               f"turned {np.mean(turns):.1f} deg from the truth on average, "
               f"{sum(a > 10 for a in turns)} over 10 deg, worst {max(turns):.1f} deg")
     work = sum(v for k, v in totals.items() if k != "frames")
+    if work == 0:
+        return
     print(f"throughput: {totals['frames'] / work:.1f} frames/s over {totals['frames']} frames of "
-          f"640x480 RGB-D; stage shares: " + ", ".join(
+          f"640x480 {'RGB' if args.no_depth else 'RGB-D'}; stage shares: " + ", ".join(
               f"{k} {100 * v / work:.0f}%" for k, v in totals.items() if k != "frames"))
 
 

@@ -51,12 +51,18 @@ def score_plan(plan: ManipulationPlan, art: PlanArtifacts) -> PlanScore:
     errors = [int(np.min(np.abs(kf - e))) for e in events]
     extra = int(sum(np.min(np.abs(np.array(events) - k)) > TOLERANCE_FRAMES for k in kf))
 
-    # Plan objects to gt objects: nearest first-frame position.
+    # Plan objects to gt objects: the nearest first-frame position; in an
+    # RGB-only plan, first by name where an object carries a gt object's
+    # name (the user's first-frame boxes name them; the keypoints' mean pixel
+    # lies well above the object's origin at its bottom).
     K = demo.camera.K
-    mapping: dict[str, str] = {}
-    taken = set()
+    names = {o.id: o.name for o in plan.oogs[0].objects} if plan.oogs and not plan.has_depth else {}
+    mapping: dict[str, str] = {oid: n for oid, n in names.items() if n in poses}
+    taken = set(mapping.values())
     for i, k in enumerate(art.relevant):
         oid = f"o{i}"
+        if oid in mapping:
+            continue
         sel = art.tracks.object_index == k
         if plan.has_depth:
             p = art.tracks.p_C[0, sel].mean(axis=0)
