@@ -33,9 +33,9 @@ from pydrake.math import RigidTransform, RotationMatrix
 from orion_drake.oog import ManipulationPlan
 from orion_drake.policy.config import OrionPolicyConfig
 from orion_drake.policy.failures import FailureKind, StepFailure
+from orion_drake.policy.matching import KeyframeMatch
 from orion_drake.policy.placement import PlacementContext, adjust_goal
 from orion_drake.policy.registration import Registration, RegistrationError, register
-from orion_drake.policy.matching import KeyframeMatch
 from orion_drake.policy.scene import SceneObservation
 from orion_drake.policy.step_planning import (
     WarpedStep,
@@ -44,7 +44,6 @@ from orion_drake.policy.step_planning import (
     registration_setting,
 )
 from orion_drake.policy.warping import warp_translation
-
 
 
 def footprint_centre(points_W: np.ndarray) -> np.ndarray:
@@ -142,8 +141,8 @@ def _registered_target(plan: ManipulationPlan, step, k0: int, scene: SceneObserv
 
 
 def _fixed_registration(X: RigidTransform, method: str) -> Registration:
-    """A ``Registration`` record of a transform that was not fitted (its
-    fitness and error unknown: NaN)."""
+    """A ``Registration`` record of the target's demo-to-robot transform as
+    the step used it (its fitness and error not kept: NaN)."""
     return Registration(X, float("nan"), float("nan"), method, 0.0, 0.0, 0, [])
 
 
@@ -179,10 +178,9 @@ def pose_trajectory_warp(plan: ManipulationPlan, match: KeyframeMatch, scene: Sc
     G = adjust_goal(config.placement.rules, P[0], G, context)
     warped = warp_translation(P, P[0], G)
     weights = np.ones(warped.shape[:2])
-    method = "task-frame" if M_target is None else "registered start, task-frame goal"
+    method = ("task-frame" if M_target is None else "registered") + " start, reference-frame goal"
     reg_t = _fixed_registration(M, method)
-    reg_r = None if p_r is None else _fixed_registration(M, method)
-    return WarpedStep(step, warped, weights, reg_t, reg_r, None, target, target, {},
+    return WarpedStep(step, warped, weights, reg_t, None, None, target, target, {},
                       None, scene.seen_free if scene.depth is not None else None, step.release,
                       context.obstacles_W, reference, None,
                       {pid: scene.cloud(pid) for pid in scene.correspondence}, ends_in_contact)
