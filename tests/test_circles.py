@@ -67,3 +67,26 @@ def test_bad_input():
     with pytest.raises(ValueError, match="positive axes"):
         ellipse_conic((0, 0), (0.0, 3.0), 0.0)
     assert ellipse_of_mask(np.zeros((10, 10), bool)) is None
+
+
+def test_table_normal_from_the_discs_on_it():
+    """A coaster and a plate on the table and a box beside them: the two
+    discs are found (the box's outline is no ellipse), the right one of each
+    disc's two candidates is taken, and the table's normal comes out within
+    2 deg of the truth (from pixel masks)."""
+    from orion_drake.perception.circles import table_normal_from_discs
+
+    X_CW = _camera((0.95, 0.35, 0.62), (0.45, 0.0, 0.0))
+    up_C = X_CW[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    masks = []
+    for centre, radius in (((0.45, -0.1, 0.0), 0.055), ((0.4, 0.15, 0.0), 0.11)):
+        m = np.zeros((480, 640), np.uint8)
+        cv2.fillPoly(m, [np.round(_circle_pixels(X_CW, centre, radius)).astype(np.int32)], 1)
+        masks.append(m.astype(bool))
+    box = np.zeros((480, 640), bool)
+    box[100:160, 400:470] = True
+    result = table_normal_from_discs([masks[0], box, masks[1]], K)
+    assert result.discs == [0, 2]
+    assert _angle_deg(result.normal_C, up_C) < 2.0
+    assert result.spread_deg < 2.0
+    assert table_normal_from_discs([box], K) is None

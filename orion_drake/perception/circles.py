@@ -18,6 +18,8 @@ circle cannot tell.
 
 from __future__ import annotations
 
+import dataclasses as dc
+
 import cv2
 import numpy as np
 
@@ -78,3 +80,58 @@ def circle_plane_normals(C: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.n
         n /= np.linalg.norm(n)
         normals.append(-n if n[2] > 0 else n)
     return normals[0], normals[1]
+
+
+def ellipse_iou(mask: np.ndarray, ellipse) -> float:
+    """Intersection over union of a (H, W) bool mask and the filled ``ellipse``
+    ((centre, axes, angle) as ``ellipse_of_mask`` gives): about 1 for a disc
+    seen at any angle, about 0.8 for a box's outline."""
+    fill = np.zeros(mask.shape[:2], np.uint8)
+    (u, v), (a, b), angle = ellipse
+    cv2.ellipse(fill, ((float(u), float(v)), (float(a), float(b)), float(angle)), 1, -1)
+    fill = fill.astype(bool)
+    union = (fill | mask).sum()
+    return float((fill & mask).sum() / union) if union else 0.0
+
+
+@dc.dataclass(frozen=True)
+class DiscNormal:
+    """The table's normal from the flat round objects on it."""
+
+    normal_C: np.ndarray
+    """(3,) unit normal of the table in the camera frame, pointing up (away
+    from the table, towards the camera)."""
+    discs: list[int]
+    """Indices of the masks taken for discs."""
+    spread_deg: float
+    """Largest angle between one disc's normal and the mean (0 with one disc),
+    deg: a floor under the estimate's uncertainty."""
+
+
+def table_normal_from_discs(masks: list[np.ndarray], K: np.ndarray,
+                            min_iou: float = 0.97) -> DiscNormal | None:
+    """The table's normal from the masks (first frame, (H, W) bool) of flat
+    round objects standing on it: those whose outline an ellipse fits to
+    ``min_iou`` or better (a plate, a coaster; a mug's or a box's outline is
+    no ellipse). Of each disc's two candidate normals the one pointing up in
+    the image (-y of the camera) is taken: the camera sees the table from
+    above and is not upside down. The discs' normals are averaged, weighted
+    by their areas in the image. None when no mask is a disc."""
+    normals, weights, taken = [], [], []
+    for i, mask in enumerate(masks):
+        ellipse = ellipse_of_mask(mask)
+        if ellipse is None or ellipse_iou(mask, ellipse) < min_iou:
+            continue
+        try:
+            n1, n2 = circle_plane_normals(ellipse_conic(*ellipse), K)
+        except ValueError:
+            continue
+        normals.append(n1 if n1[1] < n2[1] else n2)
+        weights.append(float(mask.sum()))
+        taken.append(i)
+    if not normals:
+        return None
+    mean = np.average(np.array(normals), axis=0, weights=weights)
+    mean /= np.linalg.norm(mean)
+    spread = max(float(np.degrees(np.arccos(np.clip(n @ mean, -1.0, 1.0)))) for n in normals)
+    return DiscNormal(mean, taken, spread)
