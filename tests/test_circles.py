@@ -88,5 +88,5 @@ def test_table_normal_from_the_discs_on_it():
     result = table_normal_from_discs([masks[0], box, masks[1]], K)
     assert result.discs == [0, 2]
     assert _angle_deg(result.normal_C, up_C) < 2.0
-    assert result.spread_deg < 2.0
+    assert result.spread_deg < 3.0  # Half outlines of pixel masks: a little noisier.
     assert table_normal_from_discs([box], K) is None

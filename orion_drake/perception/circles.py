@@ -43,10 +43,14 @@ def ellipse_conic(centre, axes, angle_deg: float) -> np.ndarray:
     return C / np.linalg.norm(C)
 
 
-def ellipse_of_mask(mask: np.ndarray) -> tuple[tuple[float, float], tuple[float, float], float] | None:
+def ellipse_of_mask(mask: np.ndarray, rim_fraction: float | None = None
+                    ) -> tuple[tuple[float, float], tuple[float, float], float] | None:
     """(centre, axes, angle) of the ellipse fitted (``cv2.fitEllipse``) to
     the outer contour of a (H, W) bool mask's largest region; None when it
-    has fewer than 5 contour points."""
+    has fewer than 5 contour points. ``rim_fraction``: refit to the contour
+    points above the first fit's centre row plus that fraction of its
+    half minor axis (the far rim of a thick disc, whose near edge in the
+    image is the bottom of its side: the whole outline is too tall)."""
     m = np.ascontiguousarray(mask, dtype=np.uint8)
     contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
@@ -55,6 +59,11 @@ def ellipse_of_mask(mask: np.ndarray) -> tuple[tuple[float, float], tuple[float,
     if len(contour) < 5:
         return None
     (u, v), (a, b), angle = cv2.fitEllipse(contour)
+    if rim_fraction is not None:
+        points = contour[:, 0, :].astype(np.float32)
+        upper = points[points[:, 1] <= v + rim_fraction * 0.5 * min(a, b)]
+        if len(upper) >= 5:
+            (u, v), (a, b), angle = cv2.fitEllipse(upper)
     return (u, v), (a, b), angle
 
 
@@ -109,19 +118,25 @@ class DiscNormal:
 
 
 def table_normal_from_discs(masks: list[np.ndarray], K: np.ndarray,
-                            min_iou: float = 0.97) -> DiscNormal | None:
+                            min_iou: float = 0.97,
+                            rim_fraction: float | None = 0.0) -> DiscNormal | None:
     """The table's normal from the masks (first frame, (H, W) bool) of flat
     round objects standing on it: those whose outline an ellipse fits to
     ``min_iou`` or better (a plate, a coaster; a mug's or a box's outline is
     no ellipse). Of each disc's two candidate normals the one pointing up in
     the image (-y of the camera) is taken: the camera sees the table from
-    above and is not upside down. The discs' normals are averaged, weighted
-    by their areas in the image. None when no mask is a disc."""
+    above and is not upside down. The normal comes from the ellipse of the
+    outline's far half (``rim_fraction``, as ``ellipse_of_mask``; None: the
+    whole outline), the top rim's edge: the near half is the bottom of the
+    disc's side. The discs' normals are averaged, weighted by their areas in
+    the image. None when no mask is a disc."""
     normals, weights, taken = [], [], []
     for i, mask in enumerate(masks):
         ellipse = ellipse_of_mask(mask)
         if ellipse is None or ellipse_iou(mask, ellipse) < min_iou:
             continue
+        if rim_fraction is not None:
+            ellipse = ellipse_of_mask(mask, rim_fraction)
         try:
             n1, n2 = circle_plane_normals(ellipse_conic(*ellipse), K)
         except ValueError:
