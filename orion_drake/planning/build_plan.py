@@ -1212,8 +1212,6 @@ def _landmark_grasp_node_3d(landmarks, depth, K, X_WC, order, ids, cloud_at, mov
     surface (``cloud_at(k)``: camera frame, m) lies within
     ``contact_distance`` m of that point, if it moves with the hand. None
     when the depth shows nothing there."""
-    from scipy.spatial import cKDTree
-
     uv = landmarks.contact_uv()
     H, W = depth.shape[:2]
     u, v = int(round(uv[0])), int(round(uv[1]))
@@ -1224,14 +1222,10 @@ def _landmark_grasp_node_3d(landmarks, depth, K, X_WC, order, ids, cloud_at, mov
     if len(z) == 0:
         return None
     p_C = backproject(np.array([uv[0]]), np.array([uv[1]]), np.array([np.median(z)]), K)[0]
-    best = (None, float("inf"))
-    for k in order:
-        cloud = cloud_at(k)
-        if len(cloud):
-            d = float(cKDTree(cloud).query(p_C, k=1)[0])
-            if d < best[1]:
-                best = (k, d)
-    k, d = best
+    distances = {k: contact_point(p_C[None], cloud_at(k))[1] for k in order}
+    k = min(distances, key=distances.get) if distances else None
+    d = distances[k] if k is not None else float("inf")
+    k = k if np.isfinite(d) else None
     closed = k is not None and d < contact_distance and k in moving_near
     p_W = X_WC[:3, :3] @ p_C + X_WC[:3, 3]
     return GraspNode(p_W, bool(closed), ids[k] if closed else None, uv)
