@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from orion_drake.geometry import backproject
+from orion_drake.importers import intrinsics_from_fov
 from orion_drake.perception.hand_landmarks import make_hand_detector
 from orion_drake.tasks import TASKS
 
@@ -46,8 +47,8 @@ def _mp4_frames(path: Path, every: int):
 
 
 def _intrinsics(width: int, height: int, fov_deg: float) -> np.ndarray:
-    f = 0.5 * width / np.tan(0.5 * np.radians(fov_deg))
-    return np.array([[f, 0, (width - 1) / 2], [0, f, (height - 1) / 2], [0, 0, 1]])
+    fx, fy, cx, cy = intrinsics_from_fov(width, height, fov_deg)
+    return np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]])
 
 
 def _measure(frames, K_of, truth=None) -> dict:
