@@ -135,6 +135,27 @@ class Step:
     ends with the target still in the hand, e.g. pouring)."""
 
 
+@dc.dataclass(frozen=True)
+class MetricLift:
+    """How an RGB-only plan got its metric 3D (saved with the plan)."""
+
+    normal_source: str
+    """Where the table's normal came from (the discs' names, or the assumed pitch)."""
+    normal_sigma_deg: float
+    """Its estimated uncertainty, deg."""
+    scale_source: str
+    """Where the scale came from (size priors, hand landmarks, or the assumed height)."""
+    scale_relative_sigma: float
+    """Its estimated relative uncertainty (0.1: 10 %)."""
+    camera_height: float
+    """The camera's height above the table, m, as estimated."""
+
+    def describe(self) -> str:
+        return (f"table normal from {self.normal_source} (+-{self.normal_sigma_deg:.1f} deg); "
+                f"scale from {self.scale_source} (+-{100 * self.scale_relative_sigma:.0f} %), "
+                f"camera {self.camera_height:.2f} m above the table")
+
+
 @dc.dataclass
 class ManipulationPlan:
     oogs: list[Oog]
@@ -152,6 +173,8 @@ class ManipulationPlan:
     """The demonstration folder the plan came from."""
     notes: list[str] = dc.field(default_factory=list)
     """Documented degradations (an object left the view, depth filled, ...)."""
+    lift: MetricLift | None = None
+    """RGB-only plans with metric 3D: how the plane and scale were estimated."""
 
     @property
     def keyframes(self) -> list[int]:
@@ -231,6 +254,7 @@ def _plan_document(plan: ManipulationPlan) -> tuple[dict, dict[str, np.ndarray]]
         "steps": [dc.asdict(s) for s in plan.steps],
         "oogs": oogs,
         "notes": plan.notes,
+        **({"lift": dc.asdict(plan.lift)} if plan.lift is not None else {}),
     }
     return doc, arrays
 
@@ -326,7 +350,8 @@ def _plan_from(doc: PlanDoc, arrays: dict[str, np.ndarray]) -> ManipulationPlan:
         oogs=oogs, steps=[Step(**s.model_dump()) for s in doc.steps],
         num_frames=doc.num_frames, fps=doc.fps, X_WC=arrays[doc.X_WC], K=arrays[doc.K],
         has_depth=doc.has_depth, object_p_C=dict(doc.object_p_C), source=doc.source,
-        notes=list(doc.notes))
+        notes=list(doc.notes),
+        lift=None if doc.lift is None else MetricLift(**doc.lift.model_dump()))
 
 
 def _read_json_plan(path: Path):
@@ -362,9 +387,10 @@ def check_plan_for_policy(plan: ManipulationPlan, source: str | Path) -> None:
     some keyframe, no steps, or a step whose target has no 3D keypoint
     trajectory at its start keyframe."""
     _checked_document(plan, source, f"{source}: not a valid plan")
-    need = "the robot policy needs a plan from an RGB-D demonstration"
-    if not plan.has_depth:
-        raise OrionError(f"{source}: an RGB-only plan (made without depth, its objects have "
+    need = "the robot policy needs a plan with metric 3D (from an RGB-D demonstration, or " \
+        "lifted from an RGB-only one)"
+    if not plan.has_depth and plan.lift is None:
+        raise OrionError(f"{source}: an RGB-only plan without metric 3D (its objects have "
                          f"no 3D points); {need}")
     for k, g in enumerate(plan.oogs):
         for node in g.objects:

@@ -47,6 +47,8 @@ from orion_drake.geometry import (
     rests_on,
     rotation_angle,
 )
+from pydrake.math import RigidTransform
+
 from orion_drake.oog import GraspNode, ManipulationPlan, ObjectNode, Oog, PointNode, Step
 from orion_drake.perception.hands import ObjectColours, contact_point, observe_hand, skin_mask
 from orion_drake.perception.objects import (
@@ -65,6 +67,23 @@ from orion_drake.planning.keyframes import (
     detect_keyframes,
     motion_keyframes,
     velocity_signal,
+)
+from orion_drake.planning.monocular import (
+    MetricLift,
+    MonocularConfig,
+    pixels_in_mask,
+    refit_footprint,
+    combine_log_scales,
+    cylinder_surface,
+    fit_cylinder,
+    hand_scale_cue,
+    plane_frame,
+    points_on_cylinder,
+    prior_scale_cues,
+    scale_motion,
+    settle_on_support,
+    solve_motion,
+    table_normal,
 )
 from orion_drake.video import Demo, open_demo
 
@@ -116,6 +135,9 @@ class PlanConfig:
     ``skin``, or a name given to
     ``perception.hand_landmarks.register_hand_detector``. With depth, the
     landmarks' contact point is lifted by the depth under it."""
+    monocular: MonocularConfig = dc.field(default_factory=MonocularConfig)
+    """RGB-only videos: how the plane, the scale and the objects' shapes and
+    motion are estimated without depth (``planning.monocular``)."""
     hand_contact_pixels: float = 12.0
     """RGB-only: the landmarks' contact point (between thumb and index tips)
     touches an object's mask closer than this, px."""
@@ -254,6 +276,13 @@ class PlanContext:
     timings_s: dict[str, float]
     """Wall time per stage, s (``PlanArtifacts.timings_s``); the tracking
     stage adds ``decode``, the time spent decoding the video."""
+    lift: MetricLift | None = None
+    """How an RGB-only video's 3D was estimated (the lift stage sets it)."""
+
+    @property
+    def metric(self) -> bool:
+        """Whether the stages have metric 3D: from depth, or lifted without."""
+        return self.use_depth or self.lift is not None
 
 
 @dc.dataclass
@@ -541,6 +570,136 @@ def find_keyframes(ctx: PlanContext, tracks: Tracks) -> Keyframes:
 
 
 # ----------------------------------------------------------------------------
+# Stage 3b: metric 3D without depth
+# ----------------------------------------------------------------------------
+
+def lift_without_depth(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks,
+                       keyframes: Keyframes) -> tuple[DetectedObjects, Tracks, Keyframes]:
+    """RGB-only: the table plane, the scale, each object's surface (a
+    cylinder on the plane) and each moving object's 6-DoF motion
+    (``planning.monocular``); sets ``ctx.lift``; the keyframes' moving
+    threshold becomes metric (``PlanConfig.moving_distance``). With depth:
+    unchanged."""
+    if ctx.use_depth:
+        return objects, tracks, keyframes
+    config, K, kp = ctx.config.monocular, objects.K, tracks.keypoints
+    names = [p.name for p in objects.proposals]
+    try:
+        normal_C, normal_source, normal_sigma = table_normal(objects.masks0, names, K, config)
+        X_CW1 = plane_frame(normal_C, K, 1.0)
+        X_WC1 = np.linalg.inv(X_CW1)
+        proxies = [fit_cylinder(m, K, X_WC1, 0.0) for m in objects.masks0]
+    except ValueError as e:
+        raise OrionError(f"{ctx.demo.path}: no metric 3D without depth: {e}") from None
+    models = [_keypoint_model(kp, k, proxies[k], K, X_WC1) for k in range(len(proxies))]
+    motion = np.tile(np.eye(4), (len(proxies), ctx.demo.num_frames, 1, 1))
+    for k in keyframes.moving:
+        sel = kp.object_index == k
+        motion[k] = solve_motion(models[k], kp.uv[:, sel], kp.visible[:, sel], K, X_CW1[:3, 2],
+                                 config)
+    s, scale_source, scale_sigma = _scale(ctx, objects, keyframes, proxies, motion, X_WC1)
+    ctx.lift = MetricLift(normal_source, normal_sigma, scale_source, scale_sigma, s)
+    ctx.notes.append("RGB-only metric 3D: " + ctx.lift.describe())
+    objects, tracks = _lifted(ctx, objects, tracks, keyframes.moving, proxies, models, motion, X_CW1, s)
+    return objects, tracks, dc.replace(keyframes, moving_threshold=ctx.config.moving_distance)
+
+
+def _keypoint_model(kp: KeypointTracks, k: int, proxy, K: np.ndarray, X_WC1: np.ndarray) -> np.ndarray:
+    """(N, 3) object ``k``'s keypoints on its cylinder at frame 0, C, unit scale."""
+    p_W = points_on_cylinder(kp.uv[0, kp.object_index == k], proxy, K, X_WC1)
+    return p_W @ np.linalg.inv(X_WC1)[:3, :3].T + np.linalg.inv(X_WC1)[:3, 3]
+
+
+def _scale(ctx: PlanContext, objects: DetectedObjects, keyframes: Keyframes, proxies,
+           motion: np.ndarray, X_WC1: np.ndarray) -> tuple[float, str, float]:
+    """(the camera's height above the table m, the scale's sources, its
+    relative uncertainty) from the size priors and the hand at the grasps."""
+    config = ctx.config.monocular
+    cues = [(name, s, sigma) for name, s, sigma in prior_scale_cues(proxies, [p.name for p in objects.proposals])]
+    for f, s in _hand_scale_cues(ctx, objects, keyframes, proxies, motion, X_WC1):
+        cues.append((f"the hand at frame {f}", s, config.hand_relative_sigma))
+    if not cues:
+        return (config.assumed_camera_height,
+                f"an assumed camera height of {config.assumed_camera_height:g} m (no size prior "
+                "for the objects' names, no hand landmarks at a grasp)", config.assumed_height_sigma)
+    s, sigma = combine_log_scales([(c[1], c[2]) for c in cues])
+    return s, ", ".join(c[0] for c in cues), sigma
+
+
+def _hand_scale_cues(ctx: PlanContext, objects: DetectedObjects, keyframes: Keyframes, proxies,
+                     motion: np.ndarray, X_WC1: np.ndarray) -> list[tuple[int, float]]:
+    """(frame, scale) where, at a keyframe, the hand landmarks' contact
+    point lies on a moving object that has not moved yet (a grasp)."""
+    out = []
+    K = objects.K
+    for f in keyframes.frames:
+        still = [k for k in keyframes.moving
+                 if np.linalg.norm(motion[k, f][:3, 3]) < 0.02 and
+                 rotation_angle(motion[k, f][:3, :3]) < np.radians(5.0)]
+        if not still:
+            continue
+        landmarks = _hand_landmarks(ctx.demo.rgb(f), ctx.config.hand_detector)
+        if landmarks is None:
+            continue
+        p_C = landmarks.landmarks_in_camera(K)
+        if p_C is None:
+            continue
+        uv = landmarks.contact_uv()
+        contact_C = 0.5 * (p_C[4] + p_C[8])
+        for k in still:
+            mask = cv2.dilate(objects.masks0[k].astype(np.uint8), np.ones((25, 25), np.uint8)) > 0
+            u, v = int(round(uv[0])), int(round(uv[1]))
+            if 0 <= v < mask.shape[0] and 0 <= u < mask.shape[1] and mask[v, u]:
+                s = hand_scale_cue(contact_C, uv, proxies[k], K, X_WC1)
+                if s is not None:
+                    out.append((f, s))
+                break
+    return out
+
+
+def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, moving: list[int], proxies,
+            models, motion: np.ndarray, X_CW1: np.ndarray, s: float) -> tuple[DetectedObjects, Tracks]:
+    """The stages' records at scale ``s``: the plane, the objects' surfaces
+    and pixels, the objects' motions (each moving object set down on what is
+    under it where the video leaves it upright) and the keypoints' positions."""
+    config = ctx.config.monocular
+    X_CW = X_CW1.copy()
+    X_CW[:3, 3] *= s
+    X_WC = np.linalg.inv(X_CW)
+    surfaces = []
+    for k, proxy in enumerate(proxies):
+        proxy = proxy.scaled(s)
+        proxy = dc.replace(proxy, height=max(proxy.height, config.min_height))
+        pts_W = cylinder_surface(proxy, X_WC[:3, 3], config.proxy_points)
+        pts_C = pts_W @ X_CW[:3, :3].T + X_CW[:3, 3]
+        surfaces.append((pts_C, pixels_in_mask(pts_C, objects.masks0[k], objects.K)))
+    kp = tracks.keypoints
+    X_C0C = scale_motion(motion, s)
+    for k in moving:
+        if _tilt_deg(X_C0C[k, -1], X_WC) > ctx.config.max_rest_tilt_deg:
+            continue  # Still held (pouring): it rests on nothing.
+        others = [surfaces[j][0] @ X_C0C[j, -1, :3, :3].T + X_C0C[j, -1, :3, 3]
+                  for j in range(len(surfaces)) if j != k]
+        uv_path = kp.uv[:, kp.object_index == k].mean(axis=1)
+        end_C = surfaces[k][0] @ X_C0C[k, -1, :3, :3].T + X_C0C[k, -1, :3, 3]
+        last = ctx.demo.rgb(ctx.demo.num_frames - 1)
+
+        def refit(support, end_C=end_C):
+            return refit_footprint(last, end_C, objects.K, X_WC, support, seed=ctx.config.seed)
+
+        centre0_C = X_CW[:3, :3] @ proxies[k].scaled(s).centre_W + X_CW[:3, 3]
+        X_C0C[k] = settle_on_support(X_C0C[k], surfaces[k][0], others, X_WC, uv_path,
+                                     refit=refit, centre0_C=centre0_C)
+    p_C = np.zeros(kp.uv.shape[:2] + (3,))
+    for k, model in enumerate(models):
+        sel = kp.object_index == k
+        p_C[:, sel] = np.einsum("tij,nj->tni", X_C0C[k, :, :3, :3], s * model) + X_C0C[k, :, None, :3, 3]
+    lifted = dc.replace(kp, p_C=p_C, X_C0C=X_C0C)
+    plane = TablePlane(RigidTransform(X_CW), 0.0)
+    return dc.replace(objects, plane=plane, surfaces_C=surfaces), dc.replace(tracks, keypoints=lifted)
+
+
+# ----------------------------------------------------------------------------
 # Between stages 3 and 4: where carried objects came to rest
 # ----------------------------------------------------------------------------
 
@@ -590,14 +749,14 @@ class TrackedObjects:
     points and pixels at any frame, and which objects touch."""
 
     def __init__(self, ctx: PlanContext, objects: DetectedObjects, tracks: Tracks):
-        self.use_depth = ctx.use_depth
+        self.metric = ctx.metric
         self.config = ctx.config
         self.objects = objects
         self.keypoints = tracks.keypoints
         self.X_WC = objects.X_WC
         rgb0 = objects.rgb0
         self.clouds0 = [_voxel(pts, rgb0[vu[:, 0], vu[:, 1]] / 255.0) for pts, vu in objects.surfaces_C] \
-            if ctx.use_depth else [(np.zeros((0, 3)), np.zeros((0, 3))) for _ in objects.proposals]
+            if ctx.metric else [(np.zeros((0, 3)), np.zeros((0, 3))) for _ in objects.proposals]
         """Per object, its first-frame surface (4 mm voxels): (M, 3) points
         p_C, m, and their (M, 3) RGB colours in [0, 1]; empty without depth."""
 
@@ -610,7 +769,7 @@ class TrackedObjects:
         """(H, W) bool: the object's pixels at ``frame``, its first-frame
         mask moved with it."""
         H, W = self.objects.rgb0.shape[:2]
-        if self.use_depth:
+        if self.metric:
             uv = project(self.cloud_C(k, frame), self.objects.K)
             m = np.zeros((H, W), np.uint8)
             ok = (uv[:, 0] >= 0) & (uv[:, 0] < W) & (uv[:, 1] >= 0) & (uv[:, 1] < H)
@@ -629,7 +788,7 @@ class TrackedObjects:
         config, out = self.config, set()
         for i, a in enumerate(objs):
             for b in objs[i + 1:]:
-                if self.use_depth:
+                if self.metric:
                     A, B = self.cloud_C(a, frame), self.cloud_C(b, frame)
                     touching = _min_distance(A, B) < config.contact_distance or \
                         rests_on(A, B, config.rest_gap, self.X_WC) or \
@@ -674,7 +833,7 @@ def _step_objects(ctx: PlanContext, scene: TrackedObjects, keyframes: Keyframes,
         after = {b for pair in contacts[f1] if target in pair for b in pair if b != target}
         changed = sorted(after - before) or sorted(before - after)
         reference = changed[0] if changed else None
-        if reference is None and ctx.use_depth:
+        if reference is None and ctx.metric:
             # No contact made or broken (pouring, or a target let go above its
             # support): the object it ends over, if any.
             gaps = {b: gap_above(scene.cloud_C(target, f1), scene.cloud_C(b, f1), scene.X_WC)
@@ -722,21 +881,21 @@ def _object_and_point_node(scene: TrackedObjects, k: int, object_id: str, descri
     """Object ``k``'s nodes in the OOG of keyframe ``f``: its surface (table
     frame W, with depth) or pixels (without), and its keypoints from ``f`` to
     the next keyframe ``f_next``."""
-    use_depth, X_WC, kp = scene.use_depth, scene.X_WC, scene.keypoints
-    if use_depth:
+    metric, X_WC, kp = scene.metric, scene.X_WC, scene.keypoints
+    if metric:
         pts_W = (X_WC[:3, :3] @ scene.cloud_C(k, f).T).T + X_WC[:3, 3]
         uv_pix = None
     else:
         pts_W = np.zeros((0, 3))
         vv, uu = np.nonzero(mask)
         uv_pix = np.stack([uu, vv], axis=1)[::4].astype(np.float32)
-    node = ObjectNode(object_id, pts_W, scene.clouds0[k][1] if use_depth else np.zeros((0, 3)),
+    node = ObjectNode(object_id, pts_W, scene.clouds0[k][1] if metric else np.zeros((0, 3)),
                       None if description is None else description.split()[-1].lower(),
                       description, uv_pix)
     sel = kp.object_index == k
     span = slice(f, f_next + 1)
     poses_W = None
-    if use_depth:
+    if metric:
         traj = kp.p_C[span][:, sel]
         traj_W = traj @ X_WC[:3, :3].T + X_WC[:3, 3]
         poses_W = _motion_in_table_frame(kp.X_C0C[k, span], X_WC)
@@ -836,9 +995,9 @@ def build_oogs(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks,
     oogs = [_keyframe_oog(ctx, scene, keyframes, l, ids, descriptions, contacts[f], positions)
             for l, f in enumerate(keyframes.frames)]
     steps = _plan_steps(oogs, step_objects, ids, keyframes.frames)
-    if ctx.use_depth and steps:
+    if ctx.metric and steps:
         steps[-1] = dc.replace(steps[-1], release=_released_at_end(ctx, scene, step_objects[-1].target))
-    object_p_C = {ids[k]: (scene.clouds0[k][0].mean(axis=0).tolist() if ctx.use_depth else None)
+    object_p_C = {ids[k]: (scene.clouds0[k][0].mean(axis=0).tolist() if ctx.metric else None)
                   for k in order}
     return ObjectGraphs(oogs, steps, order, object_p_C)
 
@@ -860,6 +1019,9 @@ class PlanStages:
     """Keypoints with visibility through the video; rigid motion with depth."""
     keyframes: Callable[[PlanContext, Tracks], Keyframes] = find_keyframes
     """Changepoints of the objects' motion."""
+    lift: Callable[[PlanContext, DetectedObjects, Tracks, Keyframes],
+                   tuple[DetectedObjects, Tracks, Keyframes]] = lift_without_depth
+    """RGB-only: metric 3D (plane, scale, surfaces, 6-DoF motion); with depth, nothing."""
     rest_poses: Callable[[PlanContext, DetectedObjects, Tracks, Keyframes], Tracks] = correct_rest_poses
     """Corrects where carried objects came to rest (depth only)."""
     oogs: Callable[[PlanContext, DetectedObjects, Tracks, Keyframes], ObjectGraphs] = build_oogs
@@ -920,10 +1082,12 @@ def build_plan(demo_or_path, config: PlanConfig | None = None, *,
     ctx.timings_s["objects"] = time.perf_counter() - t0  # Opening the demo included.
     tracks = _timed(ctx, "tracking", stages.tracking, objects)
     keyframes = _timed(ctx, "keyframes", stages.keyframes, tracks)
+    objects, tracks, keyframes = _timed(ctx, "lift", stages.lift, objects, tracks, keyframes)
     tracks = _timed(ctx, "rest_poses", stages.rest_poses, objects, tracks, keyframes)
     graphs = _timed(ctx, "oogs", stages.oogs, objects, tracks, keyframes)
     plan = ManipulationPlan(graphs.oogs, graphs.steps, demo.num_frames, demo.fps, objects.X_WC,
-                            objects.K, ctx.use_depth, graphs.object_p_C, str(demo.path), ctx.notes)
+                            objects.K, ctx.use_depth, graphs.object_p_C, str(demo.path), ctx.notes,
+                            ctx.lift)
     artifacts = PlanArtifacts(demo, tracks.keypoints, objects.masks0, keyframes.signal,
                               graphs.plan_objects, ctx.timings_s)
     return plan, artifacts

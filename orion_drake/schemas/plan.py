@@ -110,6 +110,16 @@ class StepDoc(_Doc):
     release: bool = True
 
 
+class LiftDoc(_Doc):
+    """How an RGB-only plan's metric 3D was estimated (``oog.MetricLift``)."""
+
+    normal_source: str
+    normal_sigma_deg: Annotated[Finite, Field(ge=0)]
+    scale_source: str
+    scale_relative_sigma: Annotated[Finite, Field(ge=0)]
+    camera_height: Annotated[Finite, Field(gt=0)]
+
+
 class PlanDoc(_Doc):
     """plan.json: everything of the plan but its arrays, which it names."""
 
@@ -124,6 +134,7 @@ class PlanDoc(_Doc):
     steps: list[StepDoc]
     oogs: Annotated[list[OogDoc], Field(min_length=1)]
     notes: list[str] = Field(default_factory=list)
+    lift: LiftDoc | None = None
 
 
 # ----------------------------------------------------------------------------

@@ -68,7 +68,15 @@ class PolicySpec:
 
 
 def _orion(inputs: PolicyInputs, **stages) -> Diagram:
+    """ORION; from a plan of an RGB-only video (metric 3D estimated,
+    ``plan.lift``), its RGB case: the target's 6-DoF motion replayed
+    (``policy.pose_warping``), as the paper's appendix does."""
     from orion_drake.systems.orion_policy import MakeOrionPolicy
+
+    if inputs.plan is not None and inputs.plan.lift is not None and "warp" not in stages:
+        from orion_drake.policy.pose_warping import pose_trajectory_warp
+
+        stages["warp"] = pose_trajectory_warp
 
     return MakeOrionPolicy(inputs.plan, inputs.K, inputs.q_home, inputs.X_WBase,
                            perception=inputs.perception, label_names=inputs.label_names,
