@@ -26,7 +26,7 @@ from orion_drake.errors import OrionError
 from orion_drake.geometry import backproject
 from orion_drake.plan_cache import cached_demo
 from orion_drake.planning.build_plan import PlanConfig, build_plan
-from orion_drake.planning.scoring import TOLERANCE_FRAMES, rest_errors, score_plan
+from orion_drake.planning.scoring import TOLERANCE_FRAMES, lift_errors, rest_errors, score_plan
 from orion_drake.synth.demonstrator import DemoSpec, synthesize
 from orion_drake.tasks import TASKS
 from orion_drake.video import open_demo
@@ -103,7 +103,7 @@ def main() -> None:
     unknown = [t for t in tasks if t not in TASKS]
     if unknown:
         parser.error(f"--tasks: unknown task {', '.join(unknown)} (one of: {', '.join(TASKS)}, or all)")
-    rows, totals, rests, turns = [], {"frames": 0}, [], []
+    rows, totals, rests, turns, lifts = [], {"frames": 0}, [], [], []
     for task, setting, seed in ((t, s, n) for t in tasks for s in args.settings.split(",")
                                 for n in _seeds(args.seeds)):
         if args.demos is None and not args.depth_noise:
@@ -127,6 +127,11 @@ def main() -> None:
             totals[k] = totals.get(k, 0.0) + v
         err = "n/a" if score.median_keypoint_error_m is None else f"{1000 * score.median_keypoint_error_m:.1f} mm"
         rest = rest_errors(plan, art) if plan.has_depth else []
+        lift = lift_errors(plan, art)
+        lifts += [lift] if lift is not None else []
+        lift_text = "" if lift is None else (
+            f"  lift: normal {lift['normal_deg']:.1f} deg, scale {100 * lift['scale']:+.0f} %, "
+            f"target-reference offset " + ", ".join(f"{100 * e:.1f} cm" for e in lift["relative_m"]))
         rests += [e for _, _, e, _ in rest]
         turns += [a for _, _, _, a in rest]
         rest_text = ", ".join(f"{name} {'let go' if release else 'held'} {100 * e:.1f} cm "
@@ -135,7 +140,7 @@ def main() -> None:
               f"[{gt['motion_start_frame']}, {gt['motion_end_frame']}]  event errors "
               f"{score.event_errors} extra {score.extra_keyframes}  target/reference "
               f"{'ok' if score.steps_correct else 'WRONG'} {score.object_map}  keypoint error {err}"
-              f"  at rest: {rest_text}", flush=True)
+              f"  at rest: {rest_text}{lift_text}", flush=True)
     n = len(rows)
     failed = sum(r is None for r in rows)
     rows = [r for r in rows if r is not None]
@@ -153,6 +158,15 @@ def main() -> None:
               f"from the truth, {sum(e > 0.01 for e in rests)} over 1 cm, worst {100 * max(rests):.1f} cm; "
               f"turned {np.mean(turns):.1f} deg from the truth on average, "
               f"{sum(a > 10 for a in turns)} over 10 deg, worst {max(turns):.1f} deg")
+    if lifts:
+        normals = [x["normal_deg"] for x in lifts]
+        scales = [abs(x["scale"]) for x in lifts]
+        offsets = [e for x in lifts for e in x["relative_m"]]
+        print(f"RGB-only metric 3D: table normal median {np.median(normals):.1f} deg, "
+              f"{sum(n <= 3 for n in normals)}/{len(normals)} within 3 deg; scale median error "
+              f"{100 * np.median(scales):.0f} %, {sum(s <= 0.1 for s in scales)}/{len(scales)} within "
+              f"10 %" + (f"; target-reference offset at the step's end median {100 * np.median(offsets):.1f} "
+                         f"cm, {sum(e <= 0.015 for e in offsets)}/{len(offsets)} within 1.5 cm" if offsets else ""))
     work = sum(v for k, v in totals.items() if k != "frames")
     if work == 0:
         return

@@ -407,14 +407,16 @@ def _follow_similarity(s: _TrackState, t: int, new: np.ndarray, seen: np.ndarray
                        object_index: np.ndarray) -> None:
     """Without depth: each object's hidden keypoints follow a 2D similarity
     fitted (RANSAC) to its seen ones from frame t-1 to t, or stay where they
-    were (``new`` updated in place)."""
+    were when fewer than ``MIN_SEEN_FRACTION`` of its keypoints are seen (a
+    few left uncovered by a passing hand, or taken over by it, are not the
+    object's motion) (``new`` updated in place)."""
     for k in range(len(s.released)):
         idx = np.nonzero(object_index == k)[0]
         good = idx[seen[idx]]
         hidden = idx[~seen[idx]]
         if len(hidden) == 0:
             continue
-        if len(good) >= 3:
+        if len(good) >= max(3, MIN_SEEN_FRACTION * len(idx)):
             A, _ = cv2.estimateAffinePartial2D(s.uv[t - 1, good], new[good],
                                                method=cv2.RANSAC,
                                                ransacReprojThreshold=2.0)
@@ -424,6 +426,11 @@ def _follow_similarity(s: _TrackState, t: int, new: np.ndarray, seen: np.ndarray
             new[hidden] = s.uv[t - 1, hidden]
         else:
             new[hidden] = s.uv[t - 1, hidden] @ A[:, :2].T + A[:, 2]
+
+
+MIN_SEEN_FRACTION = 0.25
+"""Without depth, an object's hidden keypoints follow its seen ones only
+while at least this fraction of its keypoints is seen."""
 
 
 def _same_surface(colour: np.ndarray, reference: np.ndarray, threshold: float) -> np.ndarray:

@@ -71,15 +71,17 @@ from orion_drake.planning.keyframes import (
 from orion_drake.planning.monocular import (
     MetricLift,
     MonocularConfig,
-    pixels_in_mask,
-    refit_footprint,
+    box_around,
     combine_log_scales,
     cylinder_surface,
     fit_cylinder,
     hand_scale_cue,
+    pixels_in_mask,
     plane_frame,
     points_on_cylinder,
     prior_scale_cues,
+    refit_footprint,
+    relocate_by_change,
     scale_motion,
     settle_on_support,
     solve_motion,
@@ -545,10 +547,13 @@ def find_keyframes(ctx: PlanContext, tracks: Tracks) -> Keyframes:
     demo, config = ctx.demo, ctx.config
     positions, index = tracks.positions(), tracks.keypoints.object_index
     n_objects = int(index.max()) + 1
-    signal = velocity_signal(positions, index, demo.fps)
-    displacement = np.stack([np.linalg.norm(positions[:, index == k] - positions[0, index == k],
-                                            axis=2).mean(axis=1)
-                             for k in range(n_objects)], axis=1)  # (T, n)
+    if ctx.use_depth:
+        signal = velocity_signal(positions, index, demo.fps)
+        displacement = np.stack([np.linalg.norm(positions[:, index == k] - positions[0, index == k],
+                                                axis=2).mean(axis=1)
+                                 for k in range(n_objects)], axis=1)  # (T, n)
+    else:
+        signal, displacement = _robust_pixel_motion(tracks.keypoints, demo.fps)
     threshold = config.moving_distance if ctx.use_depth else config.moving_pixels
     moving = [k for k in range(n_objects) if displacement[:, k].max() > threshold]
     if not moving:
@@ -567,6 +572,24 @@ def find_keyframes(ctx: PlanContext, tracks: Tracks) -> Keyframes:
     if not keyframes:
         raise OrionError(f"{demo.path}: no keyframes found (the motion shows no change point)")
     return Keyframes(keyframes, signal, moving, threshold)
+
+
+def _robust_pixel_motion(kp: KeypointTracks, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """RGB-only: ((T, n) each object's median keypoint speed, px/s; (T, n)
+    the median distance of its keypoints from where they started, px).
+    Without depth, keypoints dragged off their object by the hand (or by an
+    object set on it) cannot be told apart: the median keypoint tells how
+    the object moves."""
+    n = int(kp.object_index.max()) + 1
+    uv = kp.uv.astype(float)
+    moved = np.linalg.norm(uv - uv[0], axis=2)  # (T, N)
+    step = np.zeros(moved.shape)
+    step[1:] = np.linalg.norm(np.diff(uv, axis=0), axis=2) * fps
+    signal = np.stack([np.median(step[:, kp.object_index == k], axis=1) for k in range(n)], axis=1)
+    displacement = np.stack([np.median(moved[:, kp.object_index == k], axis=1) for k in range(n)], axis=1)
+    kernel = np.ones(3) / 3
+    signal = np.stack([np.convolve(np.pad(c, 1, mode="edge"), kernel, mode="valid") for c in signal.T], axis=1)
+    return signal, displacement
 
 
 # ----------------------------------------------------------------------------
@@ -600,7 +623,7 @@ def lift_without_depth(ctx: PlanContext, objects: DetectedObjects, tracks: Track
     s, scale_source, scale_sigma = _scale(ctx, objects, keyframes, proxies, motion, X_WC1)
     ctx.lift = MetricLift(normal_source, normal_sigma, scale_source, scale_sigma, s)
     ctx.notes.append("RGB-only metric 3D: " + ctx.lift.describe())
-    objects, tracks = _lifted(ctx, objects, tracks, keyframes.moving, proxies, models, motion, X_CW1, s)
+    objects, tracks = _lifted(ctx, objects, tracks, keyframes, proxies, models, motion, X_CW1, s)
     return objects, tracks, dc.replace(keyframes, moving_threshold=ctx.config.moving_distance)
 
 
@@ -657,11 +680,14 @@ def _hand_scale_cues(ctx: PlanContext, objects: DetectedObjects, keyframes: Keyf
     return out
 
 
-def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, moving: list[int], proxies,
+def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, keyframes: Keyframes, proxies,
             models, motion: np.ndarray, X_CW1: np.ndarray, s: float) -> tuple[DetectedObjects, Tracks]:
     """The stages' records at scale ``s``: the plane, the objects' surfaces
-    and pixels, the objects' motions (each moving object set down on what is
-    under it where the video leaves it upright) and the keypoints' positions."""
+    and pixels, the objects' motions and the keypoints' positions. Each
+    moving object the hand lets go of rests, from the keyframe its last
+    motion ends (``_rest_schedule``), upright, on what is under it where the
+    video's last frame shows it (``monocular.settle_on_support``)."""
+    moving, frames = keyframes.moving, keyframes.frames
     config = ctx.config.monocular
     X_CW = X_CW1.copy()
     X_CW[:3, 3] *= s
@@ -675,20 +701,27 @@ def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, moving: 
         surfaces.append((pts_C, pixels_in_mask(pts_C, objects.masks0[k], objects.K)))
     kp = tracks.keypoints
     X_C0C = scale_motion(motion, s)
+    last = ctx.demo.rgb(ctx.demo.num_frames - 1)
+    boxes = _rest_boxes(objects, surfaces, X_C0C, moving, last)
+    landmarks = _hand_landmarks(last, ctx.config.hand_detector)
+    _, displacement = _robust_pixel_motion(kp, ctx.demo.fps)
     for k in moving:
-        if _tilt_deg(X_C0C[k, -1], X_WC) > ctx.config.max_rest_tilt_deg:
+        if _held_at_end(landmarks, last, boxes[k], objects.masks0[k], objects.rgb0):
             continue  # Still held (pouring): it rests on nothing.
+        start, rest = _rest_schedule(displacement[:, k], frames, ctx.config.moving_pixels)
+        centre0_C = X_CW[:3, :3] @ proxies[k].scaled(s).centre_W + X_CW[:3, 3]
+        last_pose = X_C0C[k, -1].copy()
+        moved_centre = last_pose[:3, :3] @ centre0_C + last_pose[:3, 3]
+        X_C0C[k, rest:] = _upright(last_pose, moved_centre, X_WC) @ last_pose
         others = [surfaces[j][0] @ X_C0C[j, -1, :3, :3].T + X_C0C[j, -1, :3, 3]
                   for j in range(len(surfaces)) if j != k]
-        uv_path = kp.uv[:, kp.object_index == k].mean(axis=1)
-        end_C = surfaces[k][0] @ X_C0C[k, -1, :3, :3].T + X_C0C[k, -1, :3, 3]
-        last = ctx.demo.rgb(ctx.demo.num_frames - 1)
+        height = max(proxies[k].height * s, config.min_height)
 
-        def refit(support, end_C=end_C):
-            return refit_footprint(last, end_C, objects.K, X_WC, support, seed=ctx.config.seed)
+        def refit(support, box=boxes[k], height=height):
+            return refit_footprint(last, box, objects.K, X_WC, support, height, seed=ctx.config.seed)
 
-        centre0_C = X_CW[:3, :3] @ proxies[k].scaled(s).centre_W + X_CW[:3, 3]
-        X_C0C[k] = settle_on_support(X_C0C[k], surfaces[k][0], others, X_WC, uv_path,
+        weight = np.clip((np.arange(len(X_C0C[k])) - start) / max(rest - start, 1), 0.0, 1.0)
+        X_C0C[k] = settle_on_support(X_C0C[k], surfaces[k][0], others, X_WC, weight,
                                      refit=refit, centre0_C=centre0_C)
     p_C = np.zeros(kp.uv.shape[:2] + (3,))
     for k, model in enumerate(models):
@@ -697,6 +730,59 @@ def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, moving: 
     lifted = dc.replace(kp, p_C=p_C, X_C0C=X_C0C)
     plane = TablePlane(RigidTransform(X_CW), 0.0)
     return dc.replace(objects, plane=plane, surfaces_C=surfaces), dc.replace(tracks, keypoints=lifted)
+
+
+def _held_at_end(landmarks, last: np.ndarray, box, mask0: np.ndarray, rgb0: np.ndarray,
+                 skin_fraction: float = 0.15) -> bool:
+    """Whether the hand still holds an object in the video's last frame
+    (pouring): the hand landmarks' contact point within its box (``box``,
+    px, padded 10 px), or, without landmarks, more than ``skin_fraction`` of
+    the box skin (unless the object itself is skin-coloured)."""
+    if box is None:
+        return False
+    x0, y0, x1, y1 = box
+    if landmarks is not None:
+        u, v = landmarks.contact_uv()
+        return bool(x0 - 10 <= u <= x1 + 10 and y0 - 10 <= v <= y1 + 10)
+    if skin_mask(rgb0)[mask0].mean() >= 0.3:
+        return False
+    return float(skin_mask(last[y0:y1 + 1, x0:x1 + 1]).mean()) > skin_fraction
+
+
+def _rest_schedule(displacement: np.ndarray, frames: list[int], threshold: float) -> tuple[int, int]:
+    """(the keyframe at which an object's last motion starts, the one from
+    which it rests), from its median keypoint distance from where it started
+    (``displacement`` (T,), px): it rests from the keyframe after the last
+    one still more than ``threshold`` px from where it ends, and its motion
+    starts at the last keyframe before that within ``threshold`` / 2 of
+    where it started; the video's first and last frames where none is."""
+    T = len(displacement)
+    end = displacement[-1]
+    away = [f for f in frames if abs(displacement[f] - end) > threshold]
+    rest = min((f for f in frames if away and f > away[-1]), default=T - 1)
+    before = [f for f in frames if f < rest and displacement[f] < 0.5 * threshold]
+    return (before[-1] if before else 0), rest
+
+
+def _rest_boxes(objects: DetectedObjects, surfaces, X_C0C: np.ndarray, moving: list[int],
+               last: np.ndarray) -> dict[int, tuple[int, int, int, int] | None]:
+    """Per moving object, the box (px) to find it in in the video's last
+    frame: around where the image changed in its colour
+    (``monocular.relocate_by_change``), else around where its tracked
+    motion puts its surface."""
+    K, shape = objects.K, last.shape[:2]
+    projected = {k: project(surfaces[k][0] @ X_C0C[k, -1, :3, :3].T + X_C0C[k, -1, :3, 3], K)
+                 for k in moving}
+    found = relocate_by_change(objects.rgb0, last, [objects.masks0[k] for k in moving],
+                               [projected[k].mean(axis=0) for k in moving])
+    boxes = {}
+    for k, region in zip(moving, found):
+        if region is not None:
+            vv, uu = np.nonzero(region)
+            boxes[k] = box_around(np.stack([uu, vv], axis=1), shape, 0.15)
+        else:
+            boxes[k] = box_around(projected[k], shape, 0.15)
+    return boxes
 
 
 # ----------------------------------------------------------------------------
@@ -846,6 +932,17 @@ def _step_objects(ctx: PlanContext, scene: TrackedObjects, keyframes: Keyframes,
     return steps
 
 
+def _without_repeated_targets(keyframes: Keyframes, step_objects: list[StepObjects]) -> Keyframes:
+    """RGB-only: the keyframes less those between two consecutive steps
+    that move the same object (one carry cut in two where its tracking
+    faltered in the hand); ``keyframes`` itself when there are none."""
+    drop = {keyframes.frames[b.segment] for a, b in zip(step_objects, step_objects[1:])
+            if a.target == b.target and b.segment == a.segment + 1}
+    if not drop:
+        return keyframes
+    return dc.replace(keyframes, frames=[f for f in keyframes.frames if f not in drop])
+
+
 def _plan_order(step_objects: list[StepObjects]) -> list[int]:
     """The plan's objects in id order: targets and references as they first
     appear. Other objects that touched a moving one at a keyframe (a fragment
@@ -946,15 +1043,24 @@ def _keyframe_oog(ctx: PlanContext, scene: TrackedObjects, keyframes: Keyframes,
 
 
 def _plan_steps(oogs: list[Oog], step_objects: list[StepObjects], ids: dict[int, str],
-                frames: list[int]) -> list[Step]:
+                frames: list[int], lifted_carry: float | None = None) -> list[Step]:
     """One Step per step's objects; its grip is closed where the hand holds
-    the target at either keyframe of the segment."""
+    the target at either keyframe of the segment. ``lifted_carry`` (m;
+    RGB-only plans): also where the target's keypoints rise that far above
+    where they started, or where it ends on its reference: an object that
+    leaves the table, or is put on another, was carried (a hand's landmarks
+    are not found in every frame)."""
     steps = []
     for l, target, reference in step_objects:
-        grip = "closed" if (oogs[l].grasp.closed and oogs[l].grasp.object_id == ids[target]) or \
-            (oogs[l + 1].grasp.closed and oogs[l + 1].grasp.object_id == ids[target]) else "open"
+        held = any(g.grasp.closed and g.grasp.object_id == ids[target] for g in (oogs[l], oogs[l + 1]))
+        if not held and lifted_carry is not None:
+            z = oogs[l].point_node(ids[target]).trajectory_W[..., 2]
+            lifted = bool(np.nanmax(np.nanmedian(z, axis=1) - np.nanmedian(z[0])) > lifted_carry)
+            put_on = reference is not None and \
+                any(set(c) == {ids[target], ids[reference]} for c in oogs[l + 1].object_contacts)
+            held = lifted or put_on
         steps.append(Step(ids[target], None if reference is None else ids[reference],
-                          frames[l], frames[l + 1], grip))
+                          frames[l], frames[l + 1], "closed" if held else "open"))
     return steps
 
 
@@ -989,12 +1095,22 @@ def build_oogs(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks,
     contacts = {f: scene.contacts(f, all_objs) for f in keyframes.frames}
     relevant = _relevant_objects(keyframes.moving, contacts)
     step_objects = _step_objects(ctx, scene, keyframes, contacts, relevant, positions)
+    if not ctx.use_depth:
+        merged = _without_repeated_targets(keyframes, step_objects)
+        if merged is not keyframes:
+            ctx.notes.append(f"RGB-only: keyframes {sorted(set(keyframes.frames) - set(merged.frames))} "
+                             "dropped inside one object's carry (its steps merged)")
+            keyframes = merged
+            contacts = {f: contacts[f] for f in keyframes.frames}
+            relevant = _relevant_objects(keyframes.moving, contacts)
+            step_objects = _step_objects(ctx, scene, keyframes, contacts, relevant, positions)
     order = _plan_order(step_objects)
     ids = {k: f"o{i}" for i, k in enumerate(order)}
     descriptions = _object_descriptions(ctx, scene, order, step_objects)
     oogs = [_keyframe_oog(ctx, scene, keyframes, l, ids, descriptions, contacts[f], positions)
             for l, f in enumerate(keyframes.frames)]
-    steps = _plan_steps(oogs, step_objects, ids, keyframes.frames)
+    steps = _plan_steps(oogs, step_objects, ids, keyframes.frames,
+                        None if ctx.use_depth else ctx.config.rest_gap)
     if ctx.metric and steps:
         steps[-1] = dc.replace(steps[-1], release=_released_at_end(ctx, scene, step_objects[-1].target))
     object_p_C = {ids[k]: (scene.clouds0[k][0].mean(axis=0).tolist() if ctx.metric else None)

@@ -43,15 +43,18 @@ class KeyframeResult:
 
 
 def velocity_signal(positions: np.ndarray, object_index: np.ndarray, fps: float,
-                    smooth: int = 3) -> np.ndarray:
+                    smooth: int = 3, statistic: str = "mean") -> np.ndarray:
     """(T, n_objects): per object, the mean keypoint speed from frame t-1 to t
     (row 0 is 0), smoothed by a centred moving average of ``smooth`` frames.
-    ``positions``: (T, N, D) keypoint positions (D = 3 in m, or 2 in px)."""
+    ``positions``: (T, N, D) keypoint positions (D = 3 in m, or 2 in px).
+    ``statistic``: ``mean``, or ``median`` (a few keypoints dragged off the
+    object by the hand do not move it)."""
     T = positions.shape[0]
     n_obj = int(object_index.max()) + 1
     step = np.zeros((T, positions.shape[1]))
     step[1:] = np.linalg.norm(np.diff(positions, axis=0), axis=2) * fps
-    signal = np.stack([step[:, object_index == k].mean(axis=1) for k in range(n_obj)], axis=1)
+    reduce = {"mean": np.mean, "median": np.median}[statistic]
+    signal = np.stack([reduce(step[:, object_index == k], axis=1) for k in range(n_obj)], axis=1)
     if smooth > 1:
         kernel = np.ones(smooth) / smooth
         signal = np.stack([np.convolve(np.pad(c, smooth // 2, mode="edge"), kernel, mode="valid")

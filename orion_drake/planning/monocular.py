@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 
 from orion_drake.geometry import project, table_frame
+from orion_drake.perception.hands import skin_mask
 from orion_drake.oog import MetricLift  # noqa: F401  (re-exported: the plan record of the lift)
 from orion_drake.perception.circles import table_normal_from_discs
 
@@ -114,6 +115,12 @@ class MonocularConfig:
     """An object's motion tilts only where turning freely leaves at most
     this fraction of the median reprojection error of turning about the
     table's normal alone."""
+    depth_step: float = 0.1
+    """How far an object's depth (along the camera's axis, as a fraction of
+    the camera's height above the table) may change between frames for the
+    cost of every keypoint's being off by ``pnp_reprojection_px``: a small
+    object's depth is what its image tells least, so its change is
+    regularised."""
     max_step: float = 0.05
     """A pose solve that moves the object's centre further than this from
     the previous frame's, as a fraction of the camera's height above the
@@ -394,9 +401,14 @@ def _fit_pose(model: np.ndarray, uv: np.ndarray, K: np.ndarray, centre: np.ndarr
     the normal only, or freely where that fits markedly better."""
     from scipy.optimize import least_squares
 
+    z0 = float((X0[:3, :3] @ centre + X0[:3, 3])[2])
+    weight = np.sqrt(len(model)) * config.pnp_reprojection_px / config.depth_step
+
     def residuals(x):
         X = _pose(x, centre, up_C, X0)
-        return (project(model @ X[:3, :3].T + X[:3, 3], K) - uv).ravel()
+        depth_change = float((X[:3, :3] @ centre + X[:3, 3])[2]) - z0
+        return np.append((project(model @ X[:3, :3].T + X[:3, 3], K) - uv).ravel(),
+                         weight * depth_change)
 
     fits = []
     for n in (4, 6):
@@ -430,7 +442,7 @@ def pixels_in_mask(points_C: np.ndarray, mask: np.ndarray, K: np.ndarray) -> np.
 
 
 def settle_on_support(X_C0C: np.ndarray, cloud0_C: np.ndarray, supports_C: list[np.ndarray],
-                      X_WC: np.ndarray, uv_path: np.ndarray, footprint: float = 0.01,
+                      X_WC: np.ndarray, weight: np.ndarray, footprint: float = 0.01,
                       refit: Callable[[float], np.ndarray | None] | None = None,
                       centre0_C: np.ndarray | None = None) -> np.ndarray:
     """(T, 4, 4) an object's motion (camera frame, from frame 0) corrected
@@ -440,19 +452,22 @@ def settle_on_support(X_C0C: np.ndarray, cloud0_C: np.ndarray, supports_C: list[
     the camera's ray is what a monocular pose solve knows least, so the end
     pose slides along the ray through the object's centre, which keeps its
     image. Better, where ``refit`` (support height m -> the footprint
-    centre (3,) W seen in the last frame, or None) finds the object again
-    in the video's last frame, its footprint is moved there. The correction
-    is ramped in over its motion by the distance its image has travelled
-    (``uv_path`` (T, 2), px)."""
+    centre (3,) W seen in the last frame, its z the height the object's
+    bottom is at, or None) finds the object again in the video's last frame
+    on one of the supports (``refit_on_supports``), its footprint centre
+    (``centre0_C``: at frame 0, C) is moved there. The correction is ramped
+    in over its motion: ``weight`` (T,) of it at each frame (0 before the
+    motion, 1 from where it rests)."""
     X_CW = np.linalg.inv(X_WC)
     end_C = cloud0_C @ X_C0C[-1, :3, :3].T + X_C0C[-1, :3, 3]
     end_W = end_C @ X_WC[:3, :3].T + X_WC[:3, 3]
-    support = _support_height(end_W, [P @ X_WC[:3, :3].T + X_WC[:3, 3] for P in supports_C], footprint)
+    supports_W = [P @ X_WC[:3, :3].T + X_WC[:3, 3] for P in supports_C]
+    support = _support_height(end_W, supports_W, footprint)
     bottom = float(np.percentile(end_W[:, 2], 2))
-    seen = refit(support) if refit is not None else None
+    seen = refit_on_supports(refit, supports_W) if refit is not None else None
     if seen is not None and centre0_C is not None:
         centre_W = X_WC[:3, :3] @ (X_C0C[-1, :3, :3] @ centre0_C + X_C0C[-1, :3, 3]) + X_WC[:3, 3]
-        shift_W = np.array([*(seen[:2] - centre_W[:2]), support - bottom])
+        shift_W = np.array([*(seen[:2] - centre_W[:2]), seen[2] - bottom])
     else:
         ray_W = X_WC[:3, :3] @ end_C.mean(axis=0)
         ray_W /= np.linalg.norm(ray_W)
@@ -460,12 +475,28 @@ def settle_on_support(X_C0C: np.ndarray, cloud0_C: np.ndarray, supports_C: list[
             return X_C0C
         shift_W = ray_W * (support - bottom) / ray_W[2]
     shift_C = X_CW[:3, :3] @ shift_W
-    steps = np.r_[0.0, np.linalg.norm(np.diff(uv_path, axis=0), axis=1)]
-    travelled = np.cumsum(steps)
-    weight = travelled / travelled[-1] if travelled[-1] > 0 else np.ones(len(steps))
     out = np.array(X_C0C, float, copy=True)
     out[:, :3, 3] += weight[:, None] * shift_C
     return out
+
+
+def refit_on_supports(refit: Callable[[float], np.ndarray | None], supports_W: list[np.ndarray],
+                      margin: float = 0.01) -> np.ndarray | None:
+    """Where ``refit`` (as ``settle_on_support``'s) finds the object on the
+    highest of the supports (W clouds) that the footprint it finds at that
+    support's top (95th height percentile) lies over (within the support's
+    footprint radius plus ``margin`` of its centre, m); else on the table.
+    One view cannot tell an object set on (or into) another from one standing
+    behind it: a step ends with the object where it was put, on or in what
+    it overlaps."""
+    for P in sorted((P for P in supports_W if len(P) >= 10), key=lambda P: -np.percentile(P[:, 2], 95)):
+        seen = refit(float(np.percentile(P[:, 2], 95)))
+        if seen is None:
+            continue
+        lo, hi = np.percentile(P[:, :2], 2, axis=0), np.percentile(P[:, :2], 98, axis=0)
+        if np.linalg.norm(seen[:2] - 0.5 * (lo + hi)) < 0.5 * float(np.max(hi - lo)) + margin:
+            return seen
+    return refit(0.0)
 
 
 def _support_height(end_W: np.ndarray, supports_W: list[np.ndarray], footprint: float) -> float:
@@ -484,20 +515,32 @@ def _support_height(end_W: np.ndarray, supports_W: list[np.ndarray], footprint: 
     return best
 
 
-def refit_footprint(rgb: np.ndarray, points_C: np.ndarray, K: np.ndarray, X_WC: np.ndarray,
-                    support: float, pad: float = 0.15, seed: int = 0) -> np.ndarray | None:
-    """(3,) W the footprint centre of the object whose surface is believed
-    at ``points_C`` (C) in the frame ``rgb``: cut out by GrabCut in the box
-    around their image (padded by ``pad`` of its size), fitted as a cylinder
-    standing at height ``support`` (m); None where no cut is found."""
-    H, W = rgb.shape[:2]
-    uv = project(points_C, K)
-    (u0, v0), (u1, v1) = uv.min(axis=0), uv.max(axis=0)
+def box_around(uv: np.ndarray, shape: tuple[int, int], pad: float = 0.15) -> tuple[int, int, int, int] | None:
+    """(x0, y0, x1, y1) px: the box of pixels ``uv`` (N, 2), padded by
+    ``pad`` of its size and clipped to an image of ``shape`` (H, W); None
+    when less than 8 px wide or tall."""
+    H, W = shape
+    (u0, v0), (u1, v1) = np.min(uv, axis=0), np.max(uv, axis=0)
     du, dv = pad * (u1 - u0), pad * (v1 - v0)
     x0, y0 = int(max(u0 - du, 0)), int(max(v0 - dv, 0))
     x1, y1 = int(min(u1 + du, W - 1)), int(min(v1 + dv, H - 1))
-    if x1 - x0 < 8 or y1 - y0 < 8:
+    return None if x1 - x0 < 8 or y1 - y0 < 8 else (x0, y0, x1, y1)
+
+
+def refit_footprint(rgb: np.ndarray, box: tuple[int, int, int, int] | None, K: np.ndarray,
+                    X_WC: np.ndarray, support: float, height: float,
+                    sink_tolerance: float = 0.015, seed: int = 0) -> np.ndarray | None:
+    """(3,) W the footprint centre of the object in ``box`` (x0, y0, x1, y1
+    px) of the frame ``rgb``, and (z) the height its bottom is at: cut out
+    by GrabCut in the box, fitted as a cylinder standing at height
+    ``support`` (m). An object ``height`` m tall whose cut stands more than
+    ``sink_tolerance`` m less above the support is set into it (a pot in a
+    vase: the reference's front hides its lower part): its bottom is that
+    much lower, not below the table. None where no cut is found."""
+    if box is None:
         return None
+    H, W = rgb.shape[:2]
+    x0, y0, x1, y1 = box
     mask = np.zeros((H, W), np.uint8)
     bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
     cv2.setRNGSeed(seed)
@@ -515,4 +558,89 @@ def refit_footprint(rgb: np.ndarray, points_C: np.ndarray, K: np.ndarray, X_WC: 
         proxy = fit_cylinder(cut, K, lowered, 0.0)
     except ValueError:
         return None
-    return np.array([proxy.centre_W[0], proxy.centre_W[1], support])
+    sink = height - proxy.height
+    bottom = max(support - sink, 0.0) if sink > sink_tolerance else support
+    return np.array([proxy.centre_W[0], proxy.centre_W[1], bottom])
+
+
+def colour_likelihood(rgb: np.ndarray, mask0: np.ndarray, rgb0: np.ndarray, bins: int = 16) -> np.ndarray:
+    """(H, W) float: how much more likely each pixel's colour (hue and
+    saturation, 2D histogram of ``bins`` per axis; value ignored: light and
+    shade change it) is among the object's first-frame pixels (``mask0`` in
+    ``rgb0``) than in the first frame as a whole."""
+    def hist(img, mask):
+        hsv = cv2.cvtColor(img, cv2.COLOR_RGB2HSV)
+        h = cv2.calcHist([hsv], [0, 1], None if mask is None else mask.astype(np.uint8),
+                         [bins, bins], [0, 180, 0, 256])
+        return h / max(float(h.sum()), 1.0)
+    ratio = (hist(rgb0, mask0) + 1e-6) / (hist(rgb0, None) + 1e-4)
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    h = (hsv[..., 0].astype(int) * bins) // 180
+    s = (hsv[..., 1].astype(int) * bins) // 256
+    return ratio[h, s]
+
+
+def _hs_hist(rgb: np.ndarray, mask: np.ndarray, bins: int = 16) -> np.ndarray:
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    h = cv2.calcHist([hsv], [0, 1], mask.astype(np.uint8), [bins, bins], [0, 180, 0, 256])
+    return h / max(float(h.sum()), 1.0)
+
+
+def _changed_regions(rgb0: np.ndarray, rgb: np.ndarray, mask0: np.ndarray, diff_threshold: float,
+                     min_ratio: float) -> list[np.ndarray]:
+    """The regions (H, W) bool where the image changed since ``rgb0`` in
+    pixels of the colour of the object of ``mask0`` (``colour_likelihood``
+    at least ``min_ratio``; skin and near it excluded unless the object is
+    skin-coloured)."""
+    a = cv2.GaussianBlur(rgb0, (5, 5), 0).astype(int)
+    b = cv2.GaussianBlur(rgb, (5, 5), 0).astype(int)
+    changed = np.abs(a - b).max(axis=2) > diff_threshold
+    likely = colour_likelihood(rgb, mask0, rgb0) >= min_ratio
+    if skin_mask(rgb0)[mask0].mean() < 0.3:
+        likely &= ~cv2.dilate(skin_mask(rgb).astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
+    region = (changed & likely).astype(np.uint8)
+    region = cv2.morphologyEx(region, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    region = cv2.morphologyEx(region, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
+    n, labels = cv2.connectedComponents(region)
+    return [labels == i for i in range(1, n)]
+
+
+def relocate_by_change(rgb0: np.ndarray, rgb: np.ndarray, masks0: list[np.ndarray],
+                       expected_uv: list[np.ndarray], diff_threshold: float = 30.0,
+                       min_ratio: float = 2.0, area_range: tuple[float, float] = (0.15, 3.0),
+                       max_cost: float = 1.2) -> list[np.ndarray | None]:
+    """Per moved object (first-frame masks ``masks0``), (H, W) bool where it
+    is in the frame ``rgb`` of a still camera, or None. An object's new place
+    is where the image changed since the first frame ``rgb0`` (it was not
+    there) in pixels of its colour (``_changed_regions``); each object is
+    given its own region by a minimum-cost assignment, the cost: the regions'
+    colour (hue-saturation histograms, Bhattacharyya distance), their area
+    against its first-frame area (log ratio; outside ``area_range``:
+    impossible) and their distance from ``expected_uv`` (px, where its
+    tracked keypoints put it; 1 per 800 px: a tie-break, the keypoints of an
+    object carried hidden in the hand may have drifted far). Assignments
+    above ``max_cost`` are refused."""
+    from scipy.optimize import linear_sum_assignment
+
+    regions = []
+    for mask0 in masks0:
+        regions += _changed_regions(rgb0, rgb, mask0, diff_threshold, min_ratio)
+    if not regions or not masks0:
+        return [None] * len(masks0)
+    cost = np.full((len(masks0), len(regions)), 1e3)
+    for i, (mask0, uv) in enumerate(zip(masks0, expected_uv)):
+        h0, area0 = _hs_hist(rgb0, mask0), float(mask0.sum())
+        for j, r in enumerate(regions):
+            area = float(r.sum())
+            if not area_range[0] * area0 <= area <= area_range[1] * area0:
+                continue
+            vv, uu = np.nonzero(r)
+            colour = cv2.compareHist(h0, _hs_hist(rgb, r), cv2.HISTCMP_BHATTACHARYYA)
+            distance = np.linalg.norm([uu.mean() - uv[0], vv.mean() - uv[1]]) / 800.0
+            cost[i, j] = colour + 0.5 * abs(np.log(area / area0)) + distance
+    rows, cols = linear_sum_assignment(cost)
+    out: list[np.ndarray | None] = [None] * len(masks0)
+    for i, j in zip(rows, cols):
+        if cost[i, j] <= max_cost:
+            out[i] = regions[j]
+    return out

@@ -136,3 +136,39 @@ def rest_errors(plan: ManipulationPlan, art: PlanArtifacts) -> list[tuple[str, b
         out.append((gt_step["target"], step.release, float(np.linalg.norm(truth[:3] - tracked[:3])),
                     float(np.degrees(np.arccos(turn)))))
     return out
+
+
+def lift_errors(plan: ManipulationPlan, art: PlanArtifacts) -> dict | None:
+    """How well an RGB-only plan's metric 3D (``plan.lift``) matches the
+    truth of its demo (gt.json, the true camera pose): ``normal_deg``, the
+    angle between the estimated and the true table normals; ``scale``, the
+    estimated camera height over the true one, less 1; ``relative_m``, per
+    step with a reference (against the gt steps), the error of the target's
+    horizontal offset from the reference at the step's end keyframe
+    (footprint centres; each offset turned into the camera frame, where the
+    two table frames' headings agree), m. None for a plan without a lift."""
+    from orion_drake.policy.pose_warping import footprint_centre
+
+    if plan.lift is None:
+        return None
+    demo = art.demo
+    X_WC_true = np.asarray(demo.camera.X_WC, float).reshape(4, 4)
+    up_true, up_plan = X_WC_true[2, :3], np.asarray(plan.X_WC)[2, :3]
+    normal_deg = float(np.degrees(np.arccos(np.clip(up_true @ up_plan, -1.0, 1.0))))
+    scale = plan.lift.camera_height / float(X_WC_true[2, 3]) - 1.0
+    relative = []
+    index = {g.frame: g for g in plan.oogs}
+    for gt_step, step in zip(demo.gt["steps"], plan.steps):
+        if step.reference is None or gt_step.get("reference") is None:
+            continue
+        g = index[step.end_frame]
+        d_plan = footprint_centre(g.object(step.target).points_W) - \
+            footprint_centre(g.object(step.reference).points_W)
+        X = {n: np.asarray(demo.gt["objects"][n]["X_WO"][step.end_frame], float).reshape(4, 4)
+             for n in (gt_step["target"], gt_step["reference"])}
+        d_true = X[gt_step["target"]][:3, 3] - X[gt_step["reference"]][:3, 3]
+        d_true[2] = d_plan[2] = 0.0
+        v_plan = np.asarray(plan.X_WC)[:3, :3].T @ d_plan
+        v_true = X_WC_true[:3, :3].T @ d_true
+        relative.append(float(np.linalg.norm(v_plan - v_true)))
+    return {"normal_deg": normal_deg, "scale": scale, "relative_m": relative}

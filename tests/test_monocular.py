@@ -1,0 +1,186 @@
+"""RGB-only metric 3D (planning.monocular): cylinders from masks, the
+scale's cues, 6-DoF motion from tracked pixels, setting down on the support.
+The cameras and objects here are made in Python with known truth."""
+
+import cv2
+import numpy as np
+import pytest
+
+from orion_drake.geometry import project
+from orion_drake.planning.monocular import (
+    CylinderProxy,
+    MonocularConfig,
+    assumed_normal,
+    combine_log_scales,
+    cylinder_surface,
+    fit_cylinder,
+    plane_frame,
+    points_on_cylinder,
+    register_size_prior,
+    settle_on_support,
+    size_prior,
+    solve_motion,
+    table_normal,
+)
+
+K = np.array([[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]])
+
+
+def camera_looking_down(pitch_deg: float = 40.0, height: float = 0.5) -> np.ndarray:
+    """(4, 4) X_WC: a camera ``height`` m above the table, no roll, looking
+    ``pitch_deg`` below the horizontal along +y of W."""
+    a = np.radians(pitch_deg)
+    forward = np.array([0.0, np.cos(a), -np.sin(a)])
+    right = np.array([1.0, 0.0, 0.0])
+    down = np.cross(forward, right)
+    X = np.eye(4)
+    X[:3, :3] = np.column_stack([right, down, forward])
+    X[:3, 3] = [0.0, -height / np.tan(a), height]
+    return X
+
+
+def silhouette(proxy: CylinderProxy, X_WC: np.ndarray, shape=(480, 640)) -> np.ndarray:
+    """(H, W) bool image of a solid cylinder (its convex outline)."""
+    theta = np.linspace(0, 2 * np.pi, 200)
+    ring = np.column_stack([np.cos(theta), np.sin(theta)]) * proxy.radius + proxy.centre_W[:2]
+    pts_W = np.vstack([np.column_stack([ring, np.zeros(200)]),
+                       np.column_stack([ring, np.full(200, proxy.height)])])
+    X_CW = np.linalg.inv(X_WC)
+    uv = project(pts_W @ X_CW[:3, :3].T + X_CW[:3, 3], K)
+    mask = np.zeros(shape, np.uint8)
+    cv2.fillConvexPoly(mask, cv2.convexHull(uv.astype(np.int32)), 1)
+    return mask > 0
+
+
+@pytest.mark.parametrize("height", [0.10, 0.006])
+def test_a_cylinder_is_recovered_from_its_silhouette(height):
+    """A mug-like and a coaster-like cylinder: centre within 6 mm, radius
+    within 10 %, height within 15 % (or 5 mm)."""
+    X_WC = camera_looking_down()
+    truth = CylinderProxy(np.array([0.05, 0.02, 0.0]), 0.045, height)
+    fit = fit_cylinder(silhouette(truth, X_WC), K, X_WC, 0.0)
+    assert np.linalg.norm(fit.centre_W[:2] - truth.centre_W[:2]) < 0.006, fit
+    assert abs(fit.radius - truth.radius) < 0.1 * truth.radius, fit
+    assert abs(fit.height - height) < max(0.15 * height, 0.005), fit
+
+
+def test_rays_meet_the_cylinder_where_it_is():
+    """Pixels of a cylinder's surface points go back to those points."""
+    X_WC = camera_looking_down()
+    proxy = CylinderProxy(np.array([0.0, 0.1, 0.0]), 0.04, 0.09)
+    surface = cylinder_surface(proxy, X_WC[:3, 3], 400)
+    X_CW = np.linalg.inv(X_WC)
+    uv = project(surface @ X_CW[:3, :3].T + X_CW[:3, 3], K)
+    back = points_on_cylinder(uv, proxy, K, X_WC)
+    assert np.median(np.linalg.norm(back - surface, axis=1)) < 1e-3
+
+
+def test_the_table_normal_comes_from_a_disc_else_from_the_assumed_pitch():
+    X_WC = camera_looking_down(50.0)
+    true_up_C = np.linalg.inv(X_WC)[:3, :3] @ [0.0, 0.0, 1.0]
+    disc = silhouette(CylinderProxy(np.array([0.0, 0.0, 0.0]), 0.06, 0.001), X_WC)
+    box = np.zeros_like(disc)
+    box[100:200, 100:160] = True
+    config = MonocularConfig()
+    n, source, sigma = table_normal([box, disc], ["box", "coaster"], K, config)
+    assert np.degrees(np.arccos(n @ true_up_C)) < 2.0 and "coaster" in source
+    n, source, sigma = table_normal([box], ["box"], K, config)
+    assert np.allclose(n, assumed_normal(config.assumed_pitch_deg)) and "assumed" in source
+    assert sigma == config.assumed_pitch_sigma_deg
+    # The assumed normal is the true one for a camera at that pitch.
+    assert np.allclose(assumed_normal(50.0), true_up_C)
+
+
+def test_size_priors_by_noun_and_log_scale_combination():
+    assert size_prior("succulent_pot") is size_prior("pot")
+    assert size_prior("llama vase") is size_prior("vase")
+    assert size_prior("spaceship") is None and size_prior(None) is None
+    register_size_prior("spaceship", 0.2, 0.3)
+    assert size_prior("toy spaceship").width == 0.3
+    with pytest.raises(ValueError):
+        register_size_prior("x", -1.0, 0.1)
+    s, sigma = combine_log_scales([(1.0, 0.1), (1.21, 0.1)])
+    assert s == pytest.approx(1.1, rel=1e-6) and sigma >= 0.09
+    s, sigma = combine_log_scales([(2.0, 0.05), (1.0, 0.5)])  # The sharper cue wins.
+    assert 1.9 < s < 2.0
+
+
+def _tracked(model_W: np.ndarray, poses_W: list[np.ndarray], X_WC: np.ndarray):
+    """Pixels (T, N, 2) of the model points (W) moved by each pose (W)."""
+    X_CW = np.linalg.inv(X_WC)
+    uv = []
+    for X in poses_W:
+        p_W = model_W @ X[:3, :3].T + X[:3, 3]
+        uv.append(project(p_W @ X_CW[:3, :3].T + X_CW[:3, 3], K))
+    return np.array(uv)
+
+
+def _pose(yaw=0.0, tilt=0.0, t=(0.0, 0.0, 0.0), about=np.zeros(3)) -> np.ndarray:
+    R = cv2.Rodrigues(np.array([0.0, 0.0, yaw]))[0] @ cv2.Rodrigues(np.array([tilt, 0.0, 0.0]))[0]
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = R, about + np.asarray(t) - R @ about
+    return X
+
+
+@pytest.mark.parametrize("tilt_deg", [0.0, 60.0])
+def test_motion_from_tracked_pixels(tilt_deg):
+    """A lift-carry-place (turning about the vertical) and a pour (tilting
+    60 deg) seen only as pixels of keypoints on the object: the end pose
+    within 1.5 cm and 6 deg; the carry stays upright."""
+    X_WC = camera_looking_down()
+    proxy = CylinderProxy(np.array([0.0, 0.0, 0.0]), 0.04, 0.10)
+    model_W = cylinder_surface(proxy, X_WC[:3, 3], 300)[::6]
+    centre = np.array([0.0, 0.0, 0.05])
+    T = 40
+    s = np.linspace(0, 1, T)
+    poses = [_pose(0.5 * a, np.radians(tilt_deg) * a, (0.15 * a, 0.05 * a, 0.08 * np.sin(np.pi * a)
+                                                        if tilt_deg == 0 else 0.1 * a), centre)
+             for a in s]
+    uv = _tracked(model_W, poses, X_WC)
+    X_CW = np.linalg.inv(X_WC)
+    model_C = model_W @ X_CW[:3, :3].T + X_CW[:3, 3]
+    motion_C = solve_motion(model_C, uv, np.ones(uv.shape[:2], bool), K, X_CW[:3, 2], MonocularConfig())
+    end_W = X_WC @ motion_C[-1] @ X_CW
+    R_err = end_W[:3, :3] @ poses[-1][:3, :3].T
+    angle = np.degrees(np.arccos(np.clip((np.trace(R_err) - 1) / 2, -1, 1)))
+    c_est = end_W[:3, :3] @ centre + end_W[:3, 3]
+    c_true = poses[-1][:3, :3] @ centre + poses[-1][:3, 3]
+    assert np.linalg.norm(c_est - c_true) < 0.015 and angle < 6.0, (c_est, c_true, angle)
+    if tilt_deg == 0:
+        mid = X_WC @ motion_C[T // 2] @ X_CW
+        assert np.degrees(np.arccos(np.clip(mid[2, 2], -1, 1))) < 1.0
+
+
+def test_an_object_left_floating_is_set_down_on_its_support():
+    """The end pose of a mug 4 cm too high over a coaster slides along the
+    camera ray until its bottom is on the coaster's top, ramped in over the
+    motion; the refit footprint, where given, wins."""
+    X_WC = camera_looking_down()
+    X_CW = np.linalg.inv(X_WC)
+    mug = cylinder_surface(CylinderProxy(np.array([0.0, 0.0, 0.0]), 0.04, 0.1), X_WC[:3, 3], 500)
+    coaster = cylinder_surface(CylinderProxy(np.array([0.2, 0.0, 0.0]), 0.05, 0.008), X_WC[:3, 3], 500)
+    to_C = lambda P: P @ X_CW[:3, :3].T + X_CW[:3, 3]  # noqa: E731
+    floating = _pose(t=(0.2, 0.0, 0.048))
+    T = 20
+    motion_W = [_pose(t=(0.2 * a, 0.0, 0.048 * a)) for a in np.linspace(0, 1, T)]
+    motion_C = np.array([X_CW @ X @ X_WC for X in motion_W])
+    weight = np.linspace(0, 1, T)
+    out = settle_on_support(motion_C, to_C(mug), [to_C(coaster)], X_WC, weight)
+    end_W = X_WC @ out[-1] @ X_CW
+    bottom = (mug @ end_W[:3, :3].T + end_W[:3, 3])[:, 2].min()
+    assert bottom == pytest.approx(0.008, abs=0.002)
+    assert np.allclose(out[0], np.eye(4))
+    assert not np.allclose(floating, end_W)
+    seen = np.array([0.21, 0.01, 0.008])
+    out = settle_on_support(motion_C, to_C(mug), [to_C(coaster)], X_WC, weight,
+                            refit=lambda support: seen, centre0_C=to_C(np.zeros((1, 3)))[0])
+    end_W = X_WC @ out[-1] @ X_CW
+    assert np.allclose(end_W[:2, 3], seen[:2], atol=1e-6)
+
+
+def test_plane_frame_puts_the_camera_at_the_height_asked():
+    n = assumed_normal(30.0)
+    X_CW = plane_frame(n, K, 0.7)
+    X_WC = np.linalg.inv(X_CW)
+    assert X_WC[2, 3] == pytest.approx(0.7)
+    assert np.allclose(X_CW[:3, 2], n)
