@@ -74,13 +74,24 @@ warping:
   hidden_keypoint_weight: 0.1
   task_frame_min_separation: 0.02
   observed_keypoints: 40
+  inside_depth: 0.02
 placement:
   rules:
+  - !IntoOpening
+    search: 0.15
+    clearance: 0.003
+    floor_height: 0.012
+    wall_band: 0.03
+    min_wall_sides: 3
+    grid_step: 0.003
   - !RestOnReference
     max_tilt_deg: 28.0
     support_tolerance: 0.01
     footprint: 0.01
   - !SupportFloor {}
+  - !BoundCarry
+    max_detour: 0.15
+    max_rise: 0.30
   - !ClearObstacles
     clearance: 0.02
     max_lift: 0.15

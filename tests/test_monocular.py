@@ -184,3 +184,62 @@ def test_plane_frame_puts_the_camera_at_the_height_asked():
     X_WC = np.linalg.inv(X_CW)
     assert X_WC[2, 3] == pytest.approx(0.7)
     assert np.allclose(X_CW[:3, 2], n)
+
+
+def test_flat_objects_are_their_mask_on_the_plane_of_their_top():
+    from orion_drake.planning.monocular import flat_surface
+
+    X_WC = camera_looking_down()
+    board = np.zeros((480, 640), bool)
+    board[300:360, 200:420] = True  # A long board seen from the front.
+    P = flat_surface(board, 0.01, K, X_WC, 500)
+    assert np.allclose(P[:, 2], 0.01)
+    X_CW = np.linalg.inv(X_WC)
+    uv = project(P @ X_CW[:3, :3].T + X_CW[:3, 3], K)
+    assert uv[:, 0].min() >= 199 and uv[:, 0].max() <= 420 and uv[:, 1].min() >= 299
+    extent = np.ptp(P[:, :2], axis=0)
+    assert extent[0] > 1.5 * extent[1]  # Not a round cylinder.
+
+
+def _scene_with_moved_patch(rng):
+    """(first frame, last frame, the moved object's first-frame mask, a
+    still object of the same colour's mask): a red block moved right on a
+    grey table, another red block that stays."""
+    table = np.full((240, 320, 3), 120, np.uint8) + rng.integers(0, 6, (240, 320, 3)).astype(np.uint8)
+    first, last = table.copy(), table.copy()
+    red = np.array([200, 40, 40], np.uint8)
+    first[100:130, 40:80] = red
+    last[110:140, 200:240] = red
+    for img in (first, last):
+        img[30:60, 150:190] = red
+    moved = np.zeros((240, 320), bool)
+    moved[100:130, 40:80] = True
+    still = np.zeros((240, 320), bool)
+    still[30:60, 150:190] = True
+    return first, last, moved, still
+
+
+def test_a_moved_object_is_found_where_the_image_changed_in_its_colour():
+    from orion_drake.planning.monocular import relocate_by_change
+
+    first, last, moved, still = _scene_with_moved_patch(np.random.default_rng(0))
+    # The tracked keypoints put it far off (they drifted): the change wins.
+    (found,) = relocate_by_change(first, last, [moved], [np.array([60.0, 200.0])])
+    vv, uu = np.nonzero(found)
+    assert 195 <= uu.min() and uu.max() <= 245 and 105 <= vv.min() and vv.max() <= 145
+    # Nothing changed: nothing is found.
+    (none,) = relocate_by_change(first, first, [moved], [np.array([60.0, 115.0])])
+    assert none is None
+
+
+def test_rest_schedule_and_repeated_targets():
+    from orion_drake.planning.build_plan import Keyframes, StepObjects, _rest_schedule, _without_repeated_targets
+
+    d = np.r_[np.zeros(30), np.linspace(0, 100, 30), np.full(40, 100.0)]  # Moves from 30 to 60.
+    start, rest = _rest_schedule(d, [20, 45, 70, 90], 15.0)
+    assert (start, rest) == (20, 70)
+    k = Keyframes([10, 20, 30, 40], np.zeros((50, 2)), [0, 1], 15.0)
+    merged = _without_repeated_targets(k, [StepObjects(0, 0, None), StepObjects(1, 0, 1),
+                                           StepObjects(2, 1, 0)])
+    assert merged.frames == [10, 30, 40]
+    assert _without_repeated_targets(k, [StepObjects(0, 0, 1), StepObjects(2, 1, 0)]) is k

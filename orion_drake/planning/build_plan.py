@@ -75,6 +75,7 @@ from orion_drake.planning.monocular import (
     combine_log_scales,
     cylinder_surface,
     fit_cylinder,
+    flat_surface,
     hand_scale_cue,
     pixels_in_mask,
     plane_frame,
@@ -696,7 +697,10 @@ def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, keyframe
     for k, proxy in enumerate(proxies):
         proxy = proxy.scaled(s)
         proxy = dc.replace(proxy, height=max(proxy.height, config.min_height))
-        pts_W = cylinder_surface(proxy, X_WC[:3, 3], config.proxy_points)
+        if proxy.height < config.flat_height:
+            pts_W = flat_surface(objects.masks0[k], proxy.height, objects.K, X_WC, config.proxy_points)
+        else:
+            pts_W = cylinder_surface(proxy, X_WC[:3, 3], config.proxy_points)
         pts_C = pts_W @ X_CW[:3, :3].T + X_CW[:3, 3]
         surfaces.append((pts_C, pixels_in_mask(pts_C, objects.masks0[k], objects.K)))
     kp = tracks.keypoints
@@ -735,15 +739,18 @@ def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, keyframe
 def _held_at_end(landmarks, last: np.ndarray, box, mask0: np.ndarray, rgb0: np.ndarray,
                  skin_fraction: float = 0.15) -> bool:
     """Whether the hand still holds an object in the video's last frame
-    (pouring): the hand landmarks' contact point within its box (``box``,
-    px, padded 10 px), or, without landmarks, more than ``skin_fraction`` of
+    (pouring): the hand landmarks' contact point within the object's box
+    (``box``, px, as ``_rest_boxes`` pads them, the padding left out), or,
+    without landmarks, more than ``skin_fraction`` of
     the box skin (unless the object itself is skin-coloured)."""
     if box is None:
         return False
     x0, y0, x1, y1 = box
     if landmarks is not None:
+        # The boxes are padded by 15 % of the object's size each side.
+        du, dv = 0.115 * (x1 - x0), 0.115 * (y1 - y0)
         u, v = landmarks.contact_uv()
-        return bool(x0 - 10 <= u <= x1 + 10 and y0 - 10 <= v <= y1 + 10)
+        return bool(x0 + du <= u <= x1 - du and y0 + dv <= v <= y1 - dv)
     if skin_mask(rgb0)[mask0].mean() >= 0.3:
         return False
     return float(skin_mask(last[y0:y1 + 1, x0:x1 + 1]).mean()) > skin_fraction
@@ -768,8 +775,9 @@ def _rest_boxes(objects: DetectedObjects, surfaces, X_C0C: np.ndarray, moving: l
                last: np.ndarray) -> dict[int, tuple[int, int, int, int] | None]:
     """Per moving object, the box (px) to find it in in the video's last
     frame: around where the image changed in its colour
-    (``monocular.relocate_by_change``), else around where its tracked
-    motion puts its surface."""
+    (``monocular.relocate_by_change``; where the image changed is often a
+    part of it only), joined with the box around where its tracked motion
+    puts its surface where the two overlap; else the one found."""
     K, shape = objects.K, last.shape[:2]
     projected = {k: project(surfaces[k][0] @ X_C0C[k, -1, :3, :3].T + X_C0C[k, -1, :3, 3], K)
                  for k in moving}
@@ -777,12 +785,23 @@ def _rest_boxes(objects: DetectedObjects, surfaces, X_C0C: np.ndarray, moving: l
                                [projected[k].mean(axis=0) for k in moving])
     boxes = {}
     for k, region in zip(moving, found):
-        if region is not None:
-            vv, uu = np.nonzero(region)
-            boxes[k] = box_around(np.stack([uu, vv], axis=1), shape, 0.15)
-        else:
-            boxes[k] = box_around(projected[k], shape, 0.15)
+        tracked = box_around(projected[k], shape, 0.15)
+        if region is None:
+            boxes[k] = tracked
+            continue
+        vv, uu = np.nonzero(region)
+        changed = box_around(np.stack([uu, vv], axis=1), shape, 0.15)
+        boxes[k] = _union(changed, tracked) if _overlap(changed, tracked) else changed
     return boxes
+
+
+def _overlap(a, b) -> bool:
+    """Whether boxes (x0, y0, x1, y1) overlap (None never does)."""
+    return a is not None and b is not None and a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def _union(a, b) -> tuple[int, int, int, int]:
+    return min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])
 
 
 # ----------------------------------------------------------------------------

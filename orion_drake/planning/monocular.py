@@ -129,6 +129,10 @@ class MonocularConfig:
     """Likewise a solve that turns it further than this from the previous frame, deg."""
     proxy_points: int = 900
     """Points sampled on each object's cylinder (its visible half)."""
+    flat_height: float = 0.03
+    """An object lower than this (m: a plate, a coaster, a board) is its
+    first-frame mask lifted onto the plane of its top, not a cylinder: its
+    outline need not be round."""
 
 
 # ----------------------------------------------------------------------------
@@ -260,6 +264,22 @@ def cylinder_surface(proxy: CylinderProxy, camera_W: np.ndarray, count: int) -> 
     inside = X**2 + Y**2 <= r * r
     top = np.column_stack([c[0] + X[inside], c[1] + Y[inside], np.full(inside.sum(), h)])
     return np.vstack([side, top])
+
+
+def flat_surface(mask: np.ndarray, height: float, K: np.ndarray, X_WC: np.ndarray,
+                 count: int) -> np.ndarray:
+    """(M, 3) W about ``count`` points of a flat object's top: the pixels
+    of its (H, W) bool mask where their rays meet the plane ``height`` m
+    above the table."""
+    vv, uu = np.nonzero(mask)
+    step = max(int(np.sqrt(len(uu) / max(count, 1))), 1)
+    keep = (uu % step == 0) & (vv % step == 0)
+    lowered = np.array(X_WC, float, copy=True)
+    lowered[2, 3] -= height
+    P = _plane_hits(np.stack([uu[keep], vv[keep]], axis=1).astype(float), K, lowered)
+    P = P[np.isfinite(P).all(axis=1)]
+    P[:, 2] = height
+    return P
 
 
 def points_on_cylinder(uv: np.ndarray, proxy: CylinderProxy, K: np.ndarray,

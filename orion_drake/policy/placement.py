@@ -39,6 +39,10 @@ class PlacementContext:
     """Whether the hand lets go at the step's end (False: pouring)."""
     ends_in_contact: bool = False
     """Whether the plan's final keyframe of the step has the target touching the reference."""
+    ends_inside: bool = False
+    """Whether the demo sets the target into the reference (its bottom below
+    the reference's top, over it: a pot into a vase), which the goal's
+    height relative to the reference does not carry over to another instance."""
 
 
 @dc.dataclass
@@ -117,6 +121,89 @@ def tilt_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(R[2, 2], -1.0, 1.0))))
 
 
+# -- into the reference's opening -------------------------------------------------
+
+@dc.dataclass
+class IntoOpening(_Rule):
+    """When the demo sets the target into the reference
+    (``PlacementContext.ends_inside``), the goal is moved to the observed
+    reference's opening nearest to it, within ``search`` m (xy; another
+    instance's opening need not be where the demo's was: the search covers a
+    vase's footprint): a place where
+    the target's footprint (its radius plus ``clearance``) covers no
+    reference point higher than ``floor_height`` above the lowest point
+    there, and which reference points higher than that (walls) surround on
+    at least ``min_wall_sides`` of four sides within ``wall_band`` m; its
+    bottom is set on that floor. A goal where none is found is kept."""
+
+    search: float = 0.15
+    """m."""
+    clearance: float = 0.003
+    """m."""
+    floor_height: float = 0.012
+    """m."""
+    wall_band: float = 0.03
+    """m."""
+    min_wall_sides: int = 3
+    grid_step: float = 0.003
+    """m."""
+
+    def adjust_goal(self, S, G, context):
+        if not (context.ends_inside and context.release) or context.reference_points_W is None:
+            return G
+        P = np.asarray(context.target_points_W, float)
+        footprint_now = 0.5 * (np.percentile(P[:, :2], 2, axis=0) + np.percentile(P[:, :2], 98, axis=0))
+        shift = G.mean(axis=0) - S.mean(axis=0)  # The target stands on the table now.
+        radius = 0.5 * float(np.max(np.percentile(P[:, :2], 98, axis=0) -
+                                    np.percentile(P[:, :2], 2, axis=0))) + self.clearance
+        found = find_opening(footprint_now + shift[:2], radius, context.reference_points_W, self)
+        if found is None:
+            return G
+        centre_xy, floor = found
+        return G + [*(centre_xy - footprint_now - shift[:2]), floor - shift[2]]
+
+
+def find_opening(start_xy: np.ndarray, radius: float, reference_W: np.ndarray,
+                 rule: IntoOpening) -> tuple[np.ndarray, float] | None:
+    """(the xy (2,) of the middle of the opening nearest ``start_xy``, its
+    floor's height m) as ``IntoOpening`` defines it for a footprint of
+    ``radius`` m, or None (W, m)."""
+    R = np.asarray(reference_W, float)
+    tree = cKDTree(R[:, :2])
+    start = np.asarray(start_xy, float)
+    lo = np.maximum(R[:, :2].min(axis=0), start - rule.search)
+    hi = np.minimum(R[:, :2].max(axis=0), start + rule.search)
+    grid = [np.array([x, y]) for x in np.arange(lo[0], hi[0] + 1e-9, rule.grid_step)
+            for y in np.arange(lo[1], hi[1] + 1e-9, rule.grid_step)]
+    def floor_if_fits(c):
+        inside = tree.query_ball_point(c, radius)
+        if len(inside) < 3:
+            return None  # Nothing of the reference under it: not an opening.
+        floor = float(np.min(R[inside, 2]))
+        if float(np.max(R[inside, 2])) > floor + rule.floor_height:
+            return None
+        ring = [i for i in tree.query_ball_point(c, radius + rule.wall_band)
+                if R[i, 2] > floor + rule.floor_height]
+        if not ring:
+            return None
+        angles = np.arctan2(R[ring, 1] - c[1], R[ring, 0] - c[0])
+        sides = len(set((((angles + np.pi / 4) // (np.pi / 2)).astype(int) % 4).tolist()))
+        return floor if sides >= rule.min_wall_sides else None
+
+    for c in sorted(grid, key=lambda c: float(np.linalg.norm(c - start))):
+        if np.linalg.norm(c - start) > rule.search:
+            break
+        if floor_if_fits(c) is None:
+            continue
+        # The middle of the places it fits in this opening (the nearest one
+        # touches the opening's wall on the goal's side).
+        near = [q for q in grid if np.linalg.norm(q - c) <= rule.wall_band]
+        fits = [(q, f) for q in near if (f := floor_if_fits(q)) is not None]
+        centre = np.mean([q for q, _ in fits], axis=0)
+        return centre, float(np.median([f for _, f in fits]))
+    return None
+
+
 # -- nothing through the support ----------------------------------------------
 
 @dc.dataclass
@@ -130,6 +217,50 @@ class SupportFloor(_Rule):
         return dc.replace(carry, waypoints=[
             RigidTransform(X.rotation(), [*X.translation()[:2], max(X.translation()[2], floor)])
             for X in w])
+
+
+# -- within the robot's reach ----------------------------------------------------
+
+@dc.dataclass
+class BoundCarry(_Rule):
+    """The carry keeps within ``max_detour`` (m, horizontal) of the straight
+    line from the grasp to the release and at most ``max_rise`` (m) above
+    the higher of the two: a demo path that wandered (a person lifting a mug
+    towards themself, or a track that faltered in the hand) is pulled in
+    towards the robot's reach; 0: unbounded."""
+
+    max_detour: float = 0.15
+    """m."""
+    max_rise: float = 0.30
+    """m."""
+
+    def adjust_carry(self, carry, context):
+        w = carry.waypoints
+        bounded = bound_carry(w, self.max_detour, self.max_rise)
+        return carry if bounded is w else dc.replace(carry, waypoints=bounded)
+
+
+def bound_carry(waypoints: list[RigidTransform], max_detour: float,
+                max_rise: float) -> list[RigidTransform]:
+    """The tool poses X_WG of ``BoundCarry``; ``waypoints`` itself when none moves."""
+    a, b = waypoints[0].translation(), waypoints[-1].translation()
+    ceiling = max(a[2], b[2]) + max_rise
+    d = b[:2] - a[:2]
+    length2 = float(d @ d)
+    out, moved = [], False
+    for X in waypoints:
+        p = X.translation().copy()
+        s = 0.0 if length2 < 1e-12 else float(np.clip((p[:2] - a[:2]) @ d / length2, 0.0, 1.0))
+        q = a[:2] + s * d
+        off = p[:2] - q
+        if max_detour > 0 and np.linalg.norm(off) > max_detour:
+            p[:2] = q + off * max_detour / np.linalg.norm(off)
+            moved = True
+        if max_rise > 0 and p[2] > ceiling:
+            p[2] = ceiling
+            moved = True
+        out.append(RigidTransform(X.rotation(), p))
+    return out if moved else waypoints
 
 
 # -- clearance over obstacles -------------------------------------------------
@@ -385,15 +516,15 @@ class FinalLift(_Rule):
                                             above(carry.waypoints[-1], self.height)])
 
 
-PlacementRule = typing.Union[RestOnReference, SupportFloor, ClearObstacles, FitAmongWalls,
-                             StraightDescent, FinalLift]
+PlacementRule = typing.Union[IntoOpening, RestOnReference, SupportFloor, BoundCarry,
+                             ClearObstacles, FitAmongWalls, StraightDescent, FinalLift]
 """Any placement rule (the YAML tag is the class name: ``!ClearObstacles {}``)."""
 
 
 def DEFAULT_RULES() -> list[PlacementRule]:  # noqa: N802 (a constant made fresh)
     """The default rules, in the order they apply."""
-    return [RestOnReference(), SupportFloor(), ClearObstacles(), FitAmongWalls(),
-            StraightDescent(), FinalLift()]
+    return [IntoOpening(), RestOnReference(), SupportFloor(), BoundCarry(), ClearObstacles(),
+            FitAmongWalls(), StraightDescent(), FinalLift()]
 
 
 def adjust_goal(rules: list[PlacementRule], S: np.ndarray, G: np.ndarray,

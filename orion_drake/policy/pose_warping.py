@@ -119,6 +119,23 @@ def replay_in_task_frame(poses: np.ndarray, p_t_demo: np.ndarray, p_r_demo: np.n
     return P, G, M
 
 
+def ends_inside(plan: ManipulationPlan, step, k1: int, depth: float) -> bool:
+    """Whether the demo sets the step's target into its reference: at the
+    step's end keyframe (``k1``) the target's bottom (its 2nd height
+    percentile) lies more than ``depth`` m below the reference's top (its
+    98th), over its footprint (their footprint centres closer than the
+    reference's footprint radius)."""
+    if step.reference is None:
+        return False
+    g = plan.oogs[k1]
+    T, R = g.object(step.target).points_W, g.object(step.reference).points_W
+    if len(T) == 0 or len(R) == 0:
+        return False
+    lo, hi = np.percentile(R[:, :2], 2, axis=0), np.percentile(R[:, :2], 98, axis=0)
+    over = np.linalg.norm(footprint_centre(T)[:2] - 0.5 * (lo + hi)) < 0.5 * float(np.max(hi - lo))
+    return bool(over and np.percentile(T[:, 2], 2) < np.percentile(R[:, 2], 98) - depth)
+
+
 def _seen(scene: SceneObservation, object_id: str, which: str) -> np.ndarray:
     """The observed cloud of a plan object; a ``StepFailure`` when unseen."""
     if object_id not in scene.correspondence:
@@ -174,7 +191,7 @@ def pose_trajectory_warp(plan: ManipulationPlan, match: KeyframeMatch, scene: Sc
     ends_in_contact = step.reference is not None and \
         any(set(c) == ids for c in plan.oogs[k1].object_contacts)
     context = PlacementContext(target, reference, _obstacles(scene, ids), step.release,
-                               ends_in_contact)
+                               ends_in_contact, ends_inside(plan, step, k1, config.warping.inside_depth))
     G = adjust_goal(config.placement.rules, P[0], G, context)
     warped = warp_translation(P, P[0], G)
     weights = np.ones(warped.shape[:2])

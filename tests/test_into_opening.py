@@ -1,0 +1,65 @@
+"""The placement rule that sets a target into its reference's opening
+(policy.placement.IntoOpening), on clouds made in Python."""
+
+import numpy as np
+
+from orion_drake.policy.placement import IntoOpening, PlacementContext, find_opening
+
+
+def _box_walls(centre, half, height, floor=0.008, spacing=0.004):
+    """A hollow square vase (W, m): four walls to ``height`` and an inner
+    floor, the opening centred at ``centre`` (xy), inner half width ``half``."""
+    g = np.arange(-half - 0.02, half + 0.02 + 1e-9, spacing)
+    X, Y = np.meshgrid(g, g)
+    X, Y = X.ravel(), Y.ravel()
+    inner = (np.abs(X) < half) & (np.abs(Y) < half)
+    walls = np.column_stack([X[~inner], Y[~inner], np.full((~inner).sum(), height)])
+    floor_pts = np.column_stack([X[inner], Y[inner], np.full(inner.sum(), floor)])
+    return np.vstack([walls, floor_pts]) + [centre[0], centre[1], 0.0]
+
+
+def _pot(radius=0.03, height=0.08):
+    t = np.linspace(0, 2 * np.pi, 60)
+    z = np.linspace(0, height, 10)
+    T, Z = np.meshgrid(t, z)
+    return np.column_stack([radius * np.cos(T).ravel(), radius * np.sin(T).ravel(), Z.ravel()])
+
+
+def test_the_opening_is_found_and_the_goal_set_on_its_floor():
+    vase = _box_walls((0.40, 0.10), 0.038, 0.047)
+    pot = _pot() + [0.20, -0.10, 0.0]
+    S = pot[::7]
+    # The demo's goal: 3 cm off the opening and 6 cm too high (another vase).
+    G = S + [0.40 + 0.025 - 0.20, 0.10 + 0.01 + 0.10, 0.06]
+    context = PlacementContext(pot, vase, None, True, True, ends_inside=True)
+    out = IntoOpening().adjust_goal(S, G, context)
+    shift = out.mean(axis=0) - S.mean(axis=0)
+    assert np.allclose(shift[:2] + [0.20, -0.10], [0.40, 0.10], atol=0.004)
+    assert abs(shift[2] - 0.008) < 1e-6  # Bottom on the inner floor.
+
+
+def test_no_opening_on_a_plate_and_the_rule_waits_for_its_flag():
+    plate = np.column_stack([np.random.default_rng(0).uniform(-0.1, 0.1, (800, 2)), np.full(800, 0.01)])
+    assert find_opening(np.zeros(2), 0.033, plate, IntoOpening()) is None
+    vase = _box_walls((0.0, 0.0), 0.038, 0.047)
+    pot = _pot()
+    S = pot[::7]
+    G = S + [0.01, 0.0, 0.06]
+    off = PlacementContext(pot, vase, None, True, True, ends_inside=False)
+    assert np.array_equal(IntoOpening().adjust_goal(S, G, off), G)
+
+
+def test_a_wandering_carry_is_pulled_in_and_a_straight_one_is_kept():
+    from pydrake.math import RigidTransform
+
+    from orion_drake.policy.placement import bound_carry
+
+    straight = [RigidTransform([x, 0.0, 0.05]) for x in np.linspace(0.4, 0.6, 11)]
+    assert bound_carry(straight, 0.15, 0.30) is straight
+    wander = [RigidTransform([0.4 + 0.02 * i, 0.3 * np.sin(np.pi * i / 10), 0.05 + 0.5 * np.sin(np.pi * i / 10)])
+              for i in range(11)]
+    out = bound_carry(wander, 0.15, 0.30)
+    assert max(abs(X.translation()[1]) for X in out) <= 0.15 + 1e-9
+    assert max(X.translation()[2] for X in out) <= 0.35 + 1e-9
+    assert np.allclose(out[0].translation(), wander[0].translation())
+    assert np.allclose(out[-1].translation(), wander[-1].translation())
