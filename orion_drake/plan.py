@@ -76,6 +76,12 @@ def show(plan_dir: Path) -> str:
     lines = [f"plan {plan_dir} (from {plan.source or '?'}): {plan.num_frames} frames at "
              f"{plan.fps:g} fps, {'RGB-D' if plan.has_depth else 'RGB only'}",
              f"keyframes: {plan.keyframes}"]
+    if plan.lift is not None:
+        lift = plan.lift
+        lines.append(f"metric 3D without depth: table normal from {lift.normal_source} "
+                     f"(+-{lift.normal_sigma_deg:.1f} deg); scale from {lift.scale_source} "
+                     f"(+-{100 * lift.scale_relative_sigma:.0f} %): the camera "
+                     f"{lift.camera_height:.3f} m above the table")
     for node in plan.oogs[0].objects:
         lines.append(f"  {node.id}: {node.description or '(no description)'}, "
                      f"{len(node.points_W)} points")

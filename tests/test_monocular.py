@@ -243,3 +243,14 @@ def test_rest_schedule_and_repeated_targets():
                                            StepObjects(2, 1, 0)])
     assert merged.frames == [10, 30, 40]
     assert _without_repeated_targets(k, [StepObjects(0, 0, 1), StepObjects(2, 1, 0)]) is k
+
+
+def test_a_whole_cylinder_proxy_has_its_footprint_middle_on_its_axis():
+    from orion_drake.policy.pose_warping import footprint_centre
+
+    X_WC = camera_looking_down()
+    proxy = CylinderProxy(np.array([0.05, 0.1, 0.0]), 0.04, 0.09)
+    seen = cylinder_surface(proxy, X_WC[:3, 3], 600)
+    whole = cylinder_surface(proxy, X_WC[:3, 3], 600, whole=True)
+    assert np.linalg.norm(footprint_centre(whole)[:2] - proxy.centre_W[:2]) < 0.002
+    assert np.linalg.norm(footprint_centre(seen)[:2] - proxy.centre_W[:2]) > 0.003

@@ -292,6 +292,20 @@ def test_real_place_mug_video(tmp_path):
     end = plan.oogs[-1].point_node(step.target).uv[0]
     u, v = np.median(end, axis=0)
     assert 120 <= u <= 270 and 220 <= v <= 340, (u, v)
+    # Metric 3D without depth: the table from the coaster's ellipse; the
+    # mug let go standing on the coaster, within 3.5 cm of its middle.
+    from orion_drake.oog import check_plan_for_policy
+    from orion_drake.policy.pose_warping import footprint_centre
+
+    assert plan.lift is not None and "coaster" in plan.lift.normal_source, plan.lift
+    assert 0.2 < plan.lift.camera_height < 1.0
+    check_plan_for_policy(plan, "place_mug")
+    assert step.release
+    g = plan.oogs[-1]
+    mug, coaster = g.object(step.target).points_W, g.object(step.reference).points_W
+    offset = np.linalg.norm(footprint_centre(mug)[:2] - footprint_centre(coaster)[:2])
+    assert offset < 0.035, offset
+    assert abs(np.percentile(mug[:, 2], 2) - np.percentile(coaster[:, 2], 98)) < 0.01
 
 
 @pytest.mark.skipif(not (REAL / "llama.mp4").is_file(), reason="../shared/real_videos not present")
@@ -306,6 +320,29 @@ def test_real_llama_video(tmp_path):
     assert names[plan.steps[0].target] == "succulents"
     assert names[plan.steps[0].reference] == "llama vase"
     assert 15 <= plan.keyframes[0] <= 45 and 75 <= plan.keyframes[-1] <= 110, plan.keyframes
+    # No disc on the table: the assumed pitch, said so; the pot ends set
+    # into the vase (its bottom below the vase's top, over it).
+    from orion_drake.policy.pose_warping import ends_inside
+
+    assert plan.lift is not None and "assumed" in plan.lift.normal_source
+    assert ends_inside(plan, plan.steps[0], len(plan.oogs) - 1, 0.02)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (REAL / "breakfast.mp4").is_file(), reason="../shared/real_videos not present")
+def test_real_breakfast_video_has_its_three_steps(tmp_path):
+    """The mug onto the coaster, the cheese box onto the plate, the can onto
+    the plate: exactly these three steps, each with its target and reference."""
+    from orion_drake.importers import import_mp4
+    from orion_drake.plan import load_boxes
+
+    demo_dir = import_mp4(REAL / "breakfast.mp4", tmp_path / "demo")
+    (tmp_path / "boxes.json").write_text(json.dumps(BOXES["breakfast.mp4"]))
+    plan, _ = build_plan(demo_dir, PlanConfig(boxes=load_boxes(tmp_path / "boxes.json")))
+    names = {n.id: n.description for n in plan.oogs[0].objects}
+    steps = [(names[s.target], names.get(s.reference), s.grip) for s in plan.steps]
+    assert steps == [("mug", "coaster", "closed"), ("cheese box", "plate", "closed"),
+                     ("can", "plate", "closed")], steps
 
 
 def test_object_leaving_the_view_is_noted(tmp_path):

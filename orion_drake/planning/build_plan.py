@@ -85,6 +85,7 @@ from orion_drake.planning.monocular import (
     relocate_by_change,
     scale_motion,
     settle_on_support,
+    size_prior,
     solve_motion,
     table_normal,
 )
@@ -697,10 +698,14 @@ def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, keyframe
     for k, proxy in enumerate(proxies):
         proxy = proxy.scaled(s)
         proxy = dc.replace(proxy, height=max(proxy.height, config.min_height))
+        prior = size_prior(objects.proposals[k].name)
+        if proxy.height < config.flat_height and prior is not None and prior.height < config.flat_height:
+            # One view hardly shows a flat object's thickness: its kind's.
+            proxy = dc.replace(proxy, height=prior.height)
         if proxy.height < config.flat_height:
             pts_W = flat_surface(objects.masks0[k], proxy.height, objects.K, X_WC, config.proxy_points)
         else:
-            pts_W = cylinder_surface(proxy, X_WC[:3, 3], config.proxy_points)
+            pts_W = cylinder_surface(proxy, X_WC[:3, 3], config.proxy_points, whole=True)
         pts_C = pts_W @ X_CW[:3, :3].T + X_CW[:3, 3]
         surfaces.append((pts_C, pixels_in_mask(pts_C, objects.masks0[k], objects.K)))
     kp = tracks.keypoints

@@ -245,19 +245,23 @@ def _height_at(uv_top: np.ndarray, centre: np.ndarray, radius: float, forward: n
     return float(c[2] + s * d[2]) if s > 0 else 0.0
 
 
-def cylinder_surface(proxy: CylinderProxy, camera_W: np.ndarray, count: int) -> np.ndarray:
+def cylinder_surface(proxy: CylinderProxy, camera_W: np.ndarray, count: int,
+                     whole: bool = False) -> np.ndarray:
     """(M, 3) points (W) of the cylinder's half facing the camera and of its
-    top where the camera is above it, about ``count`` in all."""
+    top where the camera is above it, about ``count`` in all; ``whole``: its
+    side all round and its top (a shape proxy: the middle of its footprint is
+    its axis, not pulled towards the camera as a seen half's is)."""
     r, h, c = proxy.radius, proxy.height, proxy.centre_W
-    side_area, top_area = np.pi * r * h, np.pi * r * r
+    side_area, top_area = (2.0 if whole else 1.0) * np.pi * r * h, np.pi * r * r
     step = np.sqrt((side_area + top_area) / max(count, 1))
     view = np.arctan2(camera_W[1] - c[1], camera_W[0] - c[0])
-    n_theta = max(int(np.pi * r / step), 4)
-    theta = view + np.linspace(-0.5 * np.pi, 0.5 * np.pi, n_theta)
+    half = np.pi if whole else 0.5 * np.pi
+    n_theta = max(int(2 * half * r / step), 4)
+    theta = view + np.linspace(-half, half, n_theta, endpoint=not whole)
     z = np.linspace(0.0, h, max(int(h / step), 2))
     T, Z = np.meshgrid(theta, z)
     side = np.column_stack([c[0] + r * np.cos(T).ravel(), c[1] + r * np.sin(T).ravel(), Z.ravel()])
-    if camera_W[2] <= h:
+    if camera_W[2] <= h and not whole:
         return side
     g = np.arange(-r, r + step, step)
     X, Y = np.meshgrid(g, g)

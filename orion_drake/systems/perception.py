@@ -99,7 +99,9 @@ class OrionPerception(LeafSystem):
         closed = float(self._hand.Eval(context)[0]) < cfg.perception.grip_closed_width
         view = SceneObservation(None, [], {}, [], depth=depth, K=self._K, X_WC=X_WC)
         fit = None
-        if cfg.correspondence.by_registration and self._objects != "oracle":
+        # A plan lifted from an RGB-only video has shape proxies, not the
+        # objects' surfaces: registration cannot tell its objects apart.
+        if cfg.correspondence.by_registration and self._objects != "oracle" and self._plan.lift is None:
             fit = registration_fit(*registration_setting(self._plan, view, cfg))
         memory = self._memory.Eval(context) if self._memory.HasValue(context) else None
         scene: SceneObservation = observed_oog(
