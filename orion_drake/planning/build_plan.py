@@ -746,8 +746,8 @@ def _held_at_end(landmarks, last: np.ndarray, box, mask0: np.ndarray, rgb0: np.n
     """Whether the hand still holds an object in the video's last frame
     (pouring): the hand landmarks' contact point within the object's box
     (``box``, px, as ``_rest_boxes`` pads them, the padding left out), or,
-    without landmarks, more than ``skin_fraction`` of
-    the box skin (unless the object itself is skin-coloured)."""
+    without landmarks, more than ``skin_fraction`` of the box skin that was
+    not skin in the first frame (unless the object itself is skin-coloured)."""
     if box is None:
         return False
     x0, y0, x1, y1 = box
@@ -758,7 +758,9 @@ def _held_at_end(landmarks, last: np.ndarray, box, mask0: np.ndarray, rgb0: np.n
         return bool(x0 + du <= u <= x1 - du and y0 + dv <= v <= y1 - dv)
     if skin_mask(rgb0)[mask0].mean() >= 0.3:
         return False
-    return float(skin_mask(last[y0:y1 + 1, x0:x1 + 1]).mean()) > skin_fraction
+    # Skin that was not there in the first frame (a wooden table passes the skin test).
+    now, before = (skin_mask(img[y0:y1 + 1, x0:x1 + 1]) for img in (last, rgb0))
+    return float((now & ~before).mean()) > skin_fraction
 
 
 def _rest_schedule(displacement: np.ndarray, frames: list[int], threshold: float) -> tuple[int, int]:
