@@ -44,6 +44,10 @@ class PlacementContext:
     the reference's top, over it: a pot into a vase), which the goal's
     height relative to the reference does not carry over to another instance."""
 
+    def releases_at_reference(self) -> bool:
+        """Whether the step lets go of the target at a reference the robot sees."""
+        return self.release and self.reference_points_W is not None
+
 
 @dc.dataclass
 class Carry:
@@ -86,7 +90,7 @@ class RestOnReference(_Rule):
     """Reference points within this (m, horizontal) of the target's footprint are under it."""
 
     def adjust_goal(self, S, G, context):
-        if not (context.ends_in_contact and context.release) or context.reference_points_W is None:
+        if not (context.ends_in_contact and context.releases_at_reference()):
             return G
         return rest_on(S, G, context.target_points_W, context.reference_points_W,
                        self.max_tilt_deg, self.support_tolerance, self.footprint)
@@ -137,20 +141,23 @@ class IntoOpening(_Rule):
     bottom is set on that floor. A goal where none is found is kept."""
 
     search: float = 0.15
-    """m."""
+    """How far from the demo's goal an opening is looked for, m."""
     clearance: float = 0.003
-    """m."""
+    """Added to the target's footprint radius, m."""
     floor_height: float = 0.012
-    """m."""
+    """What stands higher than this above the lowest point under the target is a wall, m."""
     wall_band: float = 0.03
-    """m."""
+    """Walls count within this of the target's footprint, m."""
     min_wall_sides: int = 3
+    """Of the four sides (quarters of the turn about the place), how many must have walls."""
     grid_step: float = 0.003
-    """m."""
+    """Step of the grid of places tried, m."""
 
     def adjust_goal(self, S, G, context):
-        if not (context.ends_inside and context.release) or context.reference_points_W is None:
-            return G
+        return self._into(S, G, context) if context.ends_inside and context.releases_at_reference() else G
+
+    def _into(self, S, G, context):
+        """G moved into the opening found, or G."""
         P = np.asarray(context.target_points_W, float)
         footprint_now = 0.5 * (np.percentile(P[:, :2], 2, axis=0) + np.percentile(P[:, :2], 98, axis=0))
         shift = G.mean(axis=0) - S.mean(axis=0)  # The target stands on the table now.
