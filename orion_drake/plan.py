@@ -114,6 +114,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="keypoint tracker: lk (default) or dense (the Dense-Correspondence baseline)")
     parser.add_argument("--objects", default="default", choices=["default", "oracle"],
                         help="object back-end; 'oracle' reads gt.json (ablation only)")
+    parser.add_argument("--depth-estimator", metavar="NAME", default=None,
+                        help="an RGB-only video: depth from this monocular depth network (a "
+                             "package's entry point in the group orion_drake.depth_estimators); "
+                             "default: the metric lift of planning.monocular")
     parser.add_argument("--rgb-only", action="store_true",
                         help="tracking-only mode: ignore depth even if the demo has it")
     parser.add_argument("--keypoints", type=int, default=40, help="keypoints per object")
@@ -181,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
                             objects=args.objects, boxes=boxes,
                             penalty=args.penalty, min_size=args.min_size,
                             use_depth=not args.rgb_only, seed=args.seed,
+                            depth_estimator=args.depth_estimator,
                             progress=not args.no_progress)
         plan, artifacts = build_plan(args.demo, config)
         save_plan(plan, args.out, overwrite=args.overwrite,

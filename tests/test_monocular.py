@@ -254,3 +254,38 @@ def test_a_whole_cylinder_proxy_has_its_footprint_middle_on_its_axis():
     whole = cylinder_surface(proxy, X_WC[:3, 3], 600, whole=True)
     assert np.linalg.norm(footprint_centre(whole)[:2] - proxy.centre_W[:2]) < 0.002
     assert np.linalg.norm(footprint_centre(seen)[:2] - proxy.centre_W[:2]) > 0.003
+
+
+def test_a_depth_estimator_turns_an_rgb_video_into_an_rgbd_plan(tmp_path):
+    """The plug-in interface, with an 'estimator' that reads the synthetic
+    demo's own depth: the RGB-only copy of the demo planned with it gives
+    the RGB-D plan's keyframes and steps; an unknown name is one error."""
+    from orion_drake.errors import OrionError
+    from orion_drake.perception.depth_estimation import register_depth_estimator
+    from orion_drake.planning.build_plan import PlanConfig, build_plan
+    from orion_drake.plan_cache import cached_demo, plan_for_demo
+    from orion_drake.video import DemoWriter, open_demo
+
+    demo_dir = cached_demo("mug_on_coaster", "office", 0, progress=False)
+    source = open_demo(demo_dir)
+    with DemoWriter(tmp_path / "rgb", source.camera, with_depth=False) as w:
+        for _, rgb, _ in source.frames():
+            w.add_frame(rgb)
+
+    import hashlib
+
+    index = {hashlib.md5(rgb.tobytes()).hexdigest(): i for i, rgb, _ in source.frames()}
+
+    class FromTheRecording:
+        def estimate(self, rgb, K):
+            return source.depth(index[hashlib.md5(np.ascontiguousarray(rgb).tobytes()).hexdigest()])
+
+    register_depth_estimator("recorded", FromTheRecording)
+    rgbd, _ = plan_for_demo(demo_dir, progress=False)
+    estimated, _ = build_plan(tmp_path / "rgb", PlanConfig(depth_estimator="recorded"))
+    assert estimated.has_depth and estimated.lift is None
+    assert estimated.keyframes == rgbd.keyframes
+    assert [(s.target, s.reference) for s in estimated.steps] == [(s.target, s.reference) for s in rgbd.steps]
+    assert any("estimator 'recorded'" in n for n in estimated.notes)
+    with pytest.raises(OrionError, match="unknown depth estimator 'nope'"):
+        build_plan(tmp_path / "rgb", PlanConfig(depth_estimator="nope"))

@@ -139,6 +139,11 @@ class PlanConfig:
     ``skin``, or a name given to
     ``perception.hand_landmarks.register_hand_detector``. With depth, the
     landmarks' contact point is lifted by the depth under it."""
+    depth_estimator: str | None = None
+    """RGB-only videos: a monocular depth network registered under this name
+    (``perception.depth_estimation.register_depth_estimator``) gives each
+    frame a depth, and the RGB-D stages run on it; None: the lift stage
+    (``planning.monocular``)."""
     monocular: MonocularConfig = dc.field(default_factory=MonocularConfig)
     """RGB-only videos: how the plane, the scale and the objects' shapes and
     motion are estimated without depth (``planning.monocular``)."""
@@ -1216,7 +1221,15 @@ def build_plan(demo_or_path, config: PlanConfig | None = None, *,
     stages = stages or PlanStages()
     t0 = time.perf_counter()
     demo = _open_for_planning(demo_or_path, config)
+    estimated = None
+    if config.depth_estimator is not None and not demo.has_depth:
+        from orion_drake.perception.depth_estimation import EstimatedDepthDemo, get_depth_estimator
+
+        demo = EstimatedDepthDemo(demo, get_depth_estimator(config.depth_estimator), config.depth_estimator)
+        estimated = f"depth from the estimator '{config.depth_estimator}' (the video has none)"
     ctx = PlanContext(demo, config, demo.has_depth and config.use_depth, [], {})
+    if estimated is not None:
+        ctx.notes.append(estimated)
     if demo.has_depth and not config.use_depth:
         ctx.notes.append("tracking-only mode: depth ignored")
     ctx.notes.append(_hand_note(config))
