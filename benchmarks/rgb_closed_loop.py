@@ -14,7 +14,6 @@ counts as failed trials.
 from __future__ import annotations
 
 import argparse
-import dataclasses as dc
 import tempfile
 from pathlib import Path
 

@@ -12,6 +12,9 @@ earlier stages' typed outputs:
                  each object's rigid motion -> ``Tracks``
   3. keyframes   KernelCPD on keypoint velocity statistics (``planning.keyframes``)
                  -> ``Keyframes``
+     lift        without depth, metric 3D: the table plane, the scale, the
+                 objects' surfaces and 6-DoF motion (``planning.monocular``;
+                 how, in ``ManipulationPlan.lift``)
      rest poses  with depth, where carried objects came to rest, corrected
                  once they are seen again -> ``Tracks``
   4. OOGs        object nodes, grasp node, point nodes and contact edges per
