@@ -106,6 +106,7 @@ placement:
     insertion_clearance: 0.015
     insertion_band: 0.02
     always: 0.0
+    coarse: 0.04
     settle_s: 0.5
     speed: 0.06
   - !FinalLift

@@ -2,6 +2,7 @@
 (policy.placement.IntoOpening), on clouds made in Python."""
 
 import numpy as np
+import pytest
 
 from orion_drake.policy.placement import IntoOpening, PlacementContext, find_opening
 
@@ -63,3 +64,24 @@ def test_a_wandering_carry_is_pulled_in_and_a_straight_one_is_kept():
     assert max(X.translation()[2] for X in out) <= 0.35 + 1e-9
     assert np.allclose(out[0].translation(), wander[0].translation())
     assert np.allclose(out[-1].translation(), wander[-1].translation())
+
+
+def test_a_coarse_demo_path_ends_in_a_straight_descent():
+    """A monocular demo path coming down beside the goal (it would slide in
+    low over the reference's edge) is kept ``coarse`` high and ends straight
+    down, where the path is coarse only."""
+    from pydrake.math import RigidTransform
+
+    from orion_drake.policy.placement import Carry, StraightDescent
+
+    path = [RigidTransform([0.30 + 0.02 * i, 0.0, 0.05 + 0.1 * np.sin(np.pi * i / 10) * (i < 8)])
+            for i in range(11)]
+    pot = _pot(0.04, 0.1)
+    rule = StraightDescent()
+    coarse = rule.adjust_carry(Carry(path), PlacementContext(pot, None, None, True, coarse_path=True))
+    end = path[-1].translation()
+    before = coarse.waypoints[-2].translation()
+    assert np.allclose(before[:2], end[:2]) and before[2] == pytest.approx(end[2] + rule.coarse)
+    assert all(X.translation()[2] >= end[2] + rule.coarse - 1e-9 for X in coarse.waypoints[5:-1])
+    exact = rule.adjust_carry(Carry(path), PlacementContext(pot, None, None, True))
+    assert exact.waypoints is path

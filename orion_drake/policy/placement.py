@@ -44,6 +44,10 @@ class PlacementContext:
     the reference's top, over it: a pot into a vase), which the goal's
     height relative to the reference does not carry over to another instance."""
 
+    coarse_path: bool = False
+    """Whether the demo's path is known coarsely (a plan lifted from an
+    RGB-only video): near the goal it may run low over the reference's edge."""
+
     def releases_at_reference(self) -> bool:
         """Whether the step lets go of the target at a reference the robot sees."""
         return self.release and self.reference_points_W is not None
@@ -429,7 +433,7 @@ def shift_goal(waypoints: list[RigidTransform], shift_xy: np.ndarray) -> list[Ri
 @dc.dataclass
 class StraightDescent(_Rule):
     """A target that is let go ends in a straight descent onto its goal: of
-    ``always`` m (0: none), or, when it is set into an opening (the
+    ``always`` m (0: none; ``coarse`` where the demo's path is coarse), or, when it is set into an opening (the
     reference's rim stands more than ``insertion_depth`` above the target's
     goal bottom within ``insertion_band`` of its footprint), from
     ``insertion_clearance`` above that rim. The arm first waits ``settle_s``
@@ -443,6 +447,8 @@ class StraightDescent(_Rule):
     """m."""
     always: float = 0.0
     """m."""
+    coarse: float = 0.04
+    """m: the descent where the demo's path is coarse (``PlacementContext.coarse_path``)."""
     settle_s: float = 0.5
     """s."""
     speed: float = 0.06
@@ -452,7 +458,7 @@ class StraightDescent(_Rule):
         if not context.release:
             return carry
         w = carry.waypoints
-        descent = self.always
+        descent = max(self.always, self.coarse if context.coarse_path else 0.0)
         if self.insertion_depth > 0 and context.reference_points_W is not None:
             rim = rim_height(context.target_points_W, w[-1] @ w[0].inverse(),
                              context.reference_points_W, self.insertion_band)

@@ -191,7 +191,8 @@ def pose_trajectory_warp(plan: ManipulationPlan, match: KeyframeMatch, scene: Sc
     ends_in_contact = step.reference is not None and \
         any(set(c) == ids for c in plan.oogs[k1].object_contacts)
     context = PlacementContext(target, reference, _obstacles(scene, ids), step.release,
-                               ends_in_contact, ends_inside(plan, step, k1, config.warping.inside_depth))
+                               ends_in_contact, ends_inside(plan, step, k1, config.warping.inside_depth),
+                               coarse_path=plan.lift is not None)
     G = adjust_goal(config.placement.rules, P[0], G, context)
     warped = warp_translation(P, P[0], G)
     weights = np.ones(warped.shape[:2])
@@ -200,4 +201,5 @@ def pose_trajectory_warp(plan: ManipulationPlan, match: KeyframeMatch, scene: Sc
     return WarpedStep(step, warped, weights, reg_t, None, None, target, target, {},
                       None, scene.seen_free if scene.depth is not None else None, step.release,
                       context.obstacles_W, reference, None,
-                      {pid: scene.cloud(pid) for pid in scene.correspondence}, ends_in_contact)
+                      {pid: scene.cloud(pid) for pid in scene.correspondence}, ends_in_contact,
+                      coarse_path=context.coarse_path)

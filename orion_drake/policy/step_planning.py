@@ -98,11 +98,14 @@ class WarpedStep:
     """Plan object id -> its observed cloud (W, m), for every plan object seen."""
     ends_in_contact: bool = False
     """Whether the plan's final keyframe of the step has the target touching the reference."""
+    coarse_path: bool = False
+    """Whether the demo's path is known coarsely (``PlacementContext.coarse_path``)."""
 
     def placement_context(self) -> PlacementContext:
         """What the placement rules know of this step (as the goal hooks saw it)."""
         return PlacementContext(self.target_points_W, self.reference_points_W,
-                                self.obstacles_W, self.release, self.ends_in_contact)
+                                self.obstacles_W, self.release, self.ends_in_contact,
+                                coarse_path=self.coarse_path)
 
 
 @dc.dataclass
