@@ -66,22 +66,23 @@ def test_a_wandering_carry_is_pulled_in_and_a_straight_one_is_kept():
     assert np.allclose(out[-1].translation(), wander[-1].translation())
 
 
-def test_a_coarse_demo_path_ends_in_a_straight_descent():
-    """A monocular demo path coming down beside the goal (it would slide in
-    low over the reference's edge) is kept ``coarse`` high and ends straight
-    down, where the path is coarse only."""
+def test_a_coarse_demo_path_is_lifted_and_set_down_straight():
+    """A monocular demo path that stays low (it would slide in over the
+    reference's edge) is lifted straight up ``coarse`` above the higher end,
+    carried that high and set down straight, where the path is coarse only."""
     from pydrake.math import RigidTransform
 
     from orion_drake.policy.placement import Carry, StraightDescent
 
-    path = [RigidTransform([0.30 + 0.02 * i, 0.0, 0.05 + 0.1 * np.sin(np.pi * i / 10) * (i < 8)])
-            for i in range(11)]
+    path = [RigidTransform([0.30 + 0.02 * i, 0.0, 0.05 + 0.01 * np.sin(np.pi * i / 10)]) for i in range(11)]
     pot = _pot(0.04, 0.1)
     rule = StraightDescent()
-    coarse = rule.adjust_carry(Carry(path), PlacementContext(pot, None, None, True, coarse_path=True))
-    end = path[-1].translation()
-    before = coarse.waypoints[-2].translation()
-    assert np.allclose(before[:2], end[:2]) and before[2] == pytest.approx(end[2] + rule.coarse)
-    assert all(X.translation()[2] >= end[2] + rule.coarse - 1e-9 for X in coarse.waypoints[5:-1])
+    coarse = rule.adjust_carry(Carry(path), PlacementContext(pot, None, None, True, coarse_path=True)).waypoints
+    start, end = path[0].translation(), path[-1].translation()
+    top = max(start[2], end[2]) + rule.coarse
+    assert np.allclose(coarse[1].translation(), [*start[:2], top])
+    assert np.allclose(coarse[-2].translation(), [*end[:2], top])
+    assert all(X.translation()[2] >= top - 1e-9 for X in coarse[1:-1])
+    assert np.allclose(coarse[-1].translation(), end)
     exact = rule.adjust_carry(Carry(path), PlacementContext(pot, None, None, True))
     assert exact.waypoints is path

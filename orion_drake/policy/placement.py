@@ -433,11 +433,15 @@ def shift_goal(waypoints: list[RigidTransform], shift_xy: np.ndarray) -> list[Ri
 @dc.dataclass
 class StraightDescent(_Rule):
     """A target that is let go ends in a straight descent onto its goal: of
-    ``always`` m (0: none; ``coarse`` where the demo's path is coarse), or, when it is set into an opening (the
+    ``always`` m (0: none), or, when it is set into an opening (the
     reference's rim stands more than ``insertion_depth`` above the target's
     goal bottom within ``insertion_band`` of its footprint), from
     ``insertion_clearance`` above that rim. The arm first waits ``settle_s``
-    above the goal; the descent is made at ``speed``."""
+    above the goal; the descent is made at ``speed``. Where the demo's path
+    is coarse (``PlacementContext.coarse_path``), the target is lifted
+    straight up from the grasp, carried at least ``coarse`` above the higher
+    of its start and its goal, and set down straight
+    (``lift_and_descend``)."""
 
     insertion_depth: float = 0.006
     """m (0: never an insertion)."""
@@ -458,7 +462,9 @@ class StraightDescent(_Rule):
         if not context.release:
             return carry
         w = carry.waypoints
-        descent = max(self.always, self.coarse if context.coarse_path else 0.0)
+        if context.coarse_path and self.coarse > 0:
+            return Carry(lift_and_descend(w, self.coarse), self.settle_s, self.speed)
+        descent = self.always
         if self.insertion_depth > 0 and context.reference_points_W is not None:
             rim = rim_height(context.target_points_W, w[-1] @ w[0].inverse(),
                              context.reference_points_W, self.insertion_band)
@@ -487,6 +493,22 @@ def rim_height(target_W: np.ndarray, X_WGoal: RigidTransform, reference_W: np.nd
     if len(near) < 10:
         return 0.0
     return max(0.0, float(np.percentile(near[:, 2], 95)) - bottom)
+
+
+def lift_and_descend(waypoints: list[RigidTransform], height: float) -> list[RigidTransform]:
+    """The carry's tool poses X_WG lifted straight up ``height`` m above the
+    higher of the grasp and the release, kept at least that high, and set
+    straight down onto the release."""
+    first, last = waypoints[0], waypoints[-1]
+    z_top = max(first.translation()[2], last.translation()[2]) + height
+
+    def at_least(X):
+        p = X.translation()
+        return X if p[2] >= z_top else RigidTransform(X.rotation(), [p[0], p[1], z_top])
+
+    return ([first, at_least(RigidTransform(first.rotation(), [*first.translation()[:2], z_top]))]
+            + [at_least(X) for X in waypoints[1:-1]]
+            + [RigidTransform(last.rotation(), [*last.translation()[:2], z_top]), last])
 
 
 def descend_onto_goal(waypoints: list[RigidTransform], height: float) -> list[RigidTransform]:
