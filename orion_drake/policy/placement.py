@@ -439,9 +439,9 @@ class StraightDescent(_Rule):
     ``insertion_clearance`` above that rim. The arm first waits ``settle_s``
     above the goal; the descent is made at ``speed``. Where the demo's path
     is coarse (``PlacementContext.coarse_path``), the target is lifted
-    straight up from the grasp, carried at least ``coarse`` above the higher
-    of its start and its goal, and set down straight
-    (``lift_and_descend``)."""
+    straight up from the grasp, carried at least ``coarse`` (or the
+    insertion's descent, if higher) above the higher of its start and its
+    goal, and set down straight (``lift_and_descend``)."""
 
     insertion_depth: float = 0.006
     """m (0: never an insertion)."""
@@ -462,14 +462,14 @@ class StraightDescent(_Rule):
         if not context.release:
             return carry
         w = carry.waypoints
-        if context.coarse_path and self.coarse > 0:
-            return Carry(lift_and_descend(w, self.coarse), self.settle_s, self.speed)
         descent = self.always
         if self.insertion_depth > 0 and context.reference_points_W is not None:
             rim = rim_height(context.target_points_W, w[-1] @ w[0].inverse(),
                              context.reference_points_W, self.insertion_band)
             if rim > self.insertion_depth:
                 descent = max(descent, rim + self.insertion_clearance)
+        if context.coarse_path and self.coarse > 0:
+            return Carry(lift_and_descend(w, max(descent, self.coarse)), self.settle_s, self.speed)
         if descent <= 0:
             return carry
         descended = descend_onto_goal(w, descent)
