@@ -2,7 +2,6 @@
 (policy.placement.IntoOpening), on clouds made in Python."""
 
 import numpy as np
-import pytest
 
 from orion_drake.policy.placement import IntoOpening, PlacementContext, find_opening
 

@@ -58,7 +58,7 @@ def test_a_cylinder_is_recovered_from_its_silhouette(height):
     within 10 %, height within 15 % (or 5 mm)."""
     X_WC = camera_looking_down()
     truth = CylinderProxy(np.array([0.05, 0.02, 0.0]), 0.045, height)
-    fit = fit_cylinder(silhouette(truth, X_WC), K, X_WC, 0.0)
+    fit = fit_cylinder(silhouette(truth, X_WC), K, X_WC)
     assert np.linalg.norm(fit.centre_W[:2] - truth.centre_W[:2]) < 0.006, fit
     assert abs(fit.radius - truth.radius) < 0.1 * truth.radius, fit
     assert abs(fit.height - height) < max(0.15 * height, 0.005), fit

@@ -201,6 +201,23 @@ class GeometricProposer:
         return proposals
 
 
+def grabcut_in_box(rgb: np.ndarray, box: tuple[int, int, int, int], seed: int = 0) -> np.ndarray:
+    """(H, W) bool: the object GrabCut (colour only, seeded) cuts out of the
+    box (x0, y0, x1, y1 px, inside the image) of an (H, W, 3) uint8 RGB
+    image; empty where it fails."""
+    H, W = rgb.shape[:2]
+    x0, y0, x1, y1 = box
+    mask = np.zeros((H, W), np.uint8)
+    bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+    cv2.setRNGSeed(seed)
+    try:
+        cv2.grabCut(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), mask, (x0, y0, x1 - x0, y1 - y0),
+                    bgd, fgd, 4, cv2.GC_INIT_WITH_RECT)
+    except cv2.error:
+        return np.zeros((H, W), bool)
+    return (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)
+
+
 class BoxProposer:
     """Objects from first-frame boxes ``[(name, (x0, y0, x1, y1)), ...]`` (px):
     each box is cut to the object by GrabCut (colour only, works without depth)."""
@@ -210,21 +227,13 @@ class BoxProposer:
 
     def propose(self, frame: FirstFrame) -> list[ObjectMask]:
         H, W = frame.rgb.shape[:2]
-        bgr = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR)
         out = []
         for name, (x0, y0, x1, y1) in self.boxes:
             x0, y0 = max(0, int(x0)), max(0, int(y0))
             x1, y1 = min(W - 1, int(x1)), min(H - 1, int(y1))
             if x1 - x0 < 4 or y1 - y0 < 4:
                 raise OrionError(f"box of '{name}' is empty or outside the image: {(x0, y0, x1, y1)}")
-            mask = np.zeros((H, W), np.uint8)
-            bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
-            cv2.setRNGSeed(frame.seed)
-            try:
-                cv2.grabCut(bgr, mask, (x0, y0, x1 - x0, y1 - y0), bgd, fgd, 4, cv2.GC_INIT_WITH_RECT)
-                obj = (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)
-            except cv2.error:
-                obj = np.zeros((H, W), bool)
+            obj = grabcut_in_box(frame.rgb, (x0, y0, x1, y1), frame.seed)
             box = np.zeros((H, W), bool)
             box[y0:y1 + 1, x0:x1 + 1] = True
             if obj.sum() < 0.1 * box.sum():  # GrabCut found nothing: the box itself.

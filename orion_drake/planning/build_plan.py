@@ -593,13 +593,8 @@ def _robust_pixel_motion(kp: KeypointTracks, fps: float) -> tuple[np.ndarray, np
     n = int(kp.object_index.max()) + 1
     uv = kp.uv.astype(float)
     moved = np.linalg.norm(uv - uv[0], axis=2)  # (T, N)
-    step = np.zeros(moved.shape)
-    step[1:] = np.linalg.norm(np.diff(uv, axis=0), axis=2) * fps
-    signal = np.stack([np.median(step[:, kp.object_index == k], axis=1) for k in range(n)], axis=1)
     displacement = np.stack([np.median(moved[:, kp.object_index == k], axis=1) for k in range(n)], axis=1)
-    kernel = np.ones(3) / 3
-    signal = np.stack([np.convolve(np.pad(c, 1, mode="edge"), kernel, mode="valid") for c in signal.T], axis=1)
-    return signal, displacement
+    return velocity_signal(uv, kp.object_index, fps, statistic="median"), displacement
 
 
 # ----------------------------------------------------------------------------
@@ -621,7 +616,7 @@ def lift_without_depth(ctx: PlanContext, objects: DetectedObjects, tracks: Track
         normal_C, normal_source, normal_sigma = table_normal(objects.masks0, names, K, config)
         X_CW1 = plane_frame(normal_C, K, 1.0)
         X_WC1 = np.linalg.inv(X_CW1)
-        proxies = [fit_cylinder(m, K, X_WC1, 0.0) for m in objects.masks0]
+        proxies = [fit_cylinder(m, K, X_WC1) for m in objects.masks0]
     except ValueError as e:
         raise OrionError(f"{ctx.demo.path}: no metric 3D without depth: {e}") from None
     models = [_keypoint_model(kp, k, proxies[k], K, X_WC1) for k in range(len(proxies))]
@@ -640,7 +635,8 @@ def lift_without_depth(ctx: PlanContext, objects: DetectedObjects, tracks: Track
 def _keypoint_model(kp: KeypointTracks, k: int, proxy, K: np.ndarray, X_WC1: np.ndarray) -> np.ndarray:
     """(N, 3) object ``k``'s keypoints on its cylinder at frame 0, C, unit scale."""
     p_W = points_on_cylinder(kp.uv[0, kp.object_index == k], proxy, K, X_WC1)
-    return p_W @ np.linalg.inv(X_WC1)[:3, :3].T + np.linalg.inv(X_WC1)[:3, 3]
+    X_CW1 = np.linalg.inv(X_WC1)
+    return p_W @ X_CW1[:3, :3].T + X_CW1[:3, 3]
 
 
 def _scale(ctx: PlanContext, objects: DetectedObjects, keyframes: Keyframes, proxies,
@@ -648,7 +644,7 @@ def _scale(ctx: PlanContext, objects: DetectedObjects, keyframes: Keyframes, pro
     """(the camera's height above the table m, the scale's sources, its
     relative uncertainty) from the size priors and the hand at the grasps."""
     config = ctx.config.monocular
-    cues = [(name, s, sigma) for name, s, sigma in prior_scale_cues(proxies, [p.name for p in objects.proposals])]
+    cues = prior_scale_cues(proxies, [p.name for p in objects.proposals])
     for f, s in _hand_scale_cues(ctx, objects, keyframes, proxies, motion, X_WC1):
         cues.append((f"the hand at frame {f}", s, config.hand_relative_sigma))
     if not cues:
@@ -702,10 +698,9 @@ def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, keyframe
     X_CW = X_CW1.copy()
     X_CW[:3, 3] *= s
     X_WC = np.linalg.inv(X_CW)
+    scaled = [dc.replace(p.scaled(s), height=max(p.height * s, config.min_height)) for p in proxies]
     surfaces = []
-    for k, proxy in enumerate(proxies):
-        proxy = proxy.scaled(s)
-        proxy = dc.replace(proxy, height=max(proxy.height, config.min_height))
+    for k, proxy in enumerate(scaled):
         prior = size_prior(objects.proposals[k].name)
         if proxy.height < config.flat_height and prior is not None and prior.height < config.flat_height:
             # One view hardly shows a flat object's thickness: its kind's.
@@ -726,15 +721,13 @@ def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, keyframe
         if _held_at_end(landmarks, last, boxes[k], objects.masks0[k], objects.rgb0):
             continue  # Still held (pouring): it rests on nothing.
         start, rest = _rest_schedule(displacement[:, k], frames, ctx.config.moving_pixels)
-        centre0_C = X_CW[:3, :3] @ proxies[k].scaled(s).centre_W + X_CW[:3, 3]
+        centre0_C = X_CW[:3, :3] @ scaled[k].centre_W + X_CW[:3, 3]
         last_pose = X_C0C[k, -1].copy()
         moved_centre = last_pose[:3, :3] @ centre0_C + last_pose[:3, 3]
         X_C0C[k, rest:] = _upright(last_pose, moved_centre, X_WC) @ last_pose
         others = [surfaces[j][0] @ X_C0C[j, -1, :3, :3].T + X_C0C[j, -1, :3, 3]
                   for j in range(len(surfaces)) if j != k]
-        height = max(proxies[k].height * s, config.min_height)
-
-        def refit(support, box=boxes[k], height=height):
+        def refit(support, box=boxes[k], height=scaled[k].height):
             return refit_footprint(last, box, objects.K, X_WC, support, height, seed=ctx.config.seed)
 
         weight = np.clip((np.arange(len(X_C0C[k])) - start) / max(rest - start, 1), 0.0, 1.0)

@@ -36,6 +36,7 @@ import numpy as np
 
 from orion_drake.geometry import project, table_frame
 from orion_drake.perception.hands import skin_mask
+from orion_drake.perception.objects import grabcut_in_box
 from orion_drake.oog import MetricLift  # noqa: F401  (re-exported: the plan record of the lift)
 from orion_drake.perception.circles import table_normal_from_discs
 
@@ -204,8 +205,7 @@ def _plane_hits(uv: np.ndarray, K: np.ndarray, X_WC: np.ndarray) -> np.ndarray:
     return c + s[:, None] * d_W
 
 
-def fit_cylinder(mask: np.ndarray, K: np.ndarray, X_WC: np.ndarray,
-                 min_height: float) -> CylinderProxy:
+def fit_cylinder(mask: np.ndarray, K: np.ndarray, X_WC: np.ndarray) -> CylinderProxy:
     """The cylinder whose image fits the (H, W) bool mask: its footprint's
     near edge under the mask's bottom pixels, its diameter their sideways
     extent, its height from the top pixel (the far side of its top)."""
@@ -228,7 +228,7 @@ def fit_cylinder(mask: np.ndarray, K: np.ndarray, X_WC: np.ndarray,
     centre = np.array([*centre_xy, 0.0])
     top = vv.argmin()
     height = _height_at(np.array([uu[top], vv[top] - 0.5], float), centre, radius, forward, K, X_WC)
-    return CylinderProxy(centre, radius, max(height, min_height))
+    return CylinderProxy(centre, radius, max(height, 0.0))
 
 
 def _height_at(uv_top: np.ndarray, centre: np.ndarray, radius: float, forward: np.ndarray,
@@ -563,23 +563,14 @@ def refit_footprint(rgb: np.ndarray, box: tuple[int, int, int, int] | None, K: n
     much lower, not below the table. None where no cut is found."""
     if box is None:
         return None
-    H, W = rgb.shape[:2]
     x0, y0, x1, y1 = box
-    mask = np.zeros((H, W), np.uint8)
-    bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
-    cv2.setRNGSeed(seed)
-    try:
-        cv2.grabCut(np.ascontiguousarray(rgb[:, :, ::-1]), mask, (x0, y0, x1 - x0, y1 - y0),
-                    bgd, fgd, 4, cv2.GC_INIT_WITH_RECT)
-    except cv2.error:
-        return None
-    cut = (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)
+    cut = grabcut_in_box(rgb, box, seed)
     if cut.sum() < 0.1 * (x1 - x0) * (y1 - y0):
         return None
     lowered = np.array(X_WC, float, copy=True)
     lowered[2, 3] -= support
     try:
-        proxy = fit_cylinder(cut, K, lowered, 0.0)
+        proxy = fit_cylinder(cut, K, lowered)
     except ValueError:
         return None
     sink = height - proxy.height
@@ -592,33 +583,28 @@ def colour_likelihood(rgb: np.ndarray, mask0: np.ndarray, rgb0: np.ndarray, bins
     saturation, 2D histogram of ``bins`` per axis; value ignored: light and
     shade change it) is among the object's first-frame pixels (``mask0`` in
     ``rgb0``) than in the first frame as a whole."""
-    def hist(img, mask):
-        hsv = cv2.cvtColor(img, cv2.COLOR_RGB2HSV)
-        h = cv2.calcHist([hsv], [0, 1], None if mask is None else mask.astype(np.uint8),
-                         [bins, bins], [0, 180, 0, 256])
-        return h / max(float(h.sum()), 1.0)
-    ratio = (hist(rgb0, mask0) + 1e-6) / (hist(rgb0, None) + 1e-4)
+    ratio = (_hs_hist(rgb0, mask0, bins) + 1e-6) / (_hs_hist(rgb0, None, bins) + 1e-4)
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
     h = (hsv[..., 0].astype(int) * bins) // 180
     s = (hsv[..., 1].astype(int) * bins) // 256
     return ratio[h, s]
 
 
-def _hs_hist(rgb: np.ndarray, mask: np.ndarray, bins: int = 16) -> np.ndarray:
+def _hs_hist(rgb: np.ndarray, mask: np.ndarray | None, bins: int = 16) -> np.ndarray:
+    """(bins, bins) the normalised hue-saturation histogram of an RGB image's
+    pixels in ``mask`` (None: all)."""
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-    h = cv2.calcHist([hsv], [0, 1], mask.astype(np.uint8), [bins, bins], [0, 180, 0, 256])
+    h = cv2.calcHist([hsv], [0, 1], None if mask is None else mask.astype(np.uint8),
+                     [bins, bins], [0, 180, 0, 256])
     return h / max(float(h.sum()), 1.0)
 
 
-def _changed_regions(rgb0: np.ndarray, rgb: np.ndarray, mask0: np.ndarray, diff_threshold: float,
+def _changed_regions(rgb0: np.ndarray, rgb: np.ndarray, changed: np.ndarray, mask0: np.ndarray,
                      min_ratio: float) -> list[np.ndarray]:
-    """The regions (H, W) bool where the image changed since ``rgb0`` in
-    pixels of the colour of the object of ``mask0`` (``colour_likelihood``
-    at least ``min_ratio``; skin and near it excluded unless the object is
-    skin-coloured)."""
-    a = cv2.GaussianBlur(rgb0, (5, 5), 0).astype(int)
-    b = cv2.GaussianBlur(rgb, (5, 5), 0).astype(int)
-    changed = np.abs(a - b).max(axis=2) > diff_threshold
+    """The regions (H, W) bool where the image changed since ``rgb0``
+    (``changed``) in pixels of the colour of the object of ``mask0``
+    (``colour_likelihood`` at least ``min_ratio``; skin and near it excluded
+    unless the object is skin-coloured)."""
     likely = colour_likelihood(rgb, mask0, rgb0) >= min_ratio
     if skin_mask(rgb0)[mask0].mean() < 0.3:
         likely &= ~cv2.dilate(skin_mask(rgb).astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
@@ -646,9 +632,12 @@ def relocate_by_change(rgb0: np.ndarray, rgb: np.ndarray, masks0: list[np.ndarra
     above ``max_cost`` are refused."""
     from scipy.optimize import linear_sum_assignment
 
+    a = cv2.GaussianBlur(rgb0, (5, 5), 0).astype(int)
+    b = cv2.GaussianBlur(rgb, (5, 5), 0).astype(int)
+    changed = np.abs(a - b).max(axis=2) > diff_threshold
     regions = []
     for mask0 in masks0:
-        regions += _changed_regions(rgb0, rgb, mask0, diff_threshold, min_ratio)
+        regions += _changed_regions(rgb0, rgb, changed, mask0, min_ratio)
     if not regions or not masks0:
         return [None] * len(masks0)
     cost = np.full((len(masks0), len(regions)), 1e3)

@@ -163,10 +163,10 @@ class IntoOpening(_Rule):
     def _into(self, S, G, context):
         """G moved into the opening found, or G."""
         P = np.asarray(context.target_points_W, float)
-        footprint_now = 0.5 * (np.percentile(P[:, :2], 2, axis=0) + np.percentile(P[:, :2], 98, axis=0))
+        lo, hi = np.percentile(P[:, :2], 2, axis=0), np.percentile(P[:, :2], 98, axis=0)
+        footprint_now = 0.5 * (lo + hi)
         shift = G.mean(axis=0) - S.mean(axis=0)  # The target stands on the table now.
-        radius = 0.5 * float(np.max(np.percentile(P[:, :2], 98, axis=0) -
-                                    np.percentile(P[:, :2], 2, axis=0))) + self.clearance
+        radius = 0.5 * float(np.max(hi - lo)) + self.clearance
         found = find_opening(footprint_now + shift[:2], radius, context.reference_points_W, self)
         if found is None:
             return G
