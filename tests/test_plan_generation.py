@@ -213,6 +213,14 @@ def test_bad_videos_give_one_clear_error(demos, tmp_path, case):
     assert not (tmp_path / "plan_out").exists()
 
 
+def test_unknown_depth_estimator_is_one_error_and_writes_nothing(demos, tmp_path):
+    proc = _cli(demos["kitchen"], "--out", tmp_path / "p", "--depth-estimator", "nope",
+                "--no-progress", cwd=tmp_path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "unknown depth estimator 'nope'" in proc.stderr
+    assert not (tmp_path / "p").exists()
+
+
 def test_bad_boxes_file(demos, tmp_path):
     (tmp_path / "boxes.json").write_text('{"objects": [{"box": [10, 10, 5]}]}')
     proc = _cli(demos["kitchen"], "--out", tmp_path / "p", "--boxes", tmp_path / "boxes.json",

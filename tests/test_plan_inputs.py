@@ -11,6 +11,7 @@ one step), never generated from a video."""
 from __future__ import annotations
 
 import copy
+import dataclasses as dc
 import json
 import math
 import os
@@ -188,6 +189,17 @@ def test_a_valid_plan_round_trips(plan_dir, rgb_plan_dir):
     assert not rgb.has_depth and rgb.oogs[0].objects[0].uv.shape == (30, 2)
 
 
+def test_a_plan_lift_round_trips_and_lets_an_rgb_plan_reach_the_policy(tmp_path):
+    """An RGB-only plan with metric 3D (``plan.lift``) keeps its lift through
+    save and load, and the policy check accepts it where its objects have points."""
+    from orion_drake.oog import MetricLift
+
+    plan = dc.replace(small_plan(), has_depth=False, lift=MetricLift(**_LIFT))
+    again = load_plan(save_plan(plan, tmp_path / "lifted"))
+    assert again.lift == plan.lift and not again.has_depth
+    check_plan_for_policy(again, tmp_path / "lifted")
+
+
 def test_object_pixels_of_an_older_rgb_only_plan_are_read_as_lost(rgb_plan_dir, tmp_path):
     """Before the object pixels had their own array, plan.json named the
     keypoint pixels' array for them (the same name): they were lost."""
@@ -214,7 +226,14 @@ def _edit(doc: dict, path: tuple, value) -> None:
 _DELETE = object()
 _O0 = ("oogs", 0, "objects", 0)
 _P0 = ("oogs", 0, "points", 0)
+_LIFT = {"normal_source": "the ellipse of coaster", "normal_sigma_deg": 1.5,
+         "scale_source": "mug width", "scale_relative_sigma": 0.3, "camera_height": 0.44}
+
 BAD_JSON_EDITS = {
+    "lift sigma negative": (("lift",), {**_LIFT, "scale_relative_sigma": -0.1}),
+    "lift camera height zero": (("lift",), {**_LIFT, "camera_height": 0.0}),
+    "lift field missing": (("lift",), {k: v for k, v in _LIFT.items() if k != "scale_source"}),
+    "lift unknown field": (("lift",), {**_LIFT, "focal": 500}),
     "format missing": (("format",), _DELETE),
     "another format": (("format",), "orion-plan-summary/1"),
     "unknown key": (("colour",), "blue"),

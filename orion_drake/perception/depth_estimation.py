@@ -38,10 +38,11 @@ def register_depth_estimator(name: str, factory: Callable[[], DepthEstimator]) -
     DEPTH_ESTIMATORS[name] = factory
 
 
-def get_depth_estimator(name: str) -> DepthEstimator:
-    """A new estimator of the back-end ``name``: registered in this process,
+def depth_estimator_factory(name: str) -> Callable[[], DepthEstimator]:
+    """The factory of the back-end ``name``: registered in this process,
     or installed by a package under the entry-point group
-    ``orion_drake.depth_estimators`` (what ``plan --depth-estimator`` finds)."""
+    ``orion_drake.depth_estimators`` (what ``plan --depth-estimator`` finds);
+    one ``OrionError`` for an unknown name."""
     if name not in DEPTH_ESTIMATORS:
         from importlib.metadata import entry_points
 
@@ -49,12 +50,16 @@ def get_depth_estimator(name: str) -> DepthEstimator:
             if point.name == name:
                 DEPTH_ESTIMATORS[name] = point.load()
     try:
-        factory = DEPTH_ESTIMATORS[name]
+        return DEPTH_ESTIMATORS[name]
     except KeyError:
         known = ", ".join(DEPTH_ESTIMATORS) or "none registered"
         raise OrionError(f"unknown depth estimator '{name}' (known: {known}; "
                          "orion_drake.perception.depth_estimation.register_depth_estimator adds one)") from None
-    return factory()
+
+
+def get_depth_estimator(name: str) -> DepthEstimator:
+    """A new estimator of the back-end ``name`` (``depth_estimator_factory``)."""
+    return depth_estimator_factory(name)()
 
 
 class EstimatedDepthDemo(Demo):

@@ -1173,9 +1173,13 @@ class PlanStages:
 
 def _open_for_planning(demo_or_path, config: PlanConfig) -> Demo:
     """The demo, checked to be long enough for keyframes; the config's
-    tracker and hand detector checked (before the demo is read)."""
+    tracker, hand detector and depth estimator checked (before the demo is read)."""
     from orion_drake.perception.hand_landmarks import HAND_DETECTORS
 
+    if config.depth_estimator is not None:
+        from orion_drake.perception.depth_estimation import depth_estimator_factory
+
+        depth_estimator_factory(config.depth_estimator)  # An unknown name: one error, now.
     if config.hand_detector not in ("auto", "skin", *HAND_DETECTORS):
         raise OrionError(f"unknown hand detector '{config.hand_detector}' (known: auto, skin, "
                          f"{', '.join(HAND_DETECTORS)})")
@@ -1223,6 +1227,8 @@ def build_plan(demo_or_path, config: PlanConfig | None = None, *,
 
         demo = EstimatedDepthDemo(demo, get_depth_estimator(config.depth_estimator), config.depth_estimator)
         estimated = f"depth from the estimator '{config.depth_estimator}' (the video has none)"
+    elif config.depth_estimator is not None:
+        estimated = f"depth estimator '{config.depth_estimator}' not used: the video has depth"
     ctx = PlanContext(demo, config, demo.has_depth and config.use_depth, [], {})
     if estimated is not None:
         ctx.notes.append(estimated)
