@@ -59,6 +59,12 @@ registration:
   visible_turn_deg: 60.0
   visible_free_margin: 0.01
   visible_free_decisive: 0.04
+  peak: true
+  peak_depth: 0.01
+  peak_max_radius: 0.02
+  peak_min_points: 8
+  peak_distance: 0.015
+  peakless_charge: 0.5
 warping:
   rotation: true
   min_travel: 0.01
@@ -88,6 +94,7 @@ placement:
     max_tilt_deg: 28.0
     support_tolerance: 0.01
     footprint: 0.01
+    core: 0.5
   - !SupportFloor {}
   - !BoundCarry
     max_detour: 0.15

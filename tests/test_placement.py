@@ -35,6 +35,45 @@ def test_rest_on_reference_sets_the_target_on_the_reference_top():
         assert pl.RestOnReference().adjust_goal(S, G, other) is G
 
 
+def _slot(rng):
+    """A boat's slot: its floor (the deck) at 3.5 cm, 6.4 cm square, and its
+    coaming, walls 6 mm thick rising to 5 cm round it (seen points)."""
+    deck = np.c_[rng.uniform(-0.032, 0.032, (800, 2)), np.full(800, 0.035)]
+    side = rng.uniform(-0.038, 0.038, 1200)
+    across = rng.choice([-1, 1], 1200) * rng.uniform(0.032, 0.038, 1200)
+    z = rng.uniform(0.035, 0.05, 1200)
+    walls = np.r_[np.c_[side[:600], across[:600], z[:600]], np.c_[across[600:], side[600:], z[600:]]]
+    return np.r_[deck, walls]
+
+
+def test_rest_on_reference_stands_on_the_floor_of_a_slot_not_on_its_walls():
+    """A block set into a slot 9 mm off its middle (the demo's own placement):
+    its footprint's edge lies over the coaming; the support is the deck."""
+    rng = np.random.default_rng(3)
+    block = _box([0.0, 0.0, 0.0], (0.02, 0.02, 0.03))
+    S = block[:30]
+    G = S + [0.0, 0.009, 0.045]                          # registered 1 cm above the deck
+    ctx = pl.PlacementContext(block, _slot(rng), release=True, ends_in_contact=True)
+    out = pl.RestOnReference().adjust_goal(S, G, ctx)
+    assert abs((out - S).mean(axis=0)[2] - 0.035) < 0.002
+    # The 90th percentile of the heights under the whole footprint: on the walls.
+    reference = ctx.reference_points_W
+    under = np.min(np.linalg.norm(reference[:, None, :2] - (block[None, :, :2] + [0, 0.009]),
+                                  axis=2), axis=1) < 0.01
+    assert np.percentile(reference[under, 2], 90) > 0.035 + 0.005
+
+
+def test_support_height_is_the_highest_surface_not_a_wall():
+    rng = np.random.default_rng(4)
+    floor = np.full(300, 0.02) + rng.normal(0, 0.0003, 300)
+    wall = rng.uniform(0.02, 0.06, 200)
+    assert abs(pl.support_height(np.r_[floor, wall]) - 0.02) < 0.001
+    coaster_on_table = np.r_[np.full(100, 0.0), np.full(300, 0.01)]
+    assert abs(pl.support_height(coaster_on_table) - 0.01) < 1e-9
+    spread = np.linspace(0.0, 0.05, 300)   # no slice holds a quarter of them
+    assert pl.support_height(spread) == np.percentile(spread, 90)
+
+
 def test_support_floor_keeps_the_carry_above_grasp_and_release():
     carry = pl.Carry(_line([[0, 0, 0.05], [0.1, 0, 0.02], [0.2, 0, 0.15], [0.3, 0, 0.06]]))
     out = pl.SupportFloor().adjust_carry(carry, pl.PlacementContext(np.zeros((0, 3))))

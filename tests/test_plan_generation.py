@@ -330,7 +330,7 @@ def test_real_llama_video(tmp_path):
     assert 15 <= plan.keyframes[0] <= 45 and 75 <= plan.keyframes[-1] <= 110, plan.keyframes
     # No disc on the table: the assumed pitch, said so; the pot ends set
     # into the vase (its bottom below the vase's top, over it).
-    from orion_drake.policy.pose_warping import ends_inside
+    from orion_drake.policy.placement import ends_inside
 
     assert plan.lift is not None and "assumed" in plan.lift.normal_source
     assert ends_inside(plan, plan.steps[0], len(plan.oogs) - 1, 0.02)

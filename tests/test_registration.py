@@ -190,3 +190,78 @@ def test_a_quarter_turn_on_what_both_cameras_saw_replaces_the_best():
     # A slide of a few degrees is the ranking's business, not this rule's.
     near = dc.replace(quarter, X=RigidTransform(RotationMatrix.MakeZRotation(np.radians(146.5))))
     assert _visible_turn([best], [best, near], config) is None
+
+
+def test_the_peak_is_a_small_raised_feature_not_a_broad_top():
+    from orion_drake.policy.registration import RegistrationConfig, peak_point
+
+    config = RegistrationConfig()
+    box = _juice_box_surface()
+    X_WC = _camera(np.array([0.1, -0.5, 0.45]), [0, 0, 0.05])
+    seen, _ = _render(box, X_WC)
+    peak = peak_point(seen, config)
+    assert peak is not None and np.linalg.norm(peak[:2] - [0.02, 0.0]) < 0.006, peak
+    no_spout = box[box[:, 2] <= 0.11 + 1e-9]
+    assert peak_point(_render(no_spout, X_WC)[0], config) is None  # the top face is broad
+    a = np.linspace(0, 2 * np.pi, 400)
+    rim = np.c_[0.04 * np.cos(a), 0.04 * np.sin(a), np.full_like(a, 0.09)]
+    assert peak_point(np.vstack([no_spout, rim]), config) is None  # a mug's rim
+
+
+def test_the_hypothesis_that_lays_the_spout_where_it_is_seen_wins():
+    """A novel juice box (pour juice seed 200000, all axes, outdoor demo):
+    the best by the ranking is a quarter turn off, its spout still near the
+    observed one; the half-turned poses overlap best (0.88) with the spout
+    4 cm off. The pose that lays the spout where it is seen and explains what
+    both cameras saw best (0.93, none of the demo in seen free space) wins;
+    with no peak on the box, the ranking stands."""
+    from orion_drake.policy.registration import Hypothesis, RegistrationConfig, _peak_choice
+
+    config = RegistrationConfig()
+    box = _juice_box_surface()
+    demo_points, _ = _render(box, _camera(np.array([0.1, -0.5, 0.45]), [0, 0, 0.05]))
+    X_WRobot = RigidTransform(RollPitchYaw(0, 0, -0.6), [0.5, 0.0, 0.0])
+    observed, _ = _render(X_WRobot.multiply(box.T).T,
+                          _camera(np.array([0.55, 0.55, 0.45]), [0.5, 0.0, 0.05]))
+
+    def about_centre(yaw):  # X_WRobot, turned about the box's vertical axis by yaw
+        return X_WRobot @ RigidTransform(RotationMatrix.MakeZRotation(yaw), [0.0, 0.0, 0.0])
+
+    quarter = Hypothesis(about_centre(np.pi / 2) @ RigidTransform([0.0, 0.04, 0.0]), 0.614,
+                         0.003, "free_space_search", 0.007, 0.614 - 4 * 0.007, 0.832)
+    half = Hypothesis(about_centre(np.pi), 0.882, 0.003, "yaw_sweep", 0.088,
+                      0.882 - 4 * 0.088, 0.882)
+    true = Hypothesis(X_WRobot, 0.367, 0.003, "yaw_sweep_visible", 0.0, 0.367, 0.931)
+    chosen, laid = _peak_choice(quarter, [quarter, half, true], demo_points, observed, config)
+    assert chosen is true and half not in laid
+    assert _peak_choice(true, [quarter, half, true], demo_points, observed, config) is None
+    flat = demo_points[demo_points[:, 2] <= 0.11 + 1e-9]
+    assert _peak_choice(quarter, [quarter, half, true], flat, observed, config) is None
+    assert _peak_choice(quarter, [quarter, half, true], demo_points, observed,
+                        dc.replace(config, peak=False)) is None
+
+
+def test_a_plain_box_scores_less_than_the_box_with_the_spout_in_correspondence():
+    """A distractor box of the juice box's size (pour juice seed 200005, all
+    axes): registration lays the demo box on it about as well; without the
+    spout the demo box has, it scores ``peakless_charge`` less."""
+    from orion_drake.oog import ObjectNode
+    from orion_drake.policy.registration import RegistrationConfig
+    from orion_drake.policy.scene import ObservedObject, registration_fit
+
+    config = RegistrationConfig()
+    box = _juice_box_surface()
+    demo_points, _ = _render(box, _camera(np.array([0.1, -0.5, 0.45]), [0, 0, 0.05]))
+    node = ObjectNode("o0", demo_points, np.zeros_like(demo_points), "box")
+    X_WC = _camera(np.array([0.55, 0.55, 0.45]), [0.5, 0.0, 0.05])
+    at = RigidTransform(RollPitchYaw(0, 0, 0.4), [0.5, 0.0, 0.0])
+    spouted, _ = _render(at.multiply(box.T).T, X_WC)
+    plain, _ = _render(at.multiply(box[box[:, 2] <= 0.11 + 1e-9].T).T, X_WC)
+
+    def score(points, cfg):
+        return registration_fit(cfg)(node, ObservedObject(points, np.zeros_like(points), None))
+
+    with_spout, without = score(spouted, config), score(plain, config)
+    assert with_spout > without + config.peakless_charge - 0.1, (with_spout, without)
+    uncharged = score(plain, dc.replace(config, peakless_charge=0.0))
+    assert abs(uncharged - without - config.peakless_charge) < 1e-9

@@ -96,6 +96,37 @@ from orion_drake.video import Demo, open_demo
 
 
 @dc.dataclass
+class HeldRefitConfig:
+    """Correcting the pose of an object still in the hand at a keyframe (a
+    pour) against that frame's depth (``_refit_held``): the hand's motion,
+    which a hidden object follows, and keypoints sliding over a turning
+    face both leave the tracked turn short of the real one."""
+
+    enabled: bool = True
+    hand_distance: float = 0.03
+    """The object is held at the keyframe when the hand is this close (m) to it."""
+    turn_scales: tuple = (1.0, 0.75, 1.25, 1.5, 1.75, 2.0)
+    """ICP starts from the tracked turn scaled by each of these..."""
+    icp_distances: tuple = (0.012, 0.006)
+    """...with these correspondence distances, coarse to fine, m..."""
+    search_radius: float = 0.05
+    colour_distance: float = 0.08
+    """...against the frame's points within ``search_radius`` (m) of the
+    tracked surface, of one of the object's first-frame colours
+    (chromaticity L1 distance within ``colour_distance``)."""
+    inlier_distance: float = 0.004
+    min_fit: float = 0.5
+    min_gain: float = 0.1
+    """The best fit is kept when ``min_fit`` of those points lie within
+    ``inlier_distance`` (m) of the corrected surface, ``min_gain`` more of
+    them than of the tracked one..."""
+    max_angle_deg: float = 45.0
+    max_shift: float = 0.05
+    """...and it turns by at most ``max_angle_deg`` and moves the centre by
+    at most ``max_shift`` (m)."""
+
+
+@dc.dataclass
 class PlanConfig:
     keypoints_per_object: int = 40
     """Keypoints sampled in each object's first-frame mask (as the authors' code)."""
@@ -118,6 +149,8 @@ class PlanConfig:
     over, up to this far above it, m."""
     relocalise: bool = True
     """Correct where a carried object came to rest once it is seen again."""
+    held_refit: HeldRefitConfig = dc.field(default_factory=HeldRefitConfig)
+    """Correcting the pose of an object still held at a keyframe (with ``relocalise``)."""
     object_colours_not_hand: bool = True
     """Re-localisation: skin-test pixels of an object's own first-frame colour
     are not the hand when asking whether the hand has left it
@@ -822,7 +855,9 @@ def correct_rest_poses(ctx: PlanContext, objects: DetectedObjects, tracks: Track
     in the hand is tracked by the hand's motion, which lags; once the hand has
     let go and left, the object is seen again: its pose where it came to rest
     is corrected by fitting its first-frame surface to that view, ramped in
-    over the carry. Returns ``tracks``, corrected in place."""
+    over the carry. One still held at the step's end (a pour) is corrected on
+    that frame's view instead (``_refit_held``). Returns ``tracks``,
+    corrected in place."""
     if not (ctx.use_depth and ctx.config.relocalise):
         return tracks
     demo, kp, frames = ctx.demo, tracks.keypoints, keyframes.frames
@@ -834,21 +869,30 @@ def correct_rest_poses(ctx: PlanContext, objects: DetectedObjects, tracks: Track
         # Whether the hand has left: skin of the object's own colour where it
         # now stands is the object, unless the hand has that colour too.
         own_colours = ObjectColours.from_frame(rgb0, objects.masks0, tracks.likely_hand_colours)
+
+    def hand_fn(rgb, depth):
+        return tracks.hand.points_C(rgb, depth, own_colours)
+
     for k in keyframes.moving:
         for l in range(1, len(frames)):
             f0, f1 = frames[l - 1], frames[l]
             if np.linalg.norm(kp.X_C0C[k, f1][:3, 3] - kp.X_C0C[k, f0][:3, 3]) < keyframes.moving_threshold:
                 continue
             f_end = frames[l + 1] if l + 1 < len(frames) else T - 1
-            C = _relocalise(demo, k, f1, f_end, clouds0_C[k], kp, objects.K,
-                            lambda rgb, depth: tracks.hand.points_C(rgb, depth, own_colours),
+            C = _relocalise(demo, k, f1, f_end, clouds0_C[k], kp, objects.K, hand_fn,
                             objects.plane)
+            held = None
+            if C is None:
+                C = held = _refit_held(demo, k, f1, clouds0_C[k], kp, objects.K, hand_fn,
+                                       objects.plane, ctx.config.held_refit)
             if C is None:
                 continue
             c = kp.p_C[f1, kp.object_index == k].mean(axis=0)
             shift = np.linalg.norm(C[:3, :3] @ c + C[:3, 3] - c)
             ctx.notes.append(f"object {k}: pose at frame {f1} corrected by "
-                             f"{shift * 100:.1f} cm when seen again")
+                             f"{shift * 100:.1f} cm when seen again" if held is None else
+                             f"object {k}: pose at frame {f1}, still held, corrected by "
+                             f"{np.degrees(rotation_angle(C)):.0f} deg on its view")
             _apply_correction(kp, k, kp.object_index, objects.K, f0, f1, C)
     return tracks
 
@@ -1301,12 +1345,7 @@ def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,
         hand = hand_fn(rgb, depth)
         if len(hand) and _min_distance(hand, model) < hand_clearance:
             continue
-        uv = project(model, K)
-        u0, v0 = np.clip(uv.min(axis=0) - 90, 0, [W - 1, H - 1]).astype(int)
-        u1, v1 = np.clip(uv.max(axis=0) + 90, 0, [W - 1, H - 1]).astype(int)
-        mask = np.zeros((H, W), bool)
-        mask[v0:v1 + 1, u0:u1 + 1] = True
-        scene, vu = depth_to_points(depth, K, mask, stride=2)
+        scene, vu = depth_to_points(depth, K, _box_around(project(model, K), 90, (H, W)), stride=2)
         if len(scene) < 50:
             return None
         # Points above the table.
@@ -1334,6 +1373,102 @@ def _relocalise(demo, k, f1, f_end, cloud0, tracks, K, hand_fn, plane,
             continue  # Where it was found, the hand is still at it: an earlier frame.
         return C
     return None
+
+
+def _refit_held(demo, k, f1, cloud0, tracks, K, hand_fn, plane,
+                config: HeldRefitConfig) -> np.ndarray | None:
+    """The correction C (4x4, camera frame) of object ``k``'s tracked pose at
+    ``f1`` while the hand still holds it (within ``config.hand_distance``):
+    point-to-point ICP, coarse to fine, of its first-frame surface
+    (``cloud0``: points, colours) against the frame's points of its own
+    colours near it, the hand's left out, from the tracked turn scaled by
+    each of ``config.turn_scales``; the best fit kept when it lays clearly
+    more of those points on the surface than the tracked pose does. None
+    when not held, or no fit is clearly better."""
+    from scipy.spatial import cKDTree
+
+    pts0, cols0 = cloud0
+    if not config.enabled or len(pts0) < 50:
+        return None
+    X = tracks.X_C0C[k, f1]
+    model = pts0 @ X[:3, :3].T + X[:3, 3]
+    rgb, depth = demo.rgb(f1), demo.depth(f1)
+    hand = hand_fn(rgb, depth)
+    if len(hand) == 0 or _min_distance(hand, model) > config.hand_distance:
+        return None
+    scene = _object_points_near(rgb, depth, K, plane, model, cols0, hand, config)
+    if len(scene) < 50:
+        return None
+
+    def fit_of(C):
+        moved = model @ C[:3, :3].T + C[:3, 3]
+        return float(np.mean(cKDTree(moved).query(scene, k=1)[0] < config.inlier_distance))
+
+    centre = model.mean(axis=0)
+    best, fit = np.eye(4), -1.0
+    for C0 in _turn_scaled(X, centre, config.turn_scales):
+        C = C0
+        for distance in config.icp_distances:
+            C, _ = icp_point_to_point(model, scene, distance, C, 30)
+        f = fit_of(C)
+        if f > fit:
+            best, fit = C, f
+    C = best
+    fit_before = fit_of(np.eye(4))
+    shift = np.linalg.norm(C[:3, :3] @ centre + C[:3, 3] - centre)
+    if (fit < config.min_fit or fit - fit_before < config.min_gain or shift > config.max_shift
+            or np.degrees(rotation_angle(C)) > config.max_angle_deg):
+        return None
+    return C
+
+
+def _turn_scaled(X: np.ndarray, centre: np.ndarray, scales) -> list[np.ndarray]:
+    """Corrections (4x4, about ``centre``) that scale the turn of the tracked
+    motion X (4x4) by each of ``scales``: the turn seen continued or undone
+    in part (the tracked turn lags the real one, or overshoots it)."""
+    from scipy.spatial.transform import Rotation
+
+    rotvec = Rotation.from_matrix(X[:3, :3]).as_rotvec()
+    out = []
+    for s in scales:
+        C = np.eye(4)
+        C[:3, :3] = Rotation.from_rotvec((s - 1.0) * rotvec).as_matrix()
+        C[:3, 3] = centre - C[:3, :3] @ centre
+        out.append(C)
+    return out
+
+
+def _box_around(uv: np.ndarray, margin: int, shape: tuple[int, int]) -> np.ndarray:
+    """(H, W) mask: the box round the pixels ``uv`` (N, 2), widened by ``margin`` px."""
+    H, W = shape
+    u0, v0 = np.clip(uv.min(axis=0) - margin, 0, [W - 1, H - 1]).astype(int)
+    u1, v1 = np.clip(uv.max(axis=0) + margin, 0, [W - 1, H - 1]).astype(int)
+    mask = np.zeros((H, W), bool)
+    mask[v0:v1 + 1, u0:u1 + 1] = True
+    return mask
+
+
+def _object_points_near(rgb, depth, K, plane, model, cols0, hand,
+                        config: HeldRefitConfig) -> np.ndarray:
+    """(M, 3) the frame's points (camera frame) above the table, within
+    ``config.search_radius`` of ``model``, of one of the colours ``cols0``,
+    and not the hand's."""
+    from scipy.spatial import cKDTree
+
+    scene, vu = depth_to_points(depth, K, _box_around(project(model, K), 30, depth.shape), stride=2)
+    if len(scene) == 0:
+        return scene
+    X_WC = np.linalg.inv(plane.X_CW.GetAsMatrix4())
+    keep = (scene @ X_WC[2, :3] + X_WC[2, 3] > 0.004) & \
+        (cKDTree(model).query(scene, k=1)[0] < config.search_radius)
+    if len(hand):
+        keep &= cKDTree(hand).query(scene, k=1)[0] > 0.01
+    scene, colours = scene[keep], chromaticity(rgb[vu[keep, 0], vu[keep, 1]] / 255.0)
+    palette = chromaticity(np.asarray(cols0)[:: max(1, len(cols0) // 200)])
+    if len(scene) == 0:
+        return scene
+    d, _ = cKDTree(palette).query(colours, k=1, p=1)
+    return scene[d < config.colour_distance]
 
 
 def _tilt_deg(X_C0C: np.ndarray, X_WC: np.ndarray) -> float:

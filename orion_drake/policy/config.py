@@ -150,6 +150,20 @@ class RegistrationConfig:
     points in seen free space than it does."""
     visible_free_decisive: float = 0.04
     """When the best puts this much more there, the turned one needs no margin."""
+    peak: bool = True
+    """Lay a small raised feature (a juice box's spout) where it is seen: see
+    ``policy.registration``."""
+    peak_depth: float = 0.01
+    """The peak: a cloud's points within this (m) of its top..."""
+    peak_max_radius: float = 0.02
+    """...when they lie within this (m) of their centre (90 % of them)..."""
+    peak_min_points: int = 8
+    """...and are at least this many."""
+    peak_distance: float = 0.015
+    """A hypothesis lays the demo's peak on the observed one within this, m (horizontally)."""
+    peakless_charge: float = 0.5
+    """Correspondence: an observed object without the demo object's peak
+    scores this much less (``policy.scene.registration_fit``)."""
 
 
 @dc.dataclass

@@ -53,6 +53,34 @@ class PlacementContext:
         return self.release and self.reference_points_W is not None
 
 
+def footprint_centre(points_W: np.ndarray) -> np.ndarray:
+    """(3,) the centre of a cloud's footprint on the table: the middle of
+    its x-y extent (robust 2nd-98th percentiles), z = 0, m. The visible
+    surface's centroid leans towards the camera; the footprint's middle
+    does much less."""
+    P = np.asarray(points_W, float)
+    lo, hi = np.percentile(P[:, :2], 2, axis=0), np.percentile(P[:, :2], 98, axis=0)
+    return np.array([*(0.5 * (lo + hi)), 0.0])
+
+
+def ends_inside(plan, step, k1: int, depth: float) -> bool:
+    """Whether the demo sets the step's target into its reference (``plan``:
+    a ``ManipulationPlan``, ``step`` one of its steps): at the step's end
+    keyframe (``k1``) the target's bottom (its 2nd height
+    percentile) lies more than ``depth`` m below the reference's top (its
+    98th), over its footprint (their footprint centres closer than the
+    reference's footprint radius)."""
+    if step.reference is None:
+        return False
+    g = plan.oogs[k1]
+    T, R = g.object(step.target).points_W, g.object(step.reference).points_W
+    if len(T) == 0 or len(R) == 0:
+        return False
+    lo, hi = np.percentile(R[:, :2], 2, axis=0), np.percentile(R[:, :2], 98, axis=0)
+    over = np.linalg.norm(footprint_centre(T)[:2] - 0.5 * (lo + hi)) < 0.5 * float(np.max(hi - lo))
+    return bool(over and np.percentile(T[:, 2], 2) < np.percentile(R[:, 2], 98) - depth)
+
+
 @dc.dataclass
 class Carry:
     """The carry as the joint plan will follow it."""
@@ -92,17 +120,21 @@ class RestOnReference(_Rule):
     """m."""
     footprint: float = 0.01
     """Reference points within this (m, horizontal) of the target's footprint are under it."""
+    core: float = 0.5
+    """The support is what lies under this share of the footprint about its
+    middle (the whole footprint when too few points lie there): a wall round
+    the place (a slot's coaming) is not what the target stands on."""
 
     def adjust_goal(self, S, G, context):
         if not (context.ends_in_contact and context.releases_at_reference()):
             return G
         return rest_on(S, G, context.target_points_W, context.reference_points_W,
-                       self.max_tilt_deg, self.support_tolerance, self.footprint)
+                       self.max_tilt_deg, self.support_tolerance, self.footprint, self.core)
 
 
 def rest_on(S: np.ndarray, G: np.ndarray, target_W: np.ndarray, reference_W: np.ndarray,
             max_tilt_deg: float, support_tolerance: float = 0.01,
-            footprint: float = 0.01) -> np.ndarray:
+            footprint: float = 0.01, core: float = 1.0) -> np.ndarray:
     """The goal keypoints G (K, 3; W, m) of ``RestOnReference``, for a target
     that rests on the table (z = 0) now with keypoints S and cloud ``target_W``."""
     c_S, c_G = S.mean(axis=0), G.mean(axis=0)
@@ -110,13 +142,39 @@ def rest_on(S: np.ndarray, G: np.ndarray, target_W: np.ndarray, reference_W: np.
     if tilt_deg(R) < max_tilt_deg:
         G = (S - c_S) @ RotationMatrix.MakeZRotation(yaw_part(R)).matrix().T + c_G
     moved = target_W[:, :2] - c_S[:2] + c_G[:2]
-    d, _ = cKDTree(moved).query(reference_W[:, :2], k=1)
     bottom_goal = c_G[2] - c_S[2]  # The target's bottom is at z = 0 now.
-    under = reference_W[(d < footprint) & (reference_W[:, 2] < bottom_goal + support_tolerance)]
+    low = reference_W[:, 2] < bottom_goal + support_tolerance
+    under = None
+    for share in (core, 1.0):
+        d, _ = cKDTree(_shrunk(moved, share)).query(reference_W[:, :2], k=1)
+        under = reference_W[(d < footprint * share) & low]
+        if len(under) >= 10:
+            break
     if len(under) < 10:
         return G
-    top = float(np.percentile(under[:, 2], 90))
-    return G + [0.0, 0.0, top - bottom_goal]
+    return G + [0.0, 0.0, support_height(under[:, 2]) - bottom_goal]
+
+
+def support_height(z: np.ndarray, layer: float = 0.003, min_share: float = 0.25) -> float:
+    """The height (m) of the highest surface among the heights ``z`` (m) of
+    the points under a footprint: of the ``layer``-thick slices holding at
+    least ``min_share`` of them, the highest one's median, taken again over
+    the points within ``layer`` of it; a wall spreads its points over many
+    slices. The 90th percentile of all when no slice holds that many."""
+    z = np.asarray(z, float)
+    slices = np.floor((z - z.min()) / layer).astype(int)
+    full = np.nonzero(np.bincount(slices) >= min_share * len(z))[0]
+    if len(full) == 0:
+        return float(np.percentile(z, 90))
+    middle = float(np.median(z[slices == full.max()]))
+    return float(np.median(z[np.abs(z - middle) < layer]))
+
+
+def _shrunk(xy: np.ndarray, share: float) -> np.ndarray:
+    """The points (N, 2) drawn towards the middle of their extent to ``share`` of it."""
+    lo, hi = np.percentile(xy, 2, axis=0), np.percentile(xy, 98, axis=0)
+    middle = 0.5 * (lo + hi)
+    return middle + share * (xy - middle)
 
 
 def yaw_part(R: np.ndarray) -> float:

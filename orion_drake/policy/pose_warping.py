@@ -34,7 +34,7 @@ from orion_drake.oog import ManipulationPlan
 from orion_drake.policy.config import OrionPolicyConfig
 from orion_drake.policy.failures import FailureKind, StepFailure
 from orion_drake.policy.matching import KeyframeMatch
-from orion_drake.policy.placement import PlacementContext, adjust_goal
+from orion_drake.policy.placement import PlacementContext, adjust_goal, ends_inside, footprint_centre
 from orion_drake.policy.registration import Registration, RegistrationError, register
 from orion_drake.policy.scene import SceneObservation
 from orion_drake.policy.step_planning import (
@@ -44,16 +44,6 @@ from orion_drake.policy.step_planning import (
     registration_setting,
 )
 from orion_drake.policy.warping import warp_translation
-
-
-def footprint_centre(points_W: np.ndarray) -> np.ndarray:
-    """(3,) the centre of a cloud's footprint on the table: the middle of
-    its x-y extent (robust 2nd-98th percentiles), z = 0, m. The visible
-    surface's centroid leans towards the camera; the footprint's middle
-    does much less."""
-    P = np.asarray(points_W, float)
-    lo, hi = np.percentile(P[:, :2], 2, axis=0), np.percentile(P[:, :2], 98, axis=0)
-    return np.array([*(0.5 * (lo + hi)), 0.0])
 
 
 def task_frame(p_target: np.ndarray, p_reference: np.ndarray | None,
@@ -117,23 +107,6 @@ def replay_in_task_frame(poses: np.ndarray, p_t_demo: np.ndarray, p_r_demo: np.n
     P = np.stack([(M @ RigidTransform(X) @ M.inverse()).multiply(Q.T).T for X in poses])
     G = (end @ start.inverse()).multiply(np.asarray(Q, float).T).T
     return P, G, M
-
-
-def ends_inside(plan: ManipulationPlan, step, k1: int, depth: float) -> bool:
-    """Whether the demo sets the step's target into its reference: at the
-    step's end keyframe (``k1``) the target's bottom (its 2nd height
-    percentile) lies more than ``depth`` m below the reference's top (its
-    98th), over its footprint (their footprint centres closer than the
-    reference's footprint radius)."""
-    if step.reference is None:
-        return False
-    g = plan.oogs[k1]
-    T, R = g.object(step.target).points_W, g.object(step.reference).points_W
-    if len(T) == 0 or len(R) == 0:
-        return False
-    lo, hi = np.percentile(R[:, :2], 2, axis=0), np.percentile(R[:, :2], 98, axis=0)
-    over = np.linalg.norm(footprint_centre(T)[:2] - 0.5 * (lo + hi)) < 0.5 * float(np.max(hi - lo))
-    return bool(over and np.percentile(T[:, 2], 2) < np.percentile(R[:, 2], 98) - depth)
 
 
 def _seen(scene: SceneObservation, object_id: str, which: str) -> np.ndarray:

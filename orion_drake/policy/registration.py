@@ -152,6 +152,9 @@ def register(source: np.ndarray, target: np.ndarray,
                 fit = [g for g in hyps if g.fitness >= config.min_fitness and
                        g.visible is not None and
                        _judged(g, config) >= _judged(h, config) - config.visible_margin]
+            peaked = _peak_choice(h, hyps, source, target, config)
+            if peaked is not None:
+                h, fit = peaked
             return Registration(h.X, h.fitness, h.rmse, h.method, h.free, h.score,
                                 attempt + 1, [h] + [g for g in fit if g is not h])
     got = "no upright hypothesis" if best_fitness is None else f"best overlap {best_fitness:.2f}"
@@ -184,6 +187,56 @@ def _visible_turn(fit: list[Hypothesis], hyps: list[Hypothesis],
     h = max(turned, key=judged)
     margin = 0.0 if best.free - h.free >= config.visible_free_decisive else config.visible_margin
     return h if judged(h) >= judged(best) + margin else None
+
+
+def peak_point(points: np.ndarray, config: RegistrationConfig) -> np.ndarray | None:
+    """The centre (3,) of the cloud's peak: its points within
+    ``config.peak_depth`` of its top, when they are at least
+    ``peak_min_points`` and 90 % of them lie within ``peak_max_radius`` of
+    their centre (horizontally): a small raised feature, such as a spout on
+    a box's top. None when the top is broad (a box's face, a mug's rim)."""
+    points = np.asarray(points, float)
+    if len(points) < 10:
+        return None
+    top = points[points[:, 2] >= np.percentile(points[:, 2], 99.5) - config.peak_depth]
+    if len(top) < config.peak_min_points:
+        return None
+    centre = top.mean(axis=0)
+    if np.percentile(np.linalg.norm(top[:, :2] - centre[:2], axis=1), 90) > config.peak_max_radius:
+        return None
+    return centre
+
+
+def _peak_choice(h: Hypothesis, hyps: list[Hypothesis], source, target,
+                 config: RegistrationConfig) -> tuple[Hypothesis, list[Hypothesis]] | None:
+    """When both clouds have a peak (``peak_point``): of the hypotheses that
+    lay the demo's within ``peak_distance`` of the observed one (their
+    overlap, or visible overlap, at least ``min_fitness``; no more of the
+    demo in seen free space than ``h``), the best by visible overlap less
+    the free-space charge, when it ranks above ``h``: (it, all of them);
+    None to keep ``h``. A box whose body fits as well turned a half (or a
+    quarter) turn has one cue to its yaw, the feature on its top; the
+    overlap of the rest outvotes it."""
+    if not config.peak:
+        return None
+    p_src, p_dst = peak_point(source, config), peak_point(target, config)
+    if p_src is None or p_dst is None:
+        return None
+
+    def off(g: Hypothesis) -> float:
+        return float(np.linalg.norm((g.X.multiply(p_src) - p_dst)[:2]))
+
+    def rank(g: Hypothesis) -> float:
+        return _judged(g, config) if g.visible is not None else g.score
+
+    laid = [g for g in hyps if off(g) <= config.peak_distance and g.free <= h.free
+            and max(g.fitness, g.visible or 0.0) >= config.min_fitness]
+    if off(h) <= config.peak_distance:
+        laid.append(h)
+    laid.sort(key=lambda g: -rank(g))
+    if not laid or laid[0] is h or rank(laid[0]) <= rank(h):
+        return None
+    return laid[0], laid
 
 
 PRIOR = "prior"

@@ -45,7 +45,7 @@ from orion_drake.policy.config import (
     RegistrationConfig,
 )
 from orion_drake.policy.grasping import GraspError, plan_grasp
-from orion_drake.policy.registration import RegistrationError, register
+from orion_drake.policy.registration import RegistrationError, peak_point, register
 
 _PERCEPTION = PerceptionConfig()
 _CORRESPONDENCE = CorrespondenceConfig()
@@ -343,12 +343,18 @@ def registration_fit(config: RegistrationConfig, seen_free=None,
                      cameras: tuple[np.ndarray, np.ndarray] | None = None) -> FitScore:
     """A ``FitScore``: the score of ``policy.registration.register`` (0 when
     nothing registers), with the robot camera's free space and both cameras'
-    positions as the policy registers with them."""
+    positions as the policy registers with them; ``config.peakless_charge``
+    less when the demo cloud has a peak (``registration.peak_point``: a
+    juice box's spout) and the observed one has none (a plain box of its size)."""
     def fit(node: ObjectNode, obj: ObservedObject) -> float:
         try:
-            return register(node.points_W, obj.points_W, config, seen_free, cameras).score
+            score = register(node.points_W, obj.points_W, config, seen_free, cameras).score
         except RegistrationError:
             return 0.0
+        if config.peak and peak_point(node.points_W, config) is not None and \
+                peak_point(obj.points_W, config) is None:
+            score -= config.peakless_charge
+        return score
     return fit
 
 
