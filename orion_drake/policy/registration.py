@@ -32,6 +32,11 @@ turn, or a quarter turn for a box of other proportions) replaces it only
 when the best one puts demo points in seen free space and the turned one
 does not, and its visible overlap is clearly higher (``visible_margin``):
 otherwise the ranking above stands.
+
+Where both clouds have a peak (``peak_point``: a small raised feature, the
+box's spout), it decides last: of the hypotheses that lay the demo's peak on
+the observed one, the one that best explains what both cameras saw
+replaces the chosen one when it ranks higher (``_peak_choice``).
 """
 
 from __future__ import annotations
