@@ -323,6 +323,15 @@ class PlanContext:
     stage adds ``decode``, the time spent decoding the video."""
     lift: MetricLift | None = None
     """How an RGB-only video's 3D was estimated (the lift stage sets it)."""
+    landmarks_by_frame: dict = dc.field(default_factory=dict)
+    """Frame -> the hand landmarks found in it (or None), each frame's found once."""
+
+    def hand_landmarks(self, f: int):
+        """The likeliest hand's landmarks in frame ``f`` (``_hand_landmarks``),
+        detected once per frame whichever stage asks first."""
+        if f not in self.landmarks_by_frame:
+            self.landmarks_by_frame[f] = _hand_landmarks(self.demo.rgb(f), self.config.hand_detector)
+        return self.landmarks_by_frame[f]
 
     @property
     def metric(self) -> bool:
@@ -700,7 +709,7 @@ def _hand_scale_cues(ctx: PlanContext, objects: DetectedObjects, keyframes: Keyf
                  rotation_angle(motion[k, f][:3, :3]) < np.radians(5.0)]
         if not still:
             continue
-        landmarks = _hand_landmarks(ctx.demo.rgb(f), ctx.config.hand_detector)
+        landmarks = ctx.hand_landmarks(f)
         if landmarks is None:
             continue
         p_C = landmarks.landmarks_in_camera(K)
@@ -748,7 +757,7 @@ def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, keyframe
     X_C0C = scale_motion(motion, s)
     last = ctx.demo.rgb(ctx.demo.num_frames - 1)
     boxes = _rest_boxes(objects, surfaces, X_C0C, moving, last)
-    landmarks = _hand_landmarks(last, ctx.config.hand_detector)
+    landmarks = ctx.hand_landmarks(ctx.demo.num_frames - 1)
     _, displacement = _robust_pixel_motion(kp, ctx.demo.fps)
     for k in moving:
         if _held_at_end(landmarks, last, boxes[k], objects.masks0[k], objects.rgb0):
@@ -1103,6 +1112,7 @@ def _keyframe_oog(ctx: PlanContext, scene: TrackedObjects, keyframes: Keyframes,
     kp = scene.keypoints
     grasp = _grasp_node(rgb, depth, scene.objects.K, scene.objects.plane, masks_f, order, ids, kp,
                         kp.object_index, f, ctx.use_depth, scene.X_WC, ctx.config,
+                        ctx.hand_landmarks(f),
                         moving_near=_moving_near(positions, kp.object_index, order, f, frames, l,
                                                  keyframes.moving_threshold),
                         rgb0=scene.objects.rgb0, cloud_at=scene.cloud_C)
@@ -1572,10 +1582,10 @@ def _moving_near(positions, index, order, f, keyframes, l, threshold) -> set[int
 
 
 def _grasp_node(rgb, depth, K, plane, masks, order, ids, tracks, index, f, use_depth, X_WC,
-                config, moving_near, rgb0, cloud_at) -> GraspNode:
-    """The grasp node of one keyframe, from the frame itself: the hand point
-    nearest to an object it touches; closed if that object moves with it."""
-    landmarks = _hand_landmarks(rgb, config.hand_detector)
+                config, landmarks, moving_near, rgb0, cloud_at) -> GraspNode:
+    """The grasp node of one keyframe, from the frame itself (``landmarks``:
+    the hand landmarks found in it, or None): the hand point nearest to an
+    object it touches; closed if that object moves with it."""
     if use_depth and landmarks is not None:
         node = _landmark_grasp_node_3d(landmarks, depth, K, X_WC, order, ids,
                                        lambda k: cloud_at(k, f), moving_near,
