@@ -931,3 +931,37 @@ def test_a_bare_plate_seen_at_a_slant_is_registered_by_its_rib():
     kept = _same_relief(near, rec["demo_plate_W"], rec["observed_plate_W"], WarpingConfig())
     yaws = np.degrees([yaw_of(h.X) for h in kept])
     assert len(kept) >= 1 and np.all(np.abs(yaws - -89.9) < 5.0), yaws
+
+
+def test_a_round_target_is_carried_again_without_its_turn_when_the_carry_fails():
+    """A can carried with a 170 deg turn about its axis (peas_on_plate seeds
+    600000 and 600003, all axes: no IK solution for the carry with the jaws
+    either way): a round object arrives as well unturned; the motion without
+    its turn about the can's axis puts the can's axis where it went, its
+    tilt kept, and the wrist does not turn. A box keeps its turn."""
+    from orion_drake.policy.grasping import Grasp
+    from orion_drake.policy.step_planning import _ways_to_carry, without_turn
+    from orion_drake.policy.trajectory_optimization import ObjectMotion
+
+    p_WA = np.array([0.45, 0.1, 0.04])
+    axis = np.array([[p_WA[0], p_WA[1], 0.0], [p_WA[0], p_WA[1], 0.08]])
+
+    def step(s):  # turn about the can's axis, lift and move; tilt at the end
+        R = RotationMatrix.MakeZRotation(np.radians(170) * s) @ RotationMatrix.MakeXRotation(0.2 * s)
+        c = np.array([p_WA[0], p_WA[1], 0.0])
+        return RigidTransform([0.1 * s, 0.2 * s, 0.05 * s]) @ RigidTransform(R, c - R.multiply(c))
+
+    motion = ObjectMotion([step(s) for s in np.linspace(0, 1, 6)], 0.0, "test", 0.0, True)
+    out = without_turn(motion, p_WA)
+    for X, Y in zip(motion.transforms, out.transforms):
+        np.testing.assert_allclose(X.multiply(axis.T), Y.multiply(axis.T), atol=1e-9)
+        R = Y.rotation().matrix()
+        assert abs(np.degrees(np.arctan2(R[1, 0], R[0, 0]))) < 1.0  # no turn about z
+        tilt = np.degrees(np.arccos(np.clip(R[2, 2], -1, 1)))
+        np.testing.assert_allclose(tilt, np.degrees(np.arccos(X.rotation().matrix()[2, 2])),
+                                   atol=1e-6)
+    can = Grasp(RigidTransform(p_WA), 0.066, "circle")
+    box = Grasp(RigidTransform(p_WA), 0.045, "rectangle")
+    assert len(list(_ways_to_carry(can, motion))) == 4
+    ways = list(_ways_to_carry(box, motion))
+    assert len(ways) == 2 and all(m is motion for _, m in ways)

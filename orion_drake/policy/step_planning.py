@@ -424,22 +424,48 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
                            warped.seen_free)
     except GraspError as e:
         raise StepFailure(str(e), FailureKind.NO_GRASP) from None
-    try:
-        built, waypoints = _joint_plan(grasp, motion, warped, kinematics, q_now, q_home, config)
-    except StepFailure as first:
-        if first.phase in ("pre_grasp", "grasp"):
-            raise
-        # The parallel jaws hold the object as well turned a half turn about
-        # the approach axis: the wrist then ends its carry elsewhere in its range.
-        turned = dc.replace(grasp, X_WG=grasp.X_WG @ RigidTransform(RotationMatrix.MakeZRotation(np.pi)))
+    first = None
+    for held, moved in _ways_to_carry(grasp, motion):
         try:
-            built, waypoints = _joint_plan(turned, motion, warped, kinematics, q_now, q_home,
-                                           config)
-        except StepFailure:
-            raise first from None
-        grasp = turned
-    timings["ik"] = time.perf_counter() - t1
-    return StepPlan(built, waypoints, grasp, motion, warped, timings)
+            built, waypoints = _joint_plan(held, moved, warped, kinematics, q_now, q_home, config)
+        except StepFailure as failure:
+            if failure.phase in ("pre_grasp", "grasp") and first is None:
+                raise
+            first = first or failure
+            continue
+        timings["ik"] = time.perf_counter() - t1
+        return StepPlan(built, waypoints, held, moved, warped, timings)
+    raise first
+
+
+def _ways_to_carry(grasp: Grasp, motion: ObjectMotion):
+    """(grasp, motion) pairs to plan the step with, in turn, while the carry
+    has no joint plan: as found; the jaws turned a half turn about the
+    approach axis (they hold the object as well: the wrist then ends its
+    carry elsewhere in its range); and, for a round object (its grasp centred
+    on a circle: a can, a pot), the motion without its turn about the
+    object's vertical axis, which leaves a round object where it was put."""
+    turned = dc.replace(grasp, X_WG=grasp.X_WG @ RigidTransform(RotationMatrix.MakeZRotation(np.pi)))
+    yield grasp, motion
+    yield turned, motion
+    if grasp.centre_method == "circle":
+        unturned = without_turn(motion, grasp.X_WG.translation())
+        yield grasp, unturned
+        yield turned, unturned
+
+
+def without_turn(motion: ObjectMotion, p_WA: np.ndarray) -> ObjectMotion:
+    """The motion with each step's turn about the vertical axis through
+    ``p_WA`` (W, m: the object's axis where it stands now) taken out first:
+    the object arrives where it did, its tilt kept, not turned about z."""
+    X_start = motion.transforms[0]
+    c = np.array([p_WA[0], p_WA[1], 0.0])
+    out = []
+    for X in motion.transforms:
+        rel = X_start.inverse() @ X
+        Z = RotationMatrix.MakeZRotation(-yaw_part(rel.rotation().matrix()))
+        out.append(X_start @ rel @ RigidTransform(Z, c - Z.multiply(c)))
+    return dc.replace(motion, transforms=out)
 
 
 def placed_carry(grasp: Grasp, motion: ObjectMotion, warped: WarpedStep,
