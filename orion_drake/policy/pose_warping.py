@@ -34,7 +34,12 @@ from orion_drake.oog import ManipulationPlan
 from orion_drake.policy.config import OrionPolicyConfig
 from orion_drake.policy.failures import FailureKind, StepFailure
 from orion_drake.policy.matching import KeyframeMatch
-from orion_drake.policy.placement import PlacementContext, adjust_goal, ends_inside, footprint_centre
+from orion_drake.policy.placement import (
+    PlacementContext,
+    adjust_goal,
+    ends_inside,
+    footprint_centre,
+)
 from orion_drake.policy.registration import Registration, RegistrationError, register
 from orion_drake.policy.scene import SceneObservation
 from orion_drake.policy.step_planning import (
