@@ -171,9 +171,9 @@ def support_height(z: np.ndarray, layer: float = 0.003, min_share: float = 0.25)
 
 
 def _shrunk(xy: np.ndarray, share: float) -> np.ndarray:
-    """The points (N, 2) drawn towards the middle of their extent to ``share`` of it."""
-    lo, hi = np.percentile(xy, 2, axis=0), np.percentile(xy, 98, axis=0)
-    middle = 0.5 * (lo + hi)
+    """The points (N, 2) drawn towards the middle of their extent
+    (``footprint_centre``) to ``share`` of it."""
+    middle = footprint_centre(xy)[:2]
     return middle + share * (xy - middle)
 
 

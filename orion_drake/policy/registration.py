@@ -234,10 +234,9 @@ def _peak_choice(h: Hypothesis, hyps: list[Hypothesis], source, target,
     def rank(g: Hypothesis) -> float:
         return _judged(g, config) if g.visible is not None else g.score
 
+    # ``h`` is one of ``hyps``: it is among them when it lays the peak too.
     laid = [g for g in hyps if off(g) <= config.peak_distance and g.free <= h.free
             and max(g.fitness, g.visible or 0.0) >= config.min_fitness]
-    if off(h) <= config.peak_distance:
-        laid.append(h)
     laid.sort(key=lambda g: -rank(g))
     if not laid or laid[0] is h or rank(laid[0]) <= rank(h):
         return None
