@@ -20,6 +20,10 @@ perception:
   min_chroma_separation: 0.05
   support_split_levels: [0.5, 0.7]
   split_gain: 0.2
+  fragment_lift: 0.01
+  fragment_distance: 0.02
+  fragment_fraction: 0.3
+  fragment_top_margin: 0.005
 correspondence:
   max_shape_cost: 1.2
   colour_weight: 3.0
@@ -65,6 +69,15 @@ registration:
   peak_min_points: 8
   peak_distance: 0.015
   peakless_charge: 0.5
+  handle: true
+  handle_band: [0.3, 0.8]
+  handle_round: 0.6
+  handle_tolerance: 0.006
+  handle_clearance: 0.006
+  handle_fraction: [0.08, 0.4]
+  handle_spread_deg: 25.0
+  handle_reach: 0.5
+  handleless_charge: 0.5
 warping:
   rotation: true
   min_travel: 0.01

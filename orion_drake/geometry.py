@@ -162,3 +162,37 @@ def rests_on(top: np.ndarray, below: np.ndarray, gap: float, X_WF: np.ndarray | 
     top under it."""
     g = gap_above(top, below, X_WF, footprint)
     return g is not None and -gap / 2 < g < gap
+
+
+def circle_fit(xy: np.ndarray, rng: np.random.Generator, threshold: float = 0.003,
+               iterations: int = 300, radius_range: tuple[float, float] = (0.01, 0.06),
+               ) -> tuple[np.ndarray, float, float] | None:
+    """RANSAC circle of (N, 2) points (m): (centre (2,), radius, the fraction
+    of the points within ``threshold`` of it), refined by least squares on
+    those; circles with a radius outside ``radius_range`` (m) are not
+    considered. None: fewer than 10 points, or no circle."""
+    if len(xy) < 10:
+        return None
+    best = None
+    for _ in range(iterations):
+        a, b, c = xy[rng.choice(len(xy), 3, replace=False)]
+        A = 2 * np.array([b - a, c - a])
+        if abs(np.linalg.det(A)) < 1e-10:
+            continue
+        centre = np.linalg.solve(A, [b @ b - a @ a, c @ c - a @ a])
+        r = np.linalg.norm(a - centre)
+        if not radius_range[0] < r < radius_range[1]:
+            continue
+        inl = np.abs(np.linalg.norm(xy - centre, axis=1) - r) < threshold
+        if best is None or inl.sum() > best[2].sum():
+            best = (centre, r, inl)
+    if best is None:
+        return None
+    centre, r, inl = best
+    # Least squares (Kasa) on the inliers.
+    p = xy[inl]
+    A = np.column_stack([2 * p, np.ones(len(p))])
+    sol, *_ = np.linalg.lstsq(A, (p ** 2).sum(axis=1), rcond=None)
+    centre = sol[:2]
+    r = float(np.sqrt(max(sol[2] + centre @ centre, 1e-12)))
+    return centre, r, float(inl.mean())

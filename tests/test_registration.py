@@ -265,3 +265,63 @@ def test_a_plain_box_scores_less_than_the_box_with_the_spout_in_correspondence()
     assert with_spout > without + config.peakless_charge - 0.1, (with_spout, without)
     uncharged = score(plain, dc.replace(config, peakless_charge=0.0))
     assert abs(uncharged - without - config.peakless_charge) < 1e-9
+
+
+def _mug_surface(step: float = 0.002, handle: bool = True) -> np.ndarray:
+    """Points (m) on a mug in its frame: a cylinder of radius 3.3 cm and height
+    9 cm standing on z = 0, with a handle, a half ring of 2 cm radius (a 4 mm
+    tube) in the x-z plane beside it at +x; without the handle, a cylinder."""
+    a = np.arange(0.0, 2 * np.pi, step / 0.033)
+    pts = [np.c_[0.033 * np.cos(a), 0.033 * np.sin(a), np.full_like(a, z)]
+           for z in np.arange(0.0, 0.09, step)]
+    if handle:
+        for t in np.linspace(-np.pi / 2, np.pi / 2, 40):      # along the ring
+            for s in np.linspace(0.0, 2 * np.pi, 12, endpoint=False):  # around the tube
+                r = 0.02 + 0.004 * np.cos(s)
+                pts.append(np.array([[0.033 + r * np.cos(t), 0.004 * np.sin(s),
+                                      0.047 + r * np.sin(t)]]))
+    return np.vstack(pts)
+
+
+def test_the_handle_is_a_part_to_one_side_of_a_round_body():
+    from orion_drake.policy.registration import RegistrationConfig, handle_point
+
+    config = RegistrationConfig()
+    X_WC = _camera(np.array([0.2, -0.5, 0.4]), [0, 0, 0.05])   # sees the handle side-on
+    seen, _ = _render(_mug_surface(), X_WC)
+    handle = handle_point(seen, config)
+    assert handle is not None and 0.045 < handle[0] < 0.06 and abs(handle[1]) < 0.01, handle
+    assert handle_point(_render(_mug_surface(handle=False), X_WC)[0], config) is None
+    behind = _camera(np.array([-0.5, 0.05, 0.4]), [0, 0, 0.05])  # the body hides it
+    assert handle_point(_render(_mug_surface(), behind)[0], config) is None
+    box = _juice_box_surface()          # a box's corners lie on all sides of a circle
+    assert handle_point(_render(box[box[:, 2] <= 0.11 + 1e-9], X_WC)[0], config) is None
+
+
+def test_a_cylinder_scores_less_than_the_mug_with_its_handle_in_correspondence():
+    """A cylinder distractor of the mug's size (mug on coaster seed 600003,
+    all axes): without the handle the demo mug has, it scores
+    ``handleless_charge`` less; a demo mug whose handle was out of view
+    charges nothing."""
+    from orion_drake.oog import ObjectNode
+    from orion_drake.policy.registration import RegistrationConfig
+    from orion_drake.policy.scene import ObservedObject, registration_fit
+
+    config = RegistrationConfig()
+    demo_points, _ = _render(_mug_surface(), _camera(np.array([0.2, -0.5, 0.4]), [0, 0, 0.05]))
+    node = ObjectNode("o0", demo_points, np.zeros_like(demo_points), "mug")
+    X_WC = _camera(np.array([0.6, 0.55, 0.45]), [0.5, 0.0, 0.05])
+    at = RigidTransform(RollPitchYaw(0, 0, 1.2), [0.5, 0.0, 0.0])
+    mug, _ = _render(at.multiply(_mug_surface().T).T, X_WC)
+    cylinder, _ = _render(at.multiply(_mug_surface(handle=False).T).T, X_WC)
+
+    def score(points, cfg, demo=node):
+        return registration_fit(cfg)(demo, ObservedObject(points, np.zeros_like(points), None))
+
+    assert score(mug, config) > score(cylinder, config) + config.handleless_charge - 0.1
+    uncharged = score(cylinder, dc.replace(config, handleless_charge=0.0))
+    assert abs(uncharged - score(cylinder, config) - config.handleless_charge) < 1e-9
+    hidden = _render(_mug_surface(), _camera(np.array([-0.5, 0.05, 0.4]), [0, 0, 0.05]))[0]
+    plain_demo = ObjectNode("o0", hidden, np.zeros_like(hidden), "mug")
+    assert score(cylinder, config, plain_demo) == score(cylinder, dc.replace(
+        config, handleless_charge=0.0), plain_demo)

@@ -58,6 +58,18 @@ class PerceptionConfig:
     split_gain: float = 0.2
     """With as many objects in view as the plan has, a cluster is still split
     when its parts match two plan objects and lower the correspondence cost by this."""
+    fragment_lift: float = 0.01
+    """A cluster whose lowest points (2nd percentile) are this high (m) above
+    the table does not stand on it; one that is also within ``fragment_distance``
+    (m) of a cluster with at least 1 / ``fragment_fraction`` times its points,
+    beside it (its centre outside that one's footprint) and not above its top,
+    is a part of it seen apart (a mug's handle): ``policy.scene.attach_fragments``."""
+    fragment_distance: float = 0.02
+    """m."""
+    fragment_fraction: float = 0.3
+    """Points of the fragment over points of the cluster it joins, at most."""
+    fragment_top_margin: float = 0.005
+    """A fragment's top (98th percentile) is at most this (m) above that cluster's."""
 
 
 @dc.dataclass
@@ -163,6 +175,29 @@ class RegistrationConfig:
     """A hypothesis lays the demo's peak on the observed one within this, m (horizontally)."""
     peakless_charge: float = 0.5
     """Correspondence: an observed object without the demo object's peak
+    scores this much less (``policy.scene.registration_fit``)."""
+    handle: bool = True
+    """Charge an observed object without the demo object's handle (a mug's):
+    see ``policy.registration.handle_point``."""
+    handle_band: list[float] = dc.field(default_factory=lambda: [0.3, 0.8])
+    """The section looked at: a cloud's points between these fractions of its height."""
+    handle_round: float = 0.6
+    """A round body: at least this fraction of the section lies within
+    ``handle_tolerance`` (m) of one circle..."""
+    handle_tolerance: float = 0.006
+    """m."""
+    handle_clearance: float = 0.006
+    """...and the handle is what lies farther than this (m) outside it..."""
+    handle_fraction: list[float] = dc.field(default_factory=lambda: [0.08, 0.4])
+    """...between these fractions of the section..."""
+    handle_spread_deg: float = 25.0
+    """...to one side: 90 % of it within this angle (deg) of its mean direction
+    from the circle's centre (a box's corners lie on all sides)..."""
+    handle_reach: float = 0.5
+    """...reaching out at least this fraction of the radius beyond the circle
+    (99th percentile; a box's corners reach 0.41)."""
+    handleless_charge: float = 0.5
+    """Correspondence: an observed object without the demo object's handle
     scores this much less (``policy.scene.registration_fit``)."""
 
 

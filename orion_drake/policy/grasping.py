@@ -31,6 +31,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from orion_drake.errors import OrionError
+from orion_drake.geometry import circle_fit
 from orion_drake.policy.config import GraspConfig
 
 
@@ -77,43 +78,13 @@ def _finger_samples(c: np.ndarray, x: np.ndarray, y: np.ndarray, z: float, top: 
     return np.array(out)
 
 
-def _circle_fit(xy: np.ndarray, rng: np.random.Generator, threshold: float = 0.003,
-                iterations: int = 300) -> tuple[np.ndarray, float, float] | None:
-    """RANSAC circle (centre, radius, inlier fraction) of 2D points."""
-    if len(xy) < 10:
-        return None
-    best = None
-    for _ in range(iterations):
-        a, b, c = xy[rng.choice(len(xy), 3, replace=False)]
-        A = 2 * np.array([b - a, c - a])
-        if abs(np.linalg.det(A)) < 1e-10:
-            continue
-        centre = np.linalg.solve(A, [b @ b - a @ a, c @ c - a @ a])
-        r = np.linalg.norm(a - centre)
-        if not 0.01 < r < 0.06:
-            continue
-        inl = np.abs(np.linalg.norm(xy - centre, axis=1) - r) < threshold
-        if best is None or inl.sum() > best[2].sum():
-            best = (centre, r, inl)
-    if best is None:
-        return None
-    centre, r, inl = best
-    # Least squares (Kasa) on the inliers.
-    p = xy[inl]
-    A = np.column_stack([2 * p, np.ones(len(p))])
-    sol, *_ = np.linalg.lstsq(A, (p ** 2).sum(axis=1), rcond=None)
-    centre = sol[:2]
-    r = float(np.sqrt(max(sol[2] + centre @ centre, 1e-12)))
-    return centre, r, float(inl.mean())
-
-
 def _grasp_centre(pts: np.ndarray, union: np.ndarray, top: float,
                   contact_W: np.ndarray | None, config: GraspConfig, seed: int):
     """(the object's vertical axis in xy (W, m) or None, how it was found):
     a box's flat top, a cylinder's circle, a box's seen section, else the
     hand contact (None: centre on the object near it), else the footprint."""
     band = union[(union[:, 2] > 0.3 * top) & (union[:, 2] < 0.9 * top)]
-    fit = _circle_fit(band[:, :2], np.random.default_rng(seed))
+    fit = circle_fit(band[:, :2], np.random.default_rng(seed))
     flat = _flat_top(pts, top, config)
     rectangle = False
     if flat is not None:

@@ -50,6 +50,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from scipy.spatial import cKDTree
 
 from orion_drake.errors import OrionError
+from orion_drake.geometry import circle_fit
 from orion_drake.policy.config import RegistrationConfig
 
 reg = o3d.pipelines.registration
@@ -210,6 +211,40 @@ def peak_point(points: np.ndarray, config: RegistrationConfig) -> np.ndarray | N
     if np.percentile(np.linalg.norm(top[:, :2] - centre[:2], axis=1), 90) > config.peak_max_radius:
         return None
     return centre
+
+
+def handle_point(points: np.ndarray, config: RegistrationConfig) -> np.ndarray | None:
+    """The centre (3,) of the cloud's handle, W m: in its section between
+    ``config.handle_band`` of its height, a round body (``handle_round`` of
+    the section on one circle) with a part outside it (farther than
+    ``handle_clearance``) that makes up ``handle_fraction`` of the section,
+    lies to one side (``handle_spread_deg``) and reaches out ``handle_reach``
+    of the radius: a mug's handle. None for a plain cylinder, a box (its
+    corners lie on all sides and reach 0.41 of the radius) or too few points."""
+    points = np.asarray(points, float)
+    if len(points) < 30:
+        return None
+    top = float(np.percentile(points[:, 2], 98))
+    lo, hi = config.handle_band
+    section = points[(points[:, 2] > lo * top) & (points[:, 2] < hi * top)]
+    fit = circle_fit(section[:, :2], np.random.default_rng(config.seed)) if len(section) >= 30 else None
+    if fit is None:
+        return None
+    centre, radius, _ = fit
+    off = section[:, :2] - centre
+    distance = np.linalg.norm(off, axis=1)
+    if np.mean(np.abs(distance - radius) < config.handle_tolerance) < config.handle_round:
+        return None
+    outside = distance > radius + config.handle_clearance
+    if not config.handle_fraction[0] <= outside.mean() <= config.handle_fraction[1]:
+        return None
+    angle = np.arctan2(off[outside, 1], off[outside, 0])
+    mean = np.angle(np.mean(np.exp(1j * angle)))
+    spread = np.degrees(np.percentile(np.abs(np.angle(np.exp(1j * (angle - mean)))), 90))
+    reach = np.percentile(distance, 99) - radius
+    if spread > config.handle_spread_deg or reach < config.handle_reach * radius:
+        return None
+    return section[outside].mean(axis=0)
 
 
 def _peak_choice(h: Hypothesis, hyps: list[Hypothesis], source, target,

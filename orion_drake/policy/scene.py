@@ -45,7 +45,7 @@ from orion_drake.policy.config import (
     RegistrationConfig,
 )
 from orion_drake.policy.grasping import GraspError, plan_grasp
-from orion_drake.policy.registration import RegistrationError, peak_point, register
+from orion_drake.policy.registration import RegistrationError, handle_point, peak_point, register
 
 _PERCEPTION = PerceptionConfig()
 _CORRESPONDENCE = CorrespondenceConfig()
@@ -180,7 +180,58 @@ def propose_objects(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, X_WC: Rig
     # An object cut by the image border is still there (the robot is masked out).
     proposer = GeometricProposer(keep_border_cut=True)
     masks = [m.mask for m in proposer.propose(FirstFrame(rgb, depth, K, plane, seed))]
-    return _objects_from_masks(masks, rgb, depth, K, X_WC, config=config)
+    return attach_fragments(_objects_from_masks(masks, rgb, depth, K, X_WC, config=config), config)
+
+
+def attach_fragments(objects: list[ObservedObject],
+                     config: PerceptionConfig = _PERCEPTION) -> list[ObservedObject]:
+    """The objects with each fragment joined to the object it is part of.
+    Nothing floats: a cluster that does not reach the table (its lowest
+    points ``config.fragment_lift`` above it) and touches nothing is part of
+    a nearby larger cluster (within ``fragment_distance``, at least
+    1 / ``fragment_fraction`` times its points) when it lies beside it (its
+    centre outside that one's footprint) and not above its top: a mug's
+    handle seen apart from the body, its joins hidden. What stands in a slot
+    (inside the footprint) or is held above something (over its top) stays
+    apart. Smallest fragments first; the order of the rest is kept."""
+    objects = list(objects)
+    for i in sorted(range(len(objects)), key=lambda k: len(objects[k].points_W)):
+        part = objects[i]
+        if part is None or np.percentile(part.points_W[:, 2], 2) < config.fragment_lift:
+            continue
+        host = _fragment_host(part, objects, config)
+        if host is not None:
+            whole = objects[host]
+            objects[host] = ObservedObject(np.vstack([whole.points_W, part.points_W]),
+                                           np.vstack([whole.colors, part.colors]),
+                                           whole.mask | part.mask, whole.name)
+            objects[i] = None
+    return [o for o in objects if o is not None]
+
+
+def _fragment_host(part: ObservedObject, objects: list[ObservedObject | None],
+                   config: PerceptionConfig) -> int | None:
+    """Index of the object ``part`` is a fragment of (``attach_fragments``), or None."""
+    from scipy.spatial import Delaunay, QhullError
+
+    best, best_distance = None, config.fragment_distance
+    centre = part.points_W[:, :2].mean(axis=0)
+    top = np.percentile(part.points_W[:, 2], 98)
+    for k, other in enumerate(objects):
+        if other is None or other is part or \
+                len(part.points_W) > config.fragment_fraction * len(other.points_W):
+            continue
+        distance = _min_distance(part.points_W, other.points_W)
+        if distance > best_distance or \
+                top > np.percentile(other.points_W[:, 2], 98) + config.fragment_top_margin:
+            continue
+        try:
+            inside = Delaunay(other.points_W[:, :2]).find_simplex(centre) >= 0
+        except QhullError:  # A degenerate footprint (collinear points) holds nothing.
+            inside = False
+        if not inside:
+            best, best_distance = k, distance
+    return best
 
 
 def oracle_objects(rgb: np.ndarray, depth: np.ndarray, label: np.ndarray, K: np.ndarray,
@@ -345,7 +396,10 @@ def registration_fit(config: RegistrationConfig, seen_free=None,
     nothing registers), with the robot camera's free space and both cameras'
     positions as the policy registers with them; ``config.peakless_charge``
     less when the demo cloud has a peak (``registration.peak_point``: a
-    juice box's spout) and the observed one has none (a plain box of its size)."""
+    juice box's spout) and the observed one has none (a plain box of its
+    size), ``config.handleless_charge`` less when the demo cloud has a handle
+    (``registration.handle_point``: a mug's) and the observed one shows none
+    (a cylinder of its size; a mug with its handle out of view pays it too)."""
     def fit(node: ObjectNode, obj: ObservedObject) -> float:
         try:
             score = register(node.points_W, obj.points_W, config, seen_free, cameras).score
@@ -354,6 +408,9 @@ def registration_fit(config: RegistrationConfig, seen_free=None,
         if config.peak and peak_point(node.points_W, config) is not None and \
                 peak_point(obj.points_W, config) is None:
             score -= config.peakless_charge
+        if config.handle and handle_point(node.points_W, config) is not None and \
+                handle_point(obj.points_W, config) is None:
+            score -= config.handleless_charge
         return score
     return fit
 
