@@ -138,6 +138,7 @@ motion:
     jaw_clearance: 0.003
     finger_half_width: 0.012
     yaw_samples: 24
+    face_aligned: true
     max_opening: 0.08
     flat_top_depth: 0.006
     flat_top_cover: 0.5
@@ -154,4 +155,6 @@ motion:
   waypoint_angle: 0.1
   free_space_step: 0.03
   max_joint_step: 0.2
+  pour_turns_deg: [30.0, -30.0, 60.0, -60.0, 90.0, -90.0]
+  round_fraction: 0.8
 seed: 0

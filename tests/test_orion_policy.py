@@ -661,6 +661,37 @@ def test_a_square_block_is_grasped_at_the_centre_of_its_flat_top():
     assert np.linalg.norm(grasp.X_WG.translation()[:2] - [0.4, -0.1]) < 0.002
 
 
+def test_a_box_is_grasped_across_two_faces_never_across_a_corner():
+    """A juice box with a 4.5 cm square section standing at 45 deg to the
+    direction from the robot base (pour_juice seed 600006, all axes): with
+    the palm along that direction the jaws closed across its corners
+    (6.3 cm), the box turned between them and slipped out. Aligned with its
+    faces they close on two opposite faces, 4.5 cm apart, whatever the box's
+    turn; ``face_aligned: false`` gives the corner grasp back."""
+    from orion_drake.policy.grasping import plan_grasp
+
+    rng = np.random.default_rng(3)
+    half = np.array([0.0225, 0.0225, 0.0615])
+    u = rng.uniform(-1, 1, (3000, 3)) * half
+    face = rng.integers(0, 3, len(u))
+    u[np.arange(len(u)), face] = np.sign(u[np.arange(len(u)), face]) * half[face]
+    u = u[(u[:, 0] < half[0] - 1e-9) | (u[:, 1] < half[1] - 1e-9)]   # the camera's side
+
+    def box_at(yaw):   # the box at (0.5, 0) m, the base at the origin
+        return u @ RotationMatrix.MakeZRotation(yaw).matrix().T + [0.5, 0.0, half[2]]
+
+    for yaw in np.radians([45.0, 30.0, -10.0]):
+        grasp = plan_grasp(box_at(yaw), None, np.zeros(3))
+        assert grasp.centre_method == "rectangle"
+        assert abs(grasp.width - 0.045) < 0.004, (np.degrees(yaw), grasp.width)
+        x_G = grasp.X_WG.rotation().matrix()[:2, 0]
+        off = np.degrees(np.arctan2(x_G[1], x_G[0]) - yaw) % 90.0
+        assert min(off, 90.0 - off) < 3.0, np.degrees(yaw)
+    corner = plan_grasp(box_at(np.radians(45.0)), None, np.zeros(3),
+                        config=GraspConfig(face_aligned=False))
+    assert corner.width > 0.055
+
+
 def test_tilt_on_the_way_is_noise_a_tilt_at_the_end_is_kept():
     """A part hidden in the hand may seem to tip on the way and come back
     upright: set down, it is carried upright. A pour ends tilted: kept."""
@@ -962,6 +993,75 @@ def test_a_round_target_is_carried_again_without_its_turn_when_the_carry_fails()
                                    atol=1e-6)
     can = Grasp(RigidTransform(p_WA), 0.066, "circle")
     box = Grasp(RigidTransform(p_WA), 0.045, "rectangle")
-    assert len(list(_ways_to_carry(can, motion))) == 4
-    ways = list(_ways_to_carry(box, motion))
+    placed = _placed_step(release=True)
+    assert len(list(_ways_to_carry(can, motion, placed, OrionPolicyConfig()))) == 4
+    ways = list(_ways_to_carry(box, motion, placed, OrionPolicyConfig()))
     assert len(ways) == 2 and all(m is motion for _, m in ways)
+
+
+def _bowl(centre=(0.5, 0.1), radius=0.06, height=0.06, n=1500, seed=0) -> np.ndarray:
+    """Points (W, m) on the camera's half of a bowl's wall."""
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(-0.6 * np.pi, 0.6 * np.pi, n)
+    z = rng.uniform(0.0, height, n)
+    r = radius * (0.7 + 0.3 * z / height)
+    return np.c_[centre[0] + r * np.cos(a), centre[1] + r * np.sin(a), z]
+
+
+def _placed_step(release: bool, reference: np.ndarray | None = None) -> WarpedStep:
+    from orion_drake.oog import Step
+    from orion_drake.policy.registration import Registration
+
+    fit = Registration(RigidTransform(), 1.0, 0.001, "test", 0.0, 1.0, 1, [])
+    target = np.zeros((20, 3))
+    return WarpedStep(Step("box", "bowl", 0, 6, "closed"), np.zeros((6, 20, 3)),
+                      np.ones((6, 20)), fit, fit, None, target, target, release=release,
+                      reference_points_W=reference)
+
+
+def test_a_pour_with_no_joint_plan_is_tried_from_other_sides_of_a_round_reference():
+    """A juice box poured steeply into a bowl (pour_juice seed 600006, all
+    axes: no IK solution for the carry with the jaws either way): the bowl
+    is round, so the pour does as well from another side of it. The turned
+    motion starts where it did, ends as far from the bowl's axis and as
+    tilted, its tilt still towards the axis; a box-shaped reference, or a
+    target let go at the end, keeps the motion as it is."""
+    from orion_drake.policy.grasping import Grasp
+    from orion_drake.policy.step_planning import _ways_to_carry, round_axis, turned_about
+    from orion_drake.policy.trajectory_optimization import ObjectMotion
+
+    bowl = _bowl()
+    np.testing.assert_allclose(round_axis(bowl, 0.8), [0.5, 0.1], atol=0.003)
+    rng = np.random.default_rng(2)
+    side = np.c_[rng.uniform(0.4, 0.5, 800), np.full(800, 0.05), rng.uniform(0, 0.06, 800)]
+    front = np.c_[np.full(800, 0.4), rng.uniform(0.05, 0.12, 800), rng.uniform(0, 0.06, 800)]
+    assert round_axis(np.vstack([side, front]), 0.8) is None     # a box's two seen faces
+
+    p_WO = np.array([0.35, -0.15, 0.09])    # the box's grasp point, 28 cm from the bowl
+    c = np.array([0.5, 0.1, 0.0])
+
+    def step(s):   # carried to beside the bowl and tilted 66 deg towards its axis
+        towards = np.arctan2(*(c - p_WO)[1::-1])
+        R = RotationMatrix.MakeZRotation(towards) @ RotationMatrix.MakeYRotation(
+            np.radians(66) * s) @ RotationMatrix.MakeZRotation(-towards)
+        end = c + 0.09 * (p_WO - c) / np.linalg.norm((p_WO - c)[:2]) * [1, 1, 0] + [0, 0, 0.18]
+        return RigidTransform(p_WO + s * (end - p_WO)) @ RigidTransform(R) @ RigidTransform(-p_WO)
+
+    motion = ObjectMotion([step(s) for s in np.linspace(0, 1, 8)], 0.0, "test", 0.0, True)
+    out = turned_about(motion, c, np.radians(60), p_WO)
+    np.testing.assert_allclose(out.transforms[0].GetAsMatrix4(), motion.transforms[0].GetAsMatrix4(),
+                               atol=1e-9)
+    before, after = motion.transforms[-1], out.transforms[-1]
+    q0, q1 = before.multiply(p_WO), after.multiply(p_WO)
+    np.testing.assert_allclose(np.linalg.norm((q1 - c)[:2]), np.linalg.norm((q0 - c)[:2]), atol=1e-9)
+    turn = np.angle(complex(*(q1 - c)[:2]) / complex(*(q0 - c)[:2]))
+    np.testing.assert_allclose(np.degrees(turn), 60.0, atol=1e-6)
+    np.testing.assert_allclose(after.rotation().matrix()[2, 2], before.rotation().matrix()[2, 2],
+                               atol=1e-9)                      # as tilted
+
+    box = Grasp(RigidTransform(p_WO), 0.045, "rectangle")
+    config = OrionPolicyConfig()
+    ways = list(_ways_to_carry(box, motion, _placed_step(False, bowl), config))
+    assert len(ways) == 2 + 2 * len(config.motion.pour_turns_deg)
+    for released, reference in ((True, bowl), (False, np.vstack([side, front])), (False, None)):
+        assert len(list(_ways_to_carry(box, motion, _placed_step(released, reference), config))) == 2

@@ -259,6 +259,9 @@ class GraspConfig:
     """Half the finger pad width along x_G plus a margin, m."""
     yaw_samples: int = 24
     """Closing directions tried over a half turn."""
+    face_aligned: bool = True
+    """A box (its top or seen section a rectangle) is grasped only with the
+    palm along one of its faces: the jaws close on two opposite faces."""
     max_opening: float = 0.08
     """The gripper's largest opening, m."""
     flat_top_depth: float = 0.006
@@ -308,6 +311,15 @@ class MotionConfig:
     """IK every this many m on the approach and retreat, m."""
     max_joint_step: float = 0.2
     """Largest joint change between consecutive knots, rad."""
+    pour_turns_deg: list[float] = dc.field(default_factory=lambda: [30.0, -30.0, 60.0, -60.0,
+                                                                     90.0, -90.0])
+    """A carry that ends still holding the target over a round reference (a
+    bowl: see ``round_fraction``) and has no joint plan is tried again with its
+    end turned about the reference's vertical axis by these angles, deg, in
+    order (the target then pours from another side of it)."""
+    round_fraction: float = 0.8
+    """A round reference: at least this fraction of its points between 0.3 and
+    0.8 of its height lie within 6 mm of one circle."""
 
 
 @dc.dataclass

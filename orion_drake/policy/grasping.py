@@ -80,9 +80,10 @@ def _finger_samples(c: np.ndarray, x: np.ndarray, y: np.ndarray, z: float, top: 
 
 def _grasp_centre(pts: np.ndarray, union: np.ndarray, top: float,
                   contact_W: np.ndarray | None, config: GraspConfig, seed: int):
-    """(the object's vertical axis in xy (W, m) or None, how it was found):
-    a box's flat top, a cylinder's circle, a box's seen section, else the
-    hand contact (None: centre on the object near it), else the footprint."""
+    """(the object's vertical axis in xy (W, m) or None, how it was found,
+    the yaw (rad, W) of one of a box's faces or None): a box's flat top, a
+    cylinder's circle, a box's seen section, else the hand contact (None:
+    centre on the object near it), else the footprint."""
     band = union[(union[:, 2] > 0.3 * top) & (union[:, 2] < 0.9 * top)]
     fit = circle_fit(band[:, :2], np.random.default_rng(seed))
     flat = _flat_top(pts, top, config)
@@ -94,18 +95,28 @@ def _grasp_centre(pts: np.ndarray, union: np.ndarray, top: float,
     if rectangle:
         # A box's flat top (all of it seen, unlike its sides), or a circle
         # wider than the top: the seen sides of a box laid on a wide circle.
-        return np.array(flat_centre, float), "rectangle"
+        return np.array(flat_centre, float), "rectangle", float(np.radians(flat[0][2]))
     if fit is not None and fit[2] > config.cylinder_inliers:
-        return fit[0], "circle"
+        return fit[0], "circle", None
     if np.count_nonzero(own := (pts[:, 2] > 0.3 * top) & (pts[:, 2] < 0.9 * top)) >= 10:
         # A box: the centre of the smallest rectangle around its seen section.
         import cv2
 
-        (cx, cy), _, _ = cv2.minAreaRect(pts[own, :2].astype(np.float32))
-        return np.array([cx, cy], float), "rectangle"
+        (cx, cy), _, angle = cv2.minAreaRect(pts[own, :2].astype(np.float32))
+        return np.array([cx, cy], float), "rectangle", float(np.radians(angle))
     if contact_W is not None:
-        return None, "contact"
-    return union[:, :2].mean(axis=0), "footprint"
+        return None, "contact", None
+    return union[:, :2].mean(axis=0), "footprint", None
+
+
+def _palm_yaws(radial_yaw: float, face_yaw: float | None, config: GraspConfig) -> list[float]:
+    """The palm axis's yaws (rad, W) to try: for a box (``face_yaw``: one of
+    its faces), along each pair of faces (``config.face_aligned``), so that
+    the jaws close on two opposite faces, never across a corner; else
+    ``config.yaw_samples`` over a half turn from the radial direction."""
+    if face_yaw is not None and config.face_aligned:
+        return [face_yaw, face_yaw + np.pi / 2]
+    return [radial_yaw + np.pi * k / config.yaw_samples for k in range(config.yaw_samples)]
 
 
 def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.ndarray,
@@ -127,14 +138,13 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
     z_hi = max(top - config.min_depth, 0.5 * top)
     z = float(np.clip(contact_W[2], z_lo, z_hi)) if contact_W is not None else z_hi
 
-    centre, method = _grasp_centre(pts, union, top, contact_W, config, seed)
+    centre, method, face_yaw = _grasp_centre(pts, union, top, contact_W, config, seed)
     upper = pts[pts[:, 2] > z - 0.005]
     radial = centre - p_WBase[:2] if centre is not None else contact_W[:2] - p_WBase[:2]
     radial_yaw = float(np.arctan2(radial[1], radial[0]))
     best = None
     limit = config.max_opening - 2 * config.jaw_clearance
-    for k in range(config.yaw_samples):
-        yaw = radial_yaw + np.pi * k / config.yaw_samples   # yaw of x_G (palm axis)
+    for yaw in _palm_yaws(radial_yaw, face_yaw, config):   # yaw of x_G (palm axis)
         x = np.array([np.cos(yaw), np.sin(yaw)])
         y = np.array([-x[1], x[0]])                         # closing direction
         c = centre

@@ -21,7 +21,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from orion_drake.errors import OrionError
-from orion_drake.geometry import kabsch
+from orion_drake.geometry import circle_fit, kabsch
 from orion_drake.oog import ManipulationPlan, Step
 from orion_drake.policy.config import OrionPolicyConfig, WarpingConfig
 from orion_drake.policy.failures import Failure, FailureKind, StepFailure
@@ -425,7 +425,7 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
     except GraspError as e:
         raise StepFailure(str(e), FailureKind.NO_GRASP) from None
     first = None
-    for held, moved in _ways_to_carry(grasp, motion):
+    for held, moved in _ways_to_carry(grasp, motion, warped, config):
         try:
             built, waypoints = _joint_plan(held, moved, warped, kinematics, q_now, q_home, config)
         except StepFailure as failure:
@@ -438,13 +438,17 @@ def plan_step(warped: WarpedStep, kinematics: PandaKinematics, q_now: np.ndarray
     raise first
 
 
-def _ways_to_carry(grasp: Grasp, motion: ObjectMotion):
+def _ways_to_carry(grasp: Grasp, motion: ObjectMotion, warped: WarpedStep,
+                   config: OrionPolicyConfig):
     """(grasp, motion) pairs to plan the step with, in turn, while the carry
     has no joint plan: as found; the jaws turned a half turn about the
     approach axis (they hold the object as well: the wrist then ends its
-    carry elsewhere in its range); and, for a round object (its grasp centred
+    carry elsewhere in its range); for a round object (its grasp centred
     on a circle: a can, a pot), the motion without its turn about the
-    object's vertical axis, which leaves a round object where it was put."""
+    object's vertical axis, which leaves a round object where it was put;
+    and, for a target still held at the end over a round reference (a pour
+    into a bowl), the motion with its end turned about the reference's axis
+    (``config.motion.pour_turns_deg``): it pours from another side."""
     turned = dc.replace(grasp, X_WG=grasp.X_WG @ RigidTransform(RotationMatrix.MakeZRotation(np.pi)))
     yield grasp, motion
     yield turned, motion
@@ -452,6 +456,49 @@ def _ways_to_carry(grasp: Grasp, motion: ObjectMotion):
         unturned = without_turn(motion, grasp.X_WG.translation())
         yield grasp, unturned
         yield turned, unturned
+    axis = None if warped.release or warped.reference_points_W is None else \
+        round_axis(warped.reference_points_W, config.motion.round_fraction)
+    if axis is not None:
+        for angle in config.motion.pour_turns_deg:
+            about = turned_about(motion, axis, np.radians(angle), grasp.X_WG.translation())
+            yield grasp, about
+            yield turned, about
+
+
+def round_axis(points_W: np.ndarray, round_fraction: float) -> np.ndarray | None:
+    """The vertical axis (its xy, W m) of a round object (``round_fraction``
+    of its points between 0.3 and 0.8 of its height within 6 mm of one
+    circle: a bowl, a can); None for any other shape."""
+    p = np.asarray(points_W, float)
+    if len(p) < 30:
+        return None
+    top = float(np.percentile(p[:, 2], 98))
+    band = p[(p[:, 2] > 0.3 * top) & (p[:, 2] < 0.8 * top), :2]
+    fit = circle_fit(band, np.random.default_rng(0), radius_range=(0.01, 0.2)) \
+        if len(band) >= 30 else None
+    if fit is None:
+        return None
+    centre, radius, _ = fit
+    on_circle = np.abs(np.linalg.norm(band - centre, axis=1) - radius) < 0.006
+    return centre if on_circle.mean() >= round_fraction else None
+
+
+def turned_about(motion: ObjectMotion, p_WA: np.ndarray, angle: float,
+                 p_WO: np.ndarray) -> ObjectMotion:
+    """The motion turned about the vertical axis through ``p_WA`` (W, m) by
+    ``angle`` (rad) in proportion to the path the object's point ``p_WO``
+    (W, m, at the start: where it is held) has gone, none of it at the
+    start and all at the end: the object starts where it did and ends as far
+    from the axis, tilted towards it as before."""
+    path = np.array([X.multiply(np.asarray(p_WO, float)) for X in motion.transforms])
+    run = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    share = run / run[-1] if run[-1] > 1e-9 else np.linspace(0.0, 1.0, len(run))
+    c = np.array([p_WA[0], p_WA[1], 0.0])
+    out = []
+    for X, s in zip(motion.transforms, share):
+        Z = RotationMatrix.MakeZRotation(angle * s)
+        out.append(RigidTransform(Z, c - Z.multiply(c)) @ X)
+    return dc.replace(motion, transforms=out)
 
 
 def without_turn(motion: ObjectMotion, p_WA: np.ndarray) -> ObjectMotion:
