@@ -69,15 +69,21 @@ registration:
   peak_min_points: 8
   peak_distance: 0.015
   peakless_charge: 0.5
+  section_band: [0.3, 0.8]
+  section_tolerance: 0.006
   handle: true
-  handle_band: [0.3, 0.8]
   handle_round: 0.6
-  handle_tolerance: 0.006
   handle_clearance: 0.006
   handle_fraction: [0.08, 0.4]
   handle_spread_deg: 25.0
   handle_reach: 0.5
   handleless_charge: 0.5
+  round: true
+  round_demo: 0.95
+  round_min_radius: 0.025
+  round_min_span_deg: 100.0
+  round_observed: 0.9
+  unround_charge: 0.5
 warping:
   rotation: true
   min_travel: 0.01

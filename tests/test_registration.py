@@ -325,3 +325,42 @@ def test_a_cylinder_scores_less_than_the_mug_with_its_handle_in_correspondence()
     plain_demo = ObjectNode("o0", hidden, np.zeros_like(hidden), "mug")
     assert score(cylinder, config, plain_demo) == score(cylinder, dc.replace(
         config, handleless_charge=0.0), plain_demo)
+
+
+def test_a_box_scores_less_than_a_can_for_the_demo_can_in_correspondence():
+    """A box distractor of the can's height (peas_on_plate seed 600017, all
+    axes) whose colour was nearer the demo can's than the novel can's: the
+    demo can is round, the box clearly not, so it scores ``unround_charge``
+    less. Small boxes (any circle fits them within the tolerance), one face
+    of a box (a short arc of a wide circle) and mugs with their handle in
+    view are not taken for round or unround."""
+    from orion_drake.oog import ObjectNode
+    from orion_drake.policy.registration import RegistrationConfig, is_round, is_unround
+    from orion_drake.policy.scene import ObservedObject, registration_fit
+
+    config = RegistrationConfig()
+    can = _mug_surface(handle=False)
+    demo_points, _ = _render(can, _camera(np.array([0.2, -0.5, 0.4]), [0, 0, 0.05]))
+    node = ObjectNode("o0", demo_points, np.zeros_like(demo_points), "can")
+    assert is_round(demo_points, config)
+    X_WC = _camera(np.array([0.6, 0.55, 0.45]), [0.5, 0.0, 0.05])
+    at = RigidTransform(RollPitchYaw(0, 0, 0.5), [0.5, 0.0, 0.0])
+    box = _juice_box_surface()
+    box = box[box[:, 2] <= 0.11 + 1e-9] * [1.3, 1.3, 0.85]        # 5.2 x 7.8 x 9.4 cm
+    seen_can, _ = _render(at.multiply(can.T).T, X_WC)
+    seen_box, _ = _render(at.multiply(box.T).T, X_WC)
+    assert is_unround(seen_box, config) and not is_unround(seen_can, config)
+
+    def score(points, cfg):
+        return registration_fit(cfg)(node, ObservedObject(points, np.zeros_like(points), None))
+
+    charged, uncharged = score(seen_box, config), score(seen_box, dc.replace(config, unround_charge=0.0))
+    assert abs(uncharged - charged - config.unround_charge) < 1e-9
+    assert score(seen_can, config) == score(seen_can, dc.replace(config, unround_charge=0.0))
+    cube = _juice_box_surface()
+    cube = cube[cube[:, 2] <= 0.11 + 1e-9] * [0.7, 0.7, 0.3]        # 2.8 x 2.8 cm: small
+    assert not is_round(_render(cube, _camera(np.array([0.2, -0.5, 0.4]), [0, 0, 0.02]))[0], config)
+    face_on = _render(box, _camera(np.array([0.0, -0.6, 0.2]), [0, 0, 0.05]))[0]
+    assert not is_round(face_on, config)
+    mug = _render(at.multiply(_mug_surface().T).T, X_WC)[0]
+    assert not is_unround(mug, config)

@@ -176,16 +176,16 @@ class RegistrationConfig:
     peakless_charge: float = 0.5
     """Correspondence: an observed object without the demo object's peak
     scores this much less (``policy.scene.registration_fit``)."""
+    section_band: list[float] = dc.field(default_factory=lambda: [0.3, 0.8])
+    """The section of a cloud its shape cues look at (``handle``, ``round``):
+    its points between these fractions of its height."""
+    section_tolerance: float = 0.006
+    """A section point within this (m) of the circle fitted to it lies on it."""
     handle: bool = True
     """Charge an observed object without the demo object's handle (a mug's):
     see ``policy.registration.handle_point``."""
-    handle_band: list[float] = dc.field(default_factory=lambda: [0.3, 0.8])
-    """The section looked at: a cloud's points between these fractions of its height."""
     handle_round: float = 0.6
-    """A round body: at least this fraction of the section lies within
-    ``handle_tolerance`` (m) of one circle..."""
-    handle_tolerance: float = 0.006
-    """m."""
+    """A handle's body is round: at least this fraction of the section on one circle..."""
     handle_clearance: float = 0.006
     """...and the handle is what lies farther than this (m) outside it..."""
     handle_fraction: list[float] = dc.field(default_factory=lambda: [0.08, 0.4])
@@ -199,6 +199,21 @@ class RegistrationConfig:
     handleless_charge: float = 0.5
     """Correspondence: an observed object without the demo object's handle
     scores this much less (``policy.scene.registration_fit``)."""
+    round: bool = True
+    """Charge an observed object that is not round for a round demo object
+    (a box for a can): see ``policy.registration.roundness``."""
+    round_demo: float = 0.95
+    """A demo object is round when at least this fraction of its section lies on one circle..."""
+    round_min_radius: float = 0.025
+    """...of at least this radius (m)..."""
+    round_min_span_deg: float = 100.0
+    """...and the section spans at least this angle round it (deg)."""
+    round_observed: float = 0.9
+    """An observed object is not round when less of its section than this
+    lies on its circle and it has no handle."""
+    unround_charge: float = 0.5
+    """Correspondence: such an observed object scores this much less
+    (``policy.scene.registration_fit``)."""
 
 
 @dc.dataclass

@@ -213,28 +213,73 @@ def peak_point(points: np.ndarray, config: RegistrationConfig) -> np.ndarray | N
     return centre
 
 
-def handle_point(points: np.ndarray, config: RegistrationConfig) -> np.ndarray | None:
-    """The centre (3,) of the cloud's handle, W m: in its section between
-    ``config.handle_band`` of its height, a round body (``handle_round`` of
-    the section on one circle) with a part outside it (farther than
-    ``handle_clearance``) that makes up ``handle_fraction`` of the section,
-    lies to one side (``handle_spread_deg``) and reaches out ``handle_reach``
-    of the radius: a mug's handle. None for a plain cylinder, a box (its
-    corners lie on all sides and reach 0.41 of the radius) or too few points."""
+def _section_circle(points: np.ndarray, config: RegistrationConfig):
+    """The cloud's section (``config.section_band`` of its height, (N, 2) xy,
+    m), the circle fitted to it (centre (2,), radius) and the fraction of the
+    section within ``section_tolerance`` of it; None with fewer than 30
+    section points or no circle."""
     points = np.asarray(points, float)
     if len(points) < 30:
         return None
     top = float(np.percentile(points[:, 2], 98))
-    lo, hi = config.handle_band
+    lo, hi = config.section_band
     section = points[(points[:, 2] > lo * top) & (points[:, 2] < hi * top)]
     fit = circle_fit(section[:, :2], np.random.default_rng(config.seed)) if len(section) >= 30 else None
     if fit is None:
         return None
     centre, radius, _ = fit
+    on = np.abs(np.linalg.norm(section[:, :2] - centre, axis=1) - radius) < config.section_tolerance
+    return section, centre, radius, float(on.mean())
+
+
+def roundness(points: np.ndarray, config: RegistrationConfig) -> tuple[float, float, float] | None:
+    """(the fraction of the cloud's section on one circle, that circle's
+    radius (m), the angle (deg) the section spans round it) or None without a
+    circle (``_section_circle``). A can or a pot seen from one side: about 1,
+    3 cm, 150 deg or more; a box's two seen faces or a mug with its handle in
+    view: 0.6-0.85; a box's one face: a short arc of a wide circle."""
+    fit = _section_circle(points, config)
+    if fit is None:
+        return None
+    section, centre, radius, on = fit
+    angle = np.sort(np.arctan2(*(section[:, :2] - centre).T[::-1]))
+    gaps = np.diff(np.concatenate([angle, [angle[0] + 2 * np.pi]]))
+    return on, radius, float(np.degrees(2 * np.pi - gaps.max()))
+
+
+def is_round(points: np.ndarray, config: RegistrationConfig) -> bool:
+    """Whether a cloud is clearly round (a can, a pot, a bowl): its section
+    on one circle (``round_demo``) of at least ``round_min_radius``,
+    spanning ``round_min_span_deg`` round it (a small box fits any circle
+    within the tolerance; one face of a box, a wide circle over a short arc)."""
+    shape = roundness(points, config)
+    return shape is not None and shape[0] >= config.round_demo and \
+        shape[1] >= config.round_min_radius and shape[2] >= config.round_min_span_deg
+
+
+def is_unround(points: np.ndarray, config: RegistrationConfig) -> bool:
+    """Whether a cloud is clearly not round: its section has a circle, but
+    less than ``round_observed`` of it lies on it, and no handle explains the
+    rest (a box's two faces; not a mug)."""
+    shape = roundness(points, config)
+    return shape is not None and shape[0] < config.round_observed and \
+        handle_point(points, config) is None
+
+
+def handle_point(points: np.ndarray, config: RegistrationConfig) -> np.ndarray | None:
+    """The centre (3,) of the cloud's handle, W m: in its section (see
+    ``_section_circle``), a round body (``handle_round`` of the section on
+    its circle) with a part outside it (farther than ``handle_clearance``)
+    that makes up ``handle_fraction`` of the section, lies to one side
+    (``handle_spread_deg``) and reaches out ``handle_reach`` of the radius:
+    a mug's handle. None for a plain cylinder, a box (its corners lie on all
+    sides and reach 0.41 of the radius) or too few points."""
+    fit = _section_circle(points, config)
+    if fit is None or fit[3] < config.handle_round:
+        return None
+    section, centre, radius, _ = fit
     off = section[:, :2] - centre
     distance = np.linalg.norm(off, axis=1)
-    if np.mean(np.abs(distance - radius) < config.handle_tolerance) < config.handle_round:
-        return None
     outside = distance > radius + config.handle_clearance
     if not config.handle_fraction[0] <= outside.mean() <= config.handle_fraction[1]:
         return None

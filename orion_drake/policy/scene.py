@@ -45,7 +45,14 @@ from orion_drake.policy.config import (
     RegistrationConfig,
 )
 from orion_drake.policy.grasping import GraspError, plan_grasp
-from orion_drake.policy.registration import RegistrationError, handle_point, peak_point, register
+from orion_drake.policy.registration import (
+    RegistrationError,
+    handle_point,
+    peak_point,
+    is_round,
+    is_unround,
+    register,
+)
 
 _PERCEPTION = PerceptionConfig()
 _CORRESPONDENCE = CorrespondenceConfig()
@@ -399,7 +406,10 @@ def registration_fit(config: RegistrationConfig, seen_free=None,
     juice box's spout) and the observed one has none (a plain box of its
     size), ``config.handleless_charge`` less when the demo cloud has a handle
     (``registration.handle_point``: a mug's) and the observed one shows none
-    (a cylinder of its size; a mug with its handle out of view pays it too)."""
+    (a cylinder of its size; a mug with its handle out of view pays it too),
+    ``config.unround_charge`` less when the demo cloud is round
+    (``registration.is_round``: a can) and the observed one is clearly not
+    (``registration.is_unround``: a box of its size)."""
     def fit(node: ObjectNode, obj: ObservedObject) -> float:
         try:
             score = register(node.points_W, obj.points_W, config, seen_free, cameras).score
@@ -411,6 +421,8 @@ def registration_fit(config: RegistrationConfig, seen_free=None,
         if config.handle and handle_point(node.points_W, config) is not None and \
                 handle_point(obj.points_W, config) is None:
             score -= config.handleless_charge
+        if config.round and is_round(node.points_W, config) and is_unround(obj.points_W, config):
+            score -= config.unround_charge
         return score
     return fit
 
