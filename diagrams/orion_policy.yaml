@@ -144,7 +144,8 @@ motion:
     jaw_clearance: 0.003
     finger_half_width: 0.012
     yaw_samples: 24
-    face_aligned: true
+    narrowest: true
+    narrowest_tolerance: 0.005
     max_opening: 0.08
     flat_top_depth: 0.006
     flat_top_cover: 0.5

@@ -667,7 +667,8 @@ def test_a_box_is_grasped_across_two_faces_never_across_a_corner():
     the palm along that direction the jaws closed across its corners
     (6.3 cm), the box turned between them and slipped out. Aligned with its
     faces they close on two opposite faces, 4.5 cm apart, whatever the box's
-    turn; ``face_aligned: false`` gives the corner grasp back."""
+    turn; ``narrowest: false`` gives the corner grasp back. A cube's other
+    pair of faces is the alternative grasp."""
     from orion_drake.policy.grasping import plan_grasp
 
     rng = np.random.default_rng(3)
@@ -683,12 +684,18 @@ def test_a_box_is_grasped_across_two_faces_never_across_a_corner():
     for yaw in np.radians([45.0, 30.0, -10.0]):
         grasp = plan_grasp(box_at(yaw), None, np.zeros(3))
         assert grasp.centre_method == "rectangle"
-        assert abs(grasp.width - 0.045) < 0.004, (np.degrees(yaw), grasp.width)
+        # Within narrowest_tolerance of the narrowest width: about a face.
+        assert abs(grasp.width - 0.045) < 0.0055, (np.degrees(yaw), grasp.width)
         x_G = grasp.X_WG.rotation().matrix()[:2, 0]
         off = np.degrees(np.arctan2(x_G[1], x_G[0]) - yaw) % 90.0
-        assert min(off, 90.0 - off) < 3.0, np.degrees(yaw)
+        assert min(off, 90.0 - off) < 11.0, np.degrees(yaw)
+    grasp = plan_grasp(box_at(np.radians(45.0)), None, np.zeros(3))
+    assert len(grasp.alternatives) == 1
+    x_G = grasp.X_WG.rotation().matrix()[:2, 0]
+    x_A = grasp.alternatives[0].X_WG.rotation().matrix()[:2, 0]
+    assert abs(x_A @ x_G) < 0.27                                   # the other pair of faces
     corner = plan_grasp(box_at(np.radians(45.0)), None, np.zeros(3),
-                        config=GraspConfig(face_aligned=False))
+                        config=GraspConfig(narrowest=False))
     assert corner.width > 0.055
 
 

@@ -274,9 +274,11 @@ class GraspConfig:
     """Half the finger pad width along x_G plus a margin, m."""
     yaw_samples: int = 24
     """Closing directions tried over a half turn."""
-    face_aligned: bool = True
-    """A box (its top or seen section a rectangle) is grasped only with the
-    palm along one of its faces: the jaws close on two opposite faces."""
+    narrowest: bool = True
+    """A box (its top or seen section a rectangle) is grasped across its
+    narrowest extent, on two opposite faces, not across its corners..."""
+    narrowest_tolerance: float = 0.005
+    """...any closing direction no more than this (m) wider than the narrowest."""
     max_opening: float = 0.08
     """The gripper's largest opening, m."""
     flat_top_depth: float = 0.006

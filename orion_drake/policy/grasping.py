@@ -45,6 +45,9 @@ class Grasp:
     width: float
     """Object width between the jaws, m."""
     centre_method: str
+    alternatives: tuple[Grasp, ...] = ()
+    """Other grasps as good (a box's other pair of faces), for a step with
+    no joint plan with this one."""
 
 
 def _flat_top(pts: np.ndarray, top: float, config: GraspConfig):
@@ -80,10 +83,9 @@ def _finger_samples(c: np.ndarray, x: np.ndarray, y: np.ndarray, z: float, top: 
 
 def _grasp_centre(pts: np.ndarray, union: np.ndarray, top: float,
                   contact_W: np.ndarray | None, config: GraspConfig, seed: int):
-    """(the object's vertical axis in xy (W, m) or None, how it was found,
-    the yaw (rad, W) of one of a box's faces or None): a box's flat top, a
-    cylinder's circle, a box's seen section, else the hand contact (None:
-    centre on the object near it), else the footprint."""
+    """(the object's vertical axis in xy (W, m) or None, how it was found):
+    a box's flat top, a cylinder's circle, a box's seen section, else the
+    hand contact (None: centre on the object near it), else the footprint."""
     band = union[(union[:, 2] > 0.3 * top) & (union[:, 2] < 0.9 * top)]
     fit = circle_fit(band[:, :2], np.random.default_rng(seed))
     flat = _flat_top(pts, top, config)
@@ -95,28 +97,18 @@ def _grasp_centre(pts: np.ndarray, union: np.ndarray, top: float,
     if rectangle:
         # A box's flat top (all of it seen, unlike its sides), or a circle
         # wider than the top: the seen sides of a box laid on a wide circle.
-        return np.array(flat_centre, float), "rectangle", float(np.radians(flat[0][2]))
+        return np.array(flat_centre, float), "rectangle"
     if fit is not None and fit[2] > config.cylinder_inliers:
-        return fit[0], "circle", None
+        return fit[0], "circle"
     if np.count_nonzero(own := (pts[:, 2] > 0.3 * top) & (pts[:, 2] < 0.9 * top)) >= 10:
         # A box: the centre of the smallest rectangle around its seen section.
         import cv2
 
-        (cx, cy), _, angle = cv2.minAreaRect(pts[own, :2].astype(np.float32))
-        return np.array([cx, cy], float), "rectangle", float(np.radians(angle))
+        (cx, cy), _, _ = cv2.minAreaRect(pts[own, :2].astype(np.float32))
+        return np.array([cx, cy], float), "rectangle"
     if contact_W is not None:
-        return None, "contact", None
-    return union[:, :2].mean(axis=0), "footprint", None
-
-
-def _palm_yaws(radial_yaw: float, face_yaw: float | None, config: GraspConfig) -> list[float]:
-    """The palm axis's yaws (rad, W) to try: for a box (``face_yaw``: one of
-    its faces), along each pair of faces (``config.face_aligned``), so that
-    the jaws close on two opposite faces, never across a corner; else
-    ``config.yaw_samples`` over a half turn from the radial direction."""
-    if face_yaw is not None and config.face_aligned:
-        return [face_yaw, face_yaw + np.pi / 2]
-    return [radial_yaw + np.pi * k / config.yaw_samples for k in range(config.yaw_samples)]
+        return None, "contact"
+    return union[:, :2].mean(axis=0), "footprint"
 
 
 def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.ndarray,
@@ -127,7 +119,11 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
     mapped hand contact point (or None); ``extra_points_W``: the registered
     demo cloud; ``p_WBase``: the robot base position (for the wrist's yaw);
     ``seen_free(points_W) -> (N,) bool``: whether the camera sees each point as
-    free space (None: all space counts as free)."""
+    free space (None: all space counts as free). Of the closing directions
+    that fit, fingers in seen free space first; for a box, then one across
+    its narrowest extent (``config.narrowest``: two opposite faces, not the
+    corners); then the palm axis nearest the direction from the base. The
+    grasp's ``alternatives``: a box's other pair of faces, when it fits."""
     config = config or GraspConfig()
     pts = np.asarray(points_W, float)
     if len(pts) < 10:
@@ -138,57 +134,103 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
     z_hi = max(top - config.min_depth, 0.5 * top)
     z = float(np.clip(contact_W[2], z_lo, z_hi)) if contact_W is not None else z_hi
 
-    centre, method, face_yaw = _grasp_centre(pts, union, top, contact_W, config, seed)
-    upper = pts[pts[:, 2] > z - 0.005]
+    centre, method = _grasp_centre(pts, union, top, contact_W, config, seed)
     radial = centre - p_WBase[:2] if centre is not None else contact_W[:2] - p_WBase[:2]
     radial_yaw = float(np.arctan2(radial[1], radial[0]))
-    best = None
-    limit = config.max_opening - 2 * config.jaw_clearance
-    for yaw in _palm_yaws(radial_yaw, face_yaw, config):   # yaw of x_G (palm axis)
-        x = np.array([np.cos(yaw), np.sin(yaw)])
-        y = np.array([-x[1], x[0]])                         # closing direction
-        c = centre
-        if c is None:  # Centre the jaws on the object near the contact point.
-            rel = upper[:, :2] - contact_W[:2]
-            slab = upper[np.abs(rel @ x) < config.finger_half_width]
-            if len(slab) < 5:
-                continue
-            s = slab[:, :2] @ y
-            c = contact_W[:2] + (0.5 * (s.min() + s.max()) - contact_W[:2] @ y) * y
-        rel = upper[:, :2] - c
-        slab = np.abs(rel @ x) < config.finger_half_width
-        if slab.sum() < 5:
-            continue
-        s = rel[slab] @ y
-        if method == "rectangle":  # Centre the jaws on the box's extent.
-            c = c + 0.5 * (s.max() + s.min()) * y
-            s = s - 0.5 * (s.max() + s.min())
-        width = float(2 * np.max(np.abs(s)))
-        if width > limit:
-            continue
-        # Nothing seen where the fingers come down (what the camera cannot
-        # see is judged by the free-space test below).
-        rel_u = upper[:, :2] - c
-        s_u = np.abs(rel_u @ y)[np.abs(rel_u @ x) < config.finger_half_width]
-        if np.count_nonzero((s_u > limit / 2 + 0.002) & (s_u < config.max_opening / 2 + 0.02)) > 3:
-            continue
-        hidden = 0.0
-        if seen_free is not None:
-            hidden = 1.0 - float(np.mean(seen_free(_finger_samples(c, x, y, z, top))))
-        # Prefer fingers in seen free space, then the palm axis along the
-        # radial direction (either sign).
-        off = abs(np.angle(np.exp(1j * (yaw - radial_yaw))))
-        off = min(off, np.pi - off)
-        key = (hidden > config.hidden_tolerance, off, width)
-        if best is None or key < best[0]:
-            best = (key, yaw, c, width)
-    if best is None:
+    found = [c for c in (_closing(yaw, pts[pts[:, 2] > z - 0.005], centre, method, contact_W,
+                                  z, top, radial_yaw, config, seen_free)
+                         for yaw in radial_yaw + np.pi * np.arange(config.yaw_samples)
+                         / config.yaw_samples) if c is not None]
+    if not found:
         raise GraspError("no top-down grasp fits the target within the gripper's opening")
-    _, yaw, c, width = best
-    x_G = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    ranked = _ranked(found, method == "rectangle" and config.narrowest, config)
+    best = ranked[0]
+    others = [c for c in ranked[1:] if c.rank[:2] == best.rank[:2] and _apart_deg(c.yaw, best.yaw) >= 60]
+    return dc.replace(_grasp_of(best, radial, z, method),
+                      alternatives=tuple(_grasp_of(c, radial, z, method) for c in others[:1]))
+
+
+@dc.dataclass
+class _Closing:
+    """One closing direction that fits: the palm axis's yaw (rad, W), the
+    jaws' centre (xy, W m), the width between them (m), whether the fingers
+    come down where the camera cannot see, the palm axis's angle from the
+    radial direction (rad) and its rank (set by ``_ranked``)."""
+
+    yaw: float
+    centre: np.ndarray
+    width: float
+    hidden: bool
+    off: float
+    rank: tuple = ()
+
+
+def _closing(yaw: float, upper: np.ndarray, centre: np.ndarray | None, method: str,
+             contact_W: np.ndarray | None, z: float, top: float, radial_yaw: float,
+             config: GraspConfig, seen_free) -> _Closing | None:
+    """The jaws closing across the object with the palm axis at ``yaw``
+    (``upper``: its points from the grasp height up), or None when they do
+    not fit (wider than the opening, something where a finger comes down)."""
+    limit = config.max_opening - 2 * config.jaw_clearance
+    x = np.array([np.cos(yaw), np.sin(yaw)])
+    y = np.array([-x[1], x[0]])                         # closing direction
+    c = centre
+    if c is None:  # Centre the jaws on the object near the contact point.
+        rel = upper[:, :2] - contact_W[:2]
+        slab = upper[np.abs(rel @ x) < config.finger_half_width]
+        if len(slab) < 5:
+            return None
+        s = slab[:, :2] @ y
+        c = contact_W[:2] + (0.5 * (s.min() + s.max()) - contact_W[:2] @ y) * y
+    rel = upper[:, :2] - c
+    slab = np.abs(rel @ x) < config.finger_half_width
+    if slab.sum() < 5:
+        return None
+    s = rel[slab] @ y
+    if method == "rectangle":  # Centre the jaws on the box's extent.
+        c = c + 0.5 * (s.max() + s.min()) * y
+        s = s - 0.5 * (s.max() + s.min())
+    width = float(2 * np.max(np.abs(s)))
+    if width > limit:
+        return None
+    # Nothing seen where the fingers come down (what the camera cannot
+    # see is judged by the free-space test below).
+    rel_u = upper[:, :2] - c
+    s_u = np.abs(rel_u @ y)[np.abs(rel_u @ x) < config.finger_half_width]
+    if np.count_nonzero((s_u > limit / 2 + 0.002) & (s_u < config.max_opening / 2 + 0.02)) > 3:
+        return None
+    hidden = 0.0
+    if seen_free is not None:
+        hidden = 1.0 - float(np.mean(seen_free(_finger_samples(c, x, y, z, top))))
+    off = abs(np.angle(np.exp(1j * (yaw - radial_yaw))))
+    return _Closing(yaw, c, width, hidden > config.hidden_tolerance, min(off, np.pi - off))
+
+
+def _ranked(found: list[_Closing], narrowest: bool, config: GraspConfig) -> list[_Closing]:
+    """The closings best first: fingers in seen free space; with ``narrowest``,
+    within ``config.narrowest_tolerance`` of the narrowest width; the palm
+    axis nearest the radial direction (either sign); the narrower."""
+    seen = [c.width for c in found if not c.hidden] or [c.width for c in found]
+    least = min(seen)
+    for c in found:
+        wide = narrowest and c.width > least + config.narrowest_tolerance
+        c.rank = (c.hidden, wide, c.off, c.width)
+    return sorted(found, key=lambda c: c.rank)
+
+
+def _apart_deg(a: float, b: float) -> float:
+    """The angle (deg) between two palm axes, either sign (0-90)."""
+    d = abs(np.degrees(np.angle(np.exp(1j * (a - b)))))
+    return min(d, 180.0 - d)
+
+
+def _grasp_of(closing: _Closing, radial: np.ndarray, z: float, method: str) -> Grasp:
+    """The top-down grasp of a closing, the palm axis pointing away from the base."""
+    x_G = np.array([np.cos(closing.yaw), np.sin(closing.yaw), 0.0])
     if np.dot(x_G[:2], radial) < 0:
         x_G = -x_G
     z_G = np.array([0.0, 0.0, -1.0])
     y_G = np.cross(z_G, x_G)
-    X_WG = RigidTransform(RotationMatrix(np.column_stack([x_G, y_G, z_G])), [c[0], c[1], z])
-    return Grasp(X_WG, width, method)
+    X_WG = RigidTransform(RotationMatrix(np.column_stack([x_G, y_G, z_G])),
+                          [closing.centre[0], closing.centre[1], z])
+    return Grasp(X_WG, closing.width, method)

@@ -443,7 +443,8 @@ def _ways_to_carry(grasp: Grasp, motion: ObjectMotion, warped: WarpedStep,
     """(grasp, motion) pairs to plan the step with, in turn, while the carry
     has no joint plan: as found; the jaws turned a half turn about the
     approach axis (they hold the object as well: the wrist then ends its
-    carry elsewhere in its range); for a round object (its grasp centred
+    carry elsewhere in its range); the grasp's alternatives (a box's other
+    pair of faces), either way; for a round object (its grasp centred
     on a circle: a can, a pot), the motion without its turn about the
     object's vertical axis, which leaves a round object where it was put;
     and, for a target still held at the end over a round reference (a pour
@@ -452,6 +453,9 @@ def _ways_to_carry(grasp: Grasp, motion: ObjectMotion, warped: WarpedStep,
     turned = dc.replace(grasp, X_WG=grasp.X_WG @ RigidTransform(RotationMatrix.MakeZRotation(np.pi)))
     yield grasp, motion
     yield turned, motion
+    for other in grasp.alternatives:
+        yield other, motion
+        yield dc.replace(other, X_WG=other.X_WG @ RigidTransform(RotationMatrix.MakeZRotation(np.pi))), motion
     if grasp.centre_method == "circle":
         unturned = without_turn(motion, grasp.X_WG.translation())
         yield grasp, unturned
