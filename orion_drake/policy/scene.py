@@ -48,9 +48,9 @@ from orion_drake.policy.grasping import GraspError, plan_grasp
 from orion_drake.policy.registration import (
     RegistrationError,
     handle_point,
-    peak_point,
     is_round,
     is_unround,
+    peak_point,
     register,
 )
 
