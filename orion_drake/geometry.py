@@ -196,3 +196,27 @@ def circle_fit(xy: np.ndarray, rng: np.random.Generator, threshold: float = 0.00
     centre = sol[:2]
     r = float(np.sqrt(max(sol[2] + centre @ centre, 1e-12)))
     return centre, r, float(inl.mean())
+
+
+def section_circle(points: np.ndarray, band: tuple[float, float] = (0.3, 0.8),
+                   tolerance: float = 0.006, seed: int = 0,
+                   radius_range: tuple[float, float] = (0.01, 0.06)):
+    """The horizontal section of an object's cloud (N, 3), W m, z up from its
+    support: its points between ``band`` fractions of its height (the 98th
+    percentile), as (section (M, 3), the circle fitted to their xy (centre
+    (2,), radius, m: ``circle_fit``), the fraction of the section within
+    ``tolerance`` (m) of it); None with fewer than 30 points or section
+    points, or no circle."""
+    points = np.asarray(points, float)
+    if len(points) < 30:
+        return None
+    top = float(np.percentile(points[:, 2], 98))
+    lo, hi = band
+    section = points[(points[:, 2] > lo * top) & (points[:, 2] < hi * top)]
+    fit = circle_fit(section[:, :2], np.random.default_rng(seed), radius_range=radius_range) \
+        if len(section) >= 30 else None
+    if fit is None:
+        return None
+    centre, radius, _ = fit
+    on = np.abs(np.linalg.norm(section[:, :2] - centre, axis=1) - radius) < tolerance
+    return section, centre, radius, float(on.mean())

@@ -137,15 +137,16 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
     centre, method = _grasp_centre(pts, union, top, contact_W, config, seed)
     radial = centre - p_WBase[:2] if centre is not None else contact_W[:2] - p_WBase[:2]
     radial_yaw = float(np.arctan2(radial[1], radial[0]))
-    found = [c for c in (_closing(yaw, pts[pts[:, 2] > z - 0.005], centre, method, contact_W,
-                                  z, top, radial_yaw, config, seen_free)
+    upper = pts[pts[:, 2] > z - 0.005]
+    found = [c for c in (_closing(yaw, upper, centre, method, contact_W, z, top, radial_yaw,
+                                  config, seen_free)
                          for yaw in radial_yaw + np.pi * np.arange(config.yaw_samples)
                          / config.yaw_samples) if c is not None]
     if not found:
         raise GraspError("no top-down grasp fits the target within the gripper's opening")
-    ranked = _ranked(found, method == "rectangle" and config.narrowest, config)
-    best = ranked[0]
-    others = [c for c in ranked[1:] if c.rank[:2] == best.rank[:2] and _apart_deg(c.yaw, best.yaw) >= 60]
+    (best_rank, best), *rest = _ranked(found, method == "rectangle" and config.narrowest, config)
+    others = [c for rank, c in rest
+              if rank[:2] == best_rank[:2] and np.degrees(_apart(c.yaw, best.yaw)) >= 60.0]
     return dc.replace(_grasp_of(best, radial, z, method),
                       alternatives=tuple(_grasp_of(c, radial, z, method) for c in others[:1]))
 
@@ -154,15 +155,14 @@ def plan_grasp(points_W: np.ndarray, contact_W: np.ndarray | None, p_WBase: np.n
 class _Closing:
     """One closing direction that fits: the palm axis's yaw (rad, W), the
     jaws' centre (xy, W m), the width between them (m), whether the fingers
-    come down where the camera cannot see, the palm axis's angle from the
-    radial direction (rad) and its rank (set by ``_ranked``)."""
+    come down where the camera cannot see, and the palm axis's angle from
+    the radial direction (rad)."""
 
     yaw: float
     centre: np.ndarray
     width: float
     hidden: bool
     off: float
-    rank: tuple = ()
 
 
 def _closing(yaw: float, upper: np.ndarray, centre: np.ndarray | None, method: str,
@@ -202,26 +202,26 @@ def _closing(yaw: float, upper: np.ndarray, centre: np.ndarray | None, method: s
     hidden = 0.0
     if seen_free is not None:
         hidden = 1.0 - float(np.mean(seen_free(_finger_samples(c, x, y, z, top))))
-    off = abs(np.angle(np.exp(1j * (yaw - radial_yaw))))
-    return _Closing(yaw, c, width, hidden > config.hidden_tolerance, min(off, np.pi - off))
+    return _Closing(yaw, c, width, hidden > config.hidden_tolerance, _apart(yaw, radial_yaw))
 
 
-def _ranked(found: list[_Closing], narrowest: bool, config: GraspConfig) -> list[_Closing]:
-    """The closings best first: fingers in seen free space; with ``narrowest``,
-    within ``config.narrowest_tolerance`` of the narrowest width; the palm
-    axis nearest the radial direction (either sign); the narrower."""
+def _ranked(found: list[_Closing], narrowest: bool,
+            config: GraspConfig) -> list[tuple[tuple, _Closing]]:
+    """(rank, closing) pairs, best first: fingers in seen free space; with
+    ``narrowest``, within ``config.narrowest_tolerance`` of the narrowest
+    width; the palm axis nearest the radial direction (either sign); the
+    narrower."""
     seen = [c.width for c in found if not c.hidden] or [c.width for c in found]
     least = min(seen)
-    for c in found:
-        wide = narrowest and c.width > least + config.narrowest_tolerance
-        c.rank = (c.hidden, wide, c.off, c.width)
-    return sorted(found, key=lambda c: c.rank)
+    ranks = [(c.hidden, narrowest and c.width > least + config.narrowest_tolerance, c.off, c.width)
+             for c in found]
+    return sorted(zip(ranks, found), key=lambda pair: pair[0])
 
 
-def _apart_deg(a: float, b: float) -> float:
-    """The angle (deg) between two palm axes, either sign (0-90)."""
-    d = abs(np.degrees(np.angle(np.exp(1j * (a - b)))))
-    return min(d, 180.0 - d)
+def _apart(a: float, b: float) -> float:
+    """The angle (rad) between two palm axes at yaws ``a`` and ``b``, either sign (0 to pi/2)."""
+    d = abs(np.angle(np.exp(1j * (a - b))))
+    return min(d, np.pi - d)
 
 
 def _grasp_of(closing: _Closing, radial: np.ndarray, z: float, method: str) -> Grasp:

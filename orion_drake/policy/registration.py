@@ -50,7 +50,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from scipy.spatial import cKDTree
 
 from orion_drake.errors import OrionError
-from orion_drake.geometry import circle_fit
+from orion_drake.geometry import section_circle
 from orion_drake.policy.config import RegistrationConfig
 
 reg = o3d.pipelines.registration
@@ -214,22 +214,10 @@ def peak_point(points: np.ndarray, config: RegistrationConfig) -> np.ndarray | N
 
 
 def _section_circle(points: np.ndarray, config: RegistrationConfig):
-    """The cloud's section (``config.section_band`` of its height, (N, 2) xy,
-    m), the circle fitted to it (centre (2,), radius) and the fraction of the
-    section within ``section_tolerance`` of it; None with fewer than 30
-    section points or no circle."""
-    points = np.asarray(points, float)
-    if len(points) < 30:
-        return None
-    top = float(np.percentile(points[:, 2], 98))
-    lo, hi = config.section_band
-    section = points[(points[:, 2] > lo * top) & (points[:, 2] < hi * top)]
-    fit = circle_fit(section[:, :2], np.random.default_rng(config.seed)) if len(section) >= 30 else None
-    if fit is None:
-        return None
-    centre, radius, _ = fit
-    on = np.abs(np.linalg.norm(section[:, :2] - centre, axis=1) - radius) < config.section_tolerance
-    return section, centre, radius, float(on.mean())
+    """``geometry.section_circle`` with the shape cues' ``section_band``,
+    ``section_tolerance`` and ``seed``."""
+    return section_circle(points, tuple(config.section_band), config.section_tolerance,
+                          config.seed)
 
 
 def roundness(points: np.ndarray, config: RegistrationConfig) -> tuple[float, float, float] | None:

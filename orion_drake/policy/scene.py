@@ -28,7 +28,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from scipy.ndimage import minimum_filter
 from scipy.optimize import linear_sum_assignment
-from scipy.spatial import cKDTree
+from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from orion_drake.geometry import CONTACT_DISTANCE, REST_GAP, depth_to_points, gap_above, rests_on
 from orion_drake.oog import GraspNode, ManipulationPlan, ObjectNode, Oog
@@ -219,8 +219,6 @@ def attach_fragments(objects: list[ObservedObject],
 def _fragment_host(part: ObservedObject, objects: list[ObservedObject | None],
                    config: PerceptionConfig) -> int | None:
     """Index of the object ``part`` is a fragment of (``attach_fragments``), or None."""
-    from scipy.spatial import Delaunay, QhullError
-
     best, best_distance = None, config.fragment_distance
     centre = part.points_W[:, :2].mean(axis=0)
     top = np.percentile(part.points_W[:, 2], 98)

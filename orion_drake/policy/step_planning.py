@@ -21,7 +21,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from orion_drake.errors import OrionError
-from orion_drake.geometry import circle_fit, kabsch
+from orion_drake.geometry import kabsch, section_circle
 from orion_drake.oog import ManipulationPlan, Step
 from orion_drake.policy.config import OrionPolicyConfig, WarpingConfig
 from orion_drake.policy.failures import Failure, FailureKind, StepFailure
@@ -450,12 +450,12 @@ def _ways_to_carry(grasp: Grasp, motion: ObjectMotion, warped: WarpedStep,
     and, for a target still held at the end over a round reference (a pour
     into a bowl), the motion with its end turned about the reference's axis
     (``config.motion.pour_turns_deg``): it pours from another side."""
-    turned = dc.replace(grasp, X_WG=grasp.X_WG @ RigidTransform(RotationMatrix.MakeZRotation(np.pi)))
+    turned = _jaws_turned(grasp)
     yield grasp, motion
     yield turned, motion
     for other in grasp.alternatives:
         yield other, motion
-        yield dc.replace(other, X_WG=other.X_WG @ RigidTransform(RotationMatrix.MakeZRotation(np.pi))), motion
+        yield _jaws_turned(other), motion
     if grasp.centre_method == "circle":
         unturned = without_turn(motion, grasp.X_WG.translation())
         yield grasp, unturned
@@ -469,22 +469,18 @@ def _ways_to_carry(grasp: Grasp, motion: ObjectMotion, warped: WarpedStep,
             yield turned, about
 
 
+def _jaws_turned(grasp: Grasp) -> Grasp:
+    """The grasp with the jaws turned a half turn about the approach axis."""
+    return dc.replace(grasp, X_WG=grasp.X_WG @ RigidTransform(RotationMatrix.MakeZRotation(np.pi)))
+
+
 def round_axis(points_W: np.ndarray, round_fraction: float) -> np.ndarray | None:
     """The vertical axis (its xy, W m) of a round object (``round_fraction``
     of its points between 0.3 and 0.8 of its height within 6 mm of one
-    circle: a bowl, a can); None for any other shape."""
-    p = np.asarray(points_W, float)
-    if len(p) < 30:
-        return None
-    top = float(np.percentile(p[:, 2], 98))
-    band = p[(p[:, 2] > 0.3 * top) & (p[:, 2] < 0.8 * top), :2]
-    fit = circle_fit(band, np.random.default_rng(0), radius_range=(0.01, 0.2)) \
-        if len(band) >= 30 else None
-    if fit is None:
-        return None
-    centre, radius, _ = fit
-    on_circle = np.abs(np.linalg.norm(band - centre, axis=1) - radius) < 0.006
-    return centre if on_circle.mean() >= round_fraction else None
+    circle of 1-20 cm radius: ``geometry.section_circle``; a bowl, a can);
+    None for any other shape."""
+    fit = section_circle(points_W, radius_range=(0.01, 0.2))
+    return fit[1] if fit is not None and fit[3] >= round_fraction else None
 
 
 def turned_about(motion: ObjectMotion, p_WA: np.ndarray, angle: float,
