@@ -101,6 +101,32 @@ def _box_surface(rng, lo, hi, n):
     return rng.uniform(lo, hi, (n, 3))
 
 
+def _can_side(rng, n=500, radius=0.03, height=0.077):
+    """Points (W, m) of the visible half of a can's side, and their angles."""
+    a = rng.uniform(-np.pi / 2, np.pi / 2, n)
+    return np.c_[radius * np.cos(a), radius * np.sin(a), rng.uniform(0.0, height, n)], a
+
+
+def test_one_objects_colours_are_not_split_into_objects():
+    """Fewer objects in view than the plan has, a single can is still not cut
+    in two by colour: not a lid of its own colour (a shell raised off the
+    table, under 1.5 cm tall), nor the two colours of its striped label
+    (they fill the same space). A stack of two colours still splits
+    (``test_a_stack_is_split_by_colour``)."""
+    rng = np.random.default_rng(0)
+    side, _ = _can_side(rng)
+    r, a = np.sqrt(rng.uniform(0, 1, 200)) * 0.03, rng.uniform(0, 2 * np.pi, 200)
+    lid = np.c_[r * np.cos(a), r * np.sin(a), np.full(200, 0.077)]
+    lidded = ObservedObject(np.vstack([side, lid]),
+                            np.vstack([np.tile([0.8, 0.3, 0.1], (500, 1)),
+                                       np.tile([0.6, 0.6, 0.6], (200, 1))]), None)
+    assert len(split_merged([lidded], 2)) == 1
+    side, a = _can_side(rng)
+    stripes = np.where((np.sin(8 * a) > 0)[:, None], [0.8, 0.3, 0.1], [0.8, 0.75, 0.2])
+    striped = ObservedObject(side, stripes, None)
+    assert len(split_merged([striped], 2)) == 1
+
+
 def test_parts_standing_in_slots_are_split_off_one_by_one():
     """A toy boat (deck 3.5 cm, slot walls to 5 cm) with a cylinder standing
     in one slot and a block in the other, seen as one cluster of one colour:

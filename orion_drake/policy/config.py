@@ -52,6 +52,12 @@ class PerceptionConfig:
     correspondence costs 0-2 an object)."""
     min_chroma_separation: float = 0.05
     """Two colours of one cluster this far apart in chromaticity are two objects."""
+    min_part_height: float = 0.015
+    """A part of a colour split raised off the table (``elevated``) and less
+    tall than this (m) is a face of the object it tops (a lid), not an object."""
+    min_part_offset: float = 0.02
+    """The two parts of a colour split whose horizontal centres are nearer
+    than this (m) and whose heights overlap are one object's colours."""
     support_split_levels: list[float] = dc.field(default_factory=lambda: [0.5, 0.7])
     """Fractions of a cluster's height above which its points are taken for an
     object standing on the rest."""

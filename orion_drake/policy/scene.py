@@ -443,14 +443,41 @@ def _two_means(x: np.ndarray, iterations: int = 20) -> np.ndarray:
 
 
 def _colour_split(obj: ObservedObject, config: PerceptionConfig) -> list[np.ndarray] | None:
-    """Two masks of the points by a 2-means of chromaticity (None: one colour)."""
+    """Two masks of the points by a 2-means of chromaticity (None: one colour,
+    or parts no two objects could be: one a shell raised off the table and
+    less than ``config.min_part_height`` tall, such as a can's lid or a box's
+    top face in a colour of its own; or the two interleaved, such as a
+    label's colours)."""
     chroma = chromaticity(obj.colors)
     labels = _two_means(chroma)
     parts = [labels == k for k in (0, 1)]
     if min(int(p.sum()) for p in parts) < config.min_split_points:
         return None
     separation = float(np.linalg.norm(chroma[parts[0]].mean(0) - chroma[parts[1]].mean(0)))
-    return parts if separation >= config.min_chroma_separation else None
+    if separation < config.min_chroma_separation:
+        return None
+    if any(_is_shell(obj.points_W[m, 2], config) for m in parts) or \
+            _interleaved(obj.points_W[parts[0]], obj.points_W[parts[1]], config):
+        return None
+    return parts
+
+
+def _interleaved(a: np.ndarray, b: np.ndarray, config: PerceptionConfig) -> bool:
+    """Whether two clouds (W, m) fill the same space: their horizontal centres
+    within ``config.min_part_offset`` and their heights overlapping by more
+    than half the shorter's. Two objects in one cluster stand side by side or
+    one on the other."""
+    if np.linalg.norm(a[:, :2].mean(axis=0) - b[:, :2].mean(axis=0)) >= config.min_part_offset:
+        return False
+    (a0, a1), (b0, b1) = np.percentile(a[:, 2], [5, 95]), np.percentile(b[:, 2], [5, 95])
+    return bool(min(a1, b1) - max(a0, b0) > 0.5 * min(a1 - a0, b1 - b0))
+
+
+def _is_shell(z: np.ndarray, config: PerceptionConfig) -> bool:
+    """Whether points of heights ``z`` (m) are raised off the table
+    (``config.elevated``) and span less than ``config.min_part_height``."""
+    bottom, top = np.percentile(z, [5, 95])
+    return bool(bottom >= config.elevated and top - bottom < config.min_part_height)
 
 
 def _support_splits(obj: ObservedObject, config: PerceptionConfig) -> list[list[np.ndarray]]:
