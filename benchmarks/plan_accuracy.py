@@ -3,7 +3,7 @@
     python -m benchmarks.plan_accuracy [--tasks mug_on_coaster|all|T1,T2] [--seeds 0-4]
                                        [--settings kitchen,office,outdoor]
                                        [--demos DIR] [--penalty P] [--tracker lk|dense]
-                                       [--no-depth]
+                                       [--no-depth [--objects appearance]]
 
 Demos are synthesized into --demos, by default the plan cache's demo folder
 (kept, reused). Prints per demo: the
@@ -94,6 +94,9 @@ def main() -> None:
     parser.add_argument("--no-depth", action="store_true",
                         help="plan from the RGB frames alone (the demos' depth ignored), with "
                              "first-frame boxes from the truth standing in for the user's")
+    parser.add_argument("--objects", default="boxes", choices=["boxes", "appearance"],
+                        help="with --no-depth: the objects from the truth's boxes (default) or "
+                             "from the RGB-only proposer, without boxes")
     args = parser.parse_args()
     config = PlanConfig(tracker=args.tracker, object_colours_not_hand=not args.no_own_colours,
                         use_depth=not args.no_depth)
@@ -115,6 +118,8 @@ def main() -> None:
         gt = demo.gt["steps"][0]
         try:
             plan, art = build_plan(demo, config if not args.no_depth else
+                                   dc.replace(config, objects="appearance")
+                                   if args.objects == "appearance" else
                                    dc.replace(config, boxes=gt_boxes(demo, TASKS[task]())))
         except OrionError as e:
             print(f"{task} {setting:8s} seed {seed}: FAILED: {e}", flush=True)

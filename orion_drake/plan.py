@@ -112,8 +112,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="first-frame object boxes (needed for RGB-only videos)")
     parser.add_argument("--tracker", default="lk", choices=sorted(TRACKERS),
                         help="keypoint tracker: lk (default) or dense (the Dense-Correspondence baseline)")
-    parser.add_argument("--objects", default="default", choices=["default", "oracle"],
-                        help="object back-end; 'oracle' reads gt.json (ablation only)")
+    parser.add_argument("--objects", default="default", choices=["default", "appearance", "oracle"],
+                        help="object back-end: default (geometric, needs depth); appearance (an "
+                             "RGB-only video without --boxes: objects by their contrast with the "
+                             "table); oracle reads gt.json (ablation only)")
     parser.add_argument("--depth-estimator", metavar="NAME", default=None,
                         help="an RGB-only video: depth from this monocular depth network (a "
                              "package's entry point in the group orion_drake.depth_estimators); "

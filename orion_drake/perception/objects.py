@@ -7,8 +7,12 @@ arm entering the view, an object half in view). The first frame should show
 the scene before the hand reaches in; skin colour is not used here, since
 cork, wood and cardboard share it. With
 first-frame boxes (``BoxProposer``, also the RGB-only path) each box becomes a
-mask by GrabCut. The ``oracle`` back-end names the geometric proposals from the
-simulator's ground truth: an ablation only.
+mask by GrabCut. Without depth or boxes, ``AppearanceProposer``
+(``appearance``) finds the objects in the first RGB frame by their contrast
+with the table's appearance (reliable on plain or evenly textured tables seen
+from above their near edge, not on cluttered real scenes: see its docstring).
+The ``oracle`` back-end names the geometric proposals from the simulator's
+ground truth: an ablation only.
 
 Plug-ins: any object with ``propose(frame: FirstFrame) -> list[ObjectMask]``
 can be registered with ``register_proposer(name, factory)`` (for example a
@@ -242,7 +246,114 @@ class BoxProposer:
         return out
 
 
-_PROPOSERS: dict[str, Callable[..., ObjectProposer]] = {"default": GeometricProposer}
+class AppearanceProposer:
+    """Objects in the first RGB frame, without depth, by their contrast with
+    the table. The table's appearance is learnt from the bottom middle of the
+    image (``seed_rows`` of its height, ``seed_cols`` of its width): k-means
+    colours (Lab, lightness weighted ``lightness_weight``) of the image
+    blurred by ``blur_px`` (a wood grain or a speckle is one appearance). The
+    table is the connected region of pixels within ``tolerance`` times the
+    seed's 99th-percentile colour distance (at least ``min_tolerance``) that
+    holds most of the seed. The objects are what lies inside the table's
+    convex hull and is not table, ``min_area_px`` to ``max_area_fraction`` of
+    the image, not cut by the image border (an arm, an object half in view),
+    standing on the table (at least ``min_table_below`` of the pixels
+    ``below_px`` under it are table); each is cut out of its box by GrabCut.
+
+    It assumes the camera looks down at the table with the table filling the
+    bottom middle of the image and the hand out of view or at the border.
+    Measured (``benchmarks/rgb_proposer.py``): on the synthetic demos it finds
+    most task objects; on the authors' real videos (a white counter, a person
+    in view) it does not find the table, and planning asks for boxes."""
+
+    def __init__(self, blur_px: float = 5.0, clusters: int = 4, lightness_weight: float = 0.5,
+                 seed_rows: float = 0.15, seed_cols: tuple[float, float] = (0.25, 0.75),
+                 tolerance: float = 2.0, min_tolerance: float = 8.0, min_area_px: int = 120,
+                 max_area_fraction: float = 0.12, below_px: int = 6, min_table_below: float = 0.6,
+                 table_fraction: tuple[float, float] = (0.1, 0.92)):
+        """``table_fraction``: the share of the image a table can take; outside
+        it no table is found (an OrionError asking for boxes)."""
+        self.blur_px, self.clusters, self.lightness_weight = blur_px, clusters, lightness_weight
+        self.seed_rows, self.seed_cols = seed_rows, seed_cols
+        self.tolerance, self.min_tolerance = tolerance, min_tolerance
+        self.min_area_px, self.max_area_fraction = min_area_px, max_area_fraction
+        self.below_px, self.min_table_below = below_px, min_table_below
+        self.table_fraction = table_fraction
+
+    def _seed(self, shape: tuple[int, int]) -> tuple[slice, slice]:
+        H, W = shape
+        return (slice(int(H * (1 - self.seed_rows)), H),
+                slice(int(W * self.seed_cols[0]), int(W * self.seed_cols[1])))
+
+    def table_mask(self, rgb: np.ndarray, seed: int = 0) -> np.ndarray:
+        """(H, W) bool: the table's pixels in an (H, W, 3) uint8 RGB image."""
+        from scipy import ndimage
+
+        lab = cv2.cvtColor(cv2.GaussianBlur(rgb, (0, 0), self.blur_px), cv2.COLOR_RGB2LAB)
+        lab = lab.astype(np.float32) * np.array([self.lightness_weight, 1.0, 1.0], np.float32)
+        rows, cols = self._seed(rgb.shape[:2])
+        sample = np.ascontiguousarray(lab[rows, cols].reshape(-1, 3))
+        cv2.setRNGSeed(seed)
+        criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.1)
+        _, _, centres = cv2.kmeans(sample, self.clusters, None, criteria, 3, cv2.KMEANS_PP_CENTERS)
+
+        def distance(x):
+            return np.min(np.linalg.norm(x[:, None] - centres[None], axis=2), axis=1)
+
+        limit = max(self.tolerance * float(np.percentile(distance(sample), 99)), self.min_tolerance)
+        near = distance(lab.reshape(-1, 3)).reshape(rgb.shape[:2]) < limit
+        labels, _ = ndimage.label(near)
+        counts = np.bincount(labels[rows, cols].ravel())
+        counts[0] = 0
+        return ndimage.binary_closing(labels == int(np.argmax(counts)), iterations=2)
+
+    def propose(self, frame: FirstFrame) -> list[ObjectMask]:
+        from scipy import ndimage
+
+        rgb = frame.rgb
+        H, W = rgb.shape[:2]
+        table = self.table_mask(rgb, frame.seed)
+        share = float(table.mean())
+        if not self.table_fraction[0] <= share <= self.table_fraction[1]:
+            raise OrionError(f"no table found in the first frame by its appearance ({100 * share:.0f} % "
+                             "of the image looks like the bottom of the image); give first-frame "
+                             "object boxes (--boxes)")
+        hull = np.zeros((H, W), np.uint8)
+        cv2.fillPoly(hull, [cv2.convexHull(np.argwhere(table)[:, ::-1].astype(np.int32))], 1)
+        blobs, count = ndimage.label(ndimage.binary_opening((hull > 0) & ~table, iterations=2))
+        out = []
+        for label in range(1, count + 1):
+            blob = blobs == label
+            box = self._standing_box(blob, table)
+            if box is None:
+                continue
+            mask = grabcut_in_box(rgb, box, frame.seed)
+            out.append(ObjectMask(mask if mask.sum() >= 0.3 * blob.sum() else blob))
+        out.sort(key=lambda m: np.nonzero(m.mask)[1].mean())
+        return out
+
+    def _standing_box(self, blob: np.ndarray, table: np.ndarray) -> tuple[int, int, int, int] | None:
+        """The box (x0, y0, x1, y1 px, padded by 3 px) of a blob that is an
+        object standing on the table; None for one too small or large, cut by
+        the border, or without the table under it."""
+        H, W = blob.shape
+        area = int(blob.sum())
+        if area < self.min_area_px or area > self.max_area_fraction * H * W:
+            return None
+        vv, uu = np.nonzero(blob)
+        if uu.min() <= 2 or vv.min() <= 2 or uu.max() >= W - 3 or vv.max() >= H - 3:
+            return None
+        below = np.zeros_like(blob)
+        below[self.below_px:] = blob[:-self.below_px]
+        below &= ~blob
+        if not below.any() or table[below].mean() < self.min_table_below:
+            return None
+        return (max(int(uu.min()) - 3, 0), max(int(vv.min()) - 3, 0),
+                min(int(uu.max()) + 3, W - 1), min(int(vv.max()) + 3, H - 1))
+
+
+_PROPOSERS: dict[str, Callable[..., ObjectProposer]] = {"default": GeometricProposer,
+                                                        "appearance": AppearanceProposer}
 
 
 def register_proposer(name: str, factory: Callable[..., ObjectProposer]) -> None:

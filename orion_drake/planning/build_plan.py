@@ -134,8 +134,9 @@ class PlanConfig:
     """``lk`` (Lucas-Kanade, default) or ``dense`` (Farneback: the
     Dense-Correspondence baseline)."""
     objects: str = "default"
-    """Object back-end: ``default`` (geometric, label-free) or ``oracle``
-    (names proposals from gt.json: an ablation only)."""
+    """Object back-end: ``default`` (geometric, label-free; needs depth),
+    ``appearance`` (from the first RGB frame alone, by contrast with the
+    table) or ``oracle`` (names proposals from gt.json: an ablation only)."""
     boxes: list | None = None
     """First-frame boxes [(name, (x0, y0, x1, y1)), ...] px, instead of proposals."""
     penalty: float = DEFAULT_PENALTY
@@ -450,8 +451,12 @@ def detect_objects(ctx: PlanContext) -> DetectedObjects:
         frame0 = FirstFrame(rgb0, depth0, K, plane, config.seed)
         if config.boxes:
             proposals = BoxProposer(config.boxes).propose(frame0)
+        elif not use_depth and config.objects in ("default", "oracle"):
+            raise OrionError("an RGB-only video needs first-frame object boxes (--boxes), or "
+                             "--objects appearance (objects by their contrast with the table: "
+                             "plain or evenly textured tables, the hand out of view)")
         elif not use_depth:
-            raise OrionError("an RGB-only video needs first-frame object boxes (--boxes)")
+            proposals = get_proposer(config.objects).propose(frame0)
         else:
             proposals = get_proposer("default").propose(frame0)
             if config.objects == "oracle":

@@ -68,11 +68,12 @@ def score_plan(plan: ManipulationPlan, art: PlanArtifacts) -> PlanScore:
             p = art.tracks.p_C[0, sel].mean(axis=0)
             dist = {n: np.linalg.norm((X_CW @ P[0])[:3, 3][[0, 2]] - p[[0, 2]]) for n, P in poses.items()}
         else:
+            # Pixels: within 40 px of the object's origin (at its bottom).
             uv = art.tracks.uv[0, sel].mean(axis=0)
             dist = {}
             for n, P in poses.items():
                 c = (X_CW @ P[0])[:3, 3]
-                dist[n] = np.linalg.norm(K[:2, :2] @ (c[:2] / c[2]) + K[:2, 2] - uv) / 100.0
+                dist[n] = np.linalg.norm(K[:2, :2] @ (c[:2] / c[2]) + K[:2, 2] - uv) / 400.0
         for n in sorted(dist, key=dist.get):
             if n not in taken and dist[n] < 0.1:
                 mapping[oid] = n
