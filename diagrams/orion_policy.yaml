@@ -18,6 +18,8 @@ perception:
   min_split_points: 40
   oversplit_cost: 0.5
   min_chroma_separation: 0.05
+  min_part_height: 0.015
+  min_part_offset: 0.02
   support_split_levels: [0.5, 0.7]
   split_gain: 0.2
   fragment_lift: 0.01
