@@ -11,7 +11,7 @@ from orion_drake.errors import OrionError
 from orion_drake.perception.objects import AppearanceProposer, FirstFrame
 from orion_drake.planning.build_plan import PlanConfig, build_plan
 from orion_drake.tasks import TASKS
-from orion_drake.video import open_demo
+from orion_drake.video import CameraInfo, DemoWriter, open_demo
 from tests.test_plan_generation import _copy_frames
 
 
@@ -49,3 +49,20 @@ def test_without_a_table_in_view_the_proposer_asks_for_boxes():
     grey = np.full((480, 640, 3), 128, np.uint8)
     with pytest.raises(OrionError, match="--boxes"):
         AppearanceProposer().propose(FirstFrame(grey, None, np.eye(3), None))
+
+
+def test_an_rgb_only_video_where_the_proposer_finds_nothing_asks_for_boxes(demos, tmp_path):
+    """A bare table below a wall (the kitchen demo's table colour): a table
+    is found but nothing on it, one error naming the folder and --boxes."""
+    demo = open_demo(demos["kitchen"])
+    frame = np.empty_like(demo.rgb(0))
+    frame[:] = demo.rgb(0)[-40:, 280:360].reshape(-1, 3).mean(axis=0).astype(np.uint8)
+    frame[: frame.shape[0] * 2 // 5] = 200
+    assert AppearanceProposer().propose(FirstFrame(frame, None, demo.camera.K, None)) == []
+    camera = CameraInfo(**{**demo.camera.__dict__, "depth_scale": None})
+    path = tmp_path / "bare"
+    with DemoWriter(path, camera, with_depth=False) as writer:
+        for _ in range(30):
+            writer.add_frame(frame, None)
+    with pytest.raises(OrionError, match=r"bare.*no objects found.*--boxes"):
+        build_plan(path, PlanConfig(objects="appearance"))

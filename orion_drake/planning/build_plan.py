@@ -467,7 +467,8 @@ def detect_objects(ctx: PlanContext) -> DetectedObjects:
         message = str(e)
         raise OrionError(message if message.startswith(str(demo.path)) else f"{demo.path}: {message}") from None
     if not proposals:
-        raise OrionError(f"{demo.path}: no objects found on the table in the first frame")
+        hint = "" if use_depth or config.boxes else "; give first-frame object boxes (--boxes)"
+        raise OrionError(f"{demo.path}: no objects found on the table in the first frame{hint}")
     surfaces = [depth_to_points(depth0, K, p.mask) for p in proposals] if use_depth else []
     return DetectedObjects(rgb0, depth0, K, plane, proposals, surfaces)
 
