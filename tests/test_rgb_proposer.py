@@ -27,7 +27,7 @@ def test_the_objects_on_the_table_are_found_by_their_contrast_with_it(demos, set
     boxes = [mask_box(p.mask) for p in proposals]
     for name, box in truth.items():
         assert max(box_iou(box, b) for b in boxes) >= 0.5, (setting, name, box, boxes)
-    # Nothing of the floor, the wall or the sky: every proposal lies on the table.
+    # Besides them, at most the scene's few props (distractors on the table).
     assert len(proposals) <= len(truth) + 5
 
 
