@@ -49,6 +49,12 @@ def test_without_a_table_in_view_the_proposer_asks_for_boxes():
     grey = np.full((480, 640, 3), 128, np.uint8)
     with pytest.raises(OrionError, match="--boxes"):
         AppearanceProposer().propose(FirstFrame(grey, None, np.eye(3), None))
+    # A person's clothes and the floor in the bottom middle: not one surface.
+    mixed = grey.copy()
+    mixed[360:, :320] = (200, 90, 40)
+    mixed[360:, 320:] = (40, 60, 90)
+    with pytest.raises(OrionError, match="not one surface.*--boxes"):
+        AppearanceProposer().propose(FirstFrame(mixed, None, np.eye(3), None))
 
 
 def test_an_rgb_only_video_where_the_proposer_finds_nothing_asks_for_boxes(demos, tmp_path):

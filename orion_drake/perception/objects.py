@@ -263,22 +263,26 @@ class AppearanceProposer:
     It assumes the camera looks down at the table with the table filling the
     bottom middle of the image and the hand out of view or at the border.
     Measured (``benchmarks/rgb_proposer.py``): on the synthetic demos it finds
-    most task objects; on the authors' real videos (a white counter, a person
-    in view) it does not find the table, and planning asks for boxes."""
+    most task objects; on the authors' real videos (a person or the floor in
+    the bottom middle of the view) it finds no table, and asks for boxes."""
 
     def __init__(self, blur_px: float = 5.0, clusters: int = 4, lightness_weight: float = 0.5,
                  seed_rows: float = 0.15, seed_cols: tuple[float, float] = (0.25, 0.75),
                  tolerance: float = 2.0, min_tolerance: float = 8.0, min_area_px: int = 120,
                  max_area_fraction: float = 0.12, below_px: int = 6, min_table_below: float = 0.6,
-                 table_fraction: tuple[float, float] = (0.1, 0.92)):
-        """``table_fraction``: the share of the image a table can take; outside
-        it no table is found (an OrionError asking for boxes)."""
+                 table_fraction: tuple[float, float] = (0.1, 0.92), max_seed_spread: float = 18.0):
+        """``table_fraction``: the share of the image a table can take;
+        ``max_seed_spread``: the most the seed's colours may lie from their
+        mean (95th percentile, weighted Lab units) for it to be one surface
+        (a person, the floor or an object there is not). Outside either, no
+        table is found (an OrionError asking for boxes)."""
         self.blur_px, self.clusters, self.lightness_weight = blur_px, clusters, lightness_weight
         self.seed_rows, self.seed_cols = seed_rows, seed_cols
         self.tolerance, self.min_tolerance = tolerance, min_tolerance
         self.min_area_px, self.max_area_fraction = min_area_px, max_area_fraction
         self.below_px, self.min_table_below = below_px, min_table_below
         self.table_fraction = table_fraction
+        self.max_seed_spread = max_seed_spread
 
     def _seed(self, shape: tuple[int, int]) -> tuple[slice, slice]:
         H, W = shape
@@ -286,13 +290,19 @@ class AppearanceProposer:
                 slice(int(W * self.seed_cols[0]), int(W * self.seed_cols[1])))
 
     def table_mask(self, rgb: np.ndarray, seed: int = 0) -> np.ndarray:
-        """(H, W) bool: the table's pixels in an (H, W, 3) uint8 RGB image."""
+        """(H, W) bool: the table's pixels in an (H, W, 3) uint8 RGB image
+        (an OrionError where the seed is not one surface)."""
         from scipy import ndimage
 
         lab = cv2.cvtColor(cv2.GaussianBlur(rgb, (0, 0), self.blur_px), cv2.COLOR_RGB2LAB)
         lab = lab.astype(np.float32) * np.array([self.lightness_weight, 1.0, 1.0], np.float32)
         rows, cols = self._seed(rgb.shape[:2])
         sample = np.ascontiguousarray(lab[rows, cols].reshape(-1, 3))
+        spread = float(np.percentile(np.linalg.norm(sample - sample.mean(axis=0), axis=1), 95))
+        if spread > self.max_seed_spread:
+            raise OrionError(f"no table found in the first frame by its appearance (the bottom middle "
+                             f"of the image is not one surface: colour spread {spread:.0f} > "
+                             f"{self.max_seed_spread:.0f}); give first-frame object boxes (--boxes)")
         cv2.setRNGSeed(seed)
         criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.1)
         _, _, centres = cv2.kmeans(sample, self.clusters, None, criteria, 3, cv2.KMEANS_PP_CENTERS)
