@@ -27,6 +27,7 @@ from typing import Callable, Protocol
 import cv2
 import numpy as np
 import open3d as o3d
+from scipy import ndimage
 
 from orion_drake.errors import OrionError
 from orion_drake.geometry import depth_to_points, table_frame
@@ -292,8 +293,6 @@ class AppearanceProposer:
     def table_mask(self, rgb: np.ndarray, seed: int = 0) -> np.ndarray:
         """(H, W) bool: the table's pixels in an (H, W, 3) uint8 RGB image
         (an OrionError where the seed is not one surface)."""
-        from scipy import ndimage
-
         lab = cv2.cvtColor(cv2.GaussianBlur(rgb, (0, 0), self.blur_px), cv2.COLOR_RGB2LAB)
         lab = lab.astype(np.float32) * np.array([self.lightness_weight, 1.0, 1.0], np.float32)
         rows, cols = self._seed(rgb.shape[:2])
@@ -318,8 +317,6 @@ class AppearanceProposer:
         return ndimage.binary_closing(labels == int(np.argmax(counts)), iterations=2)
 
     def propose(self, frame: FirstFrame) -> list[ObjectMask]:
-        from scipy import ndimage
-
         rgb = frame.rgb
         H, W = rgb.shape[:2]
         table = self.table_mask(rgb, frame.seed)

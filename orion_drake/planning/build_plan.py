@@ -451,18 +451,16 @@ def detect_objects(ctx: PlanContext) -> DetectedObjects:
         frame0 = FirstFrame(rgb0, depth0, K, plane, config.seed)
         if config.boxes:
             proposals = BoxProposer(config.boxes).propose(frame0)
-        elif not use_depth and config.objects in ("default", "oracle"):
+        elif config.objects not in ("default", "oracle"):
+            proposals = get_proposer(config.objects).propose(frame0)
+        elif not use_depth:
             raise OrionError("an RGB-only video needs first-frame object boxes (--boxes), or "
                              "--objects appearance (objects by their contrast with the table: "
                              "plain or evenly textured tables, the hand out of view)")
-        elif not use_depth:
-            proposals = get_proposer(config.objects).propose(frame0)
         else:
             proposals = get_proposer("default").propose(frame0)
             if config.objects == "oracle":
                 proposals = _oracle_masks(demo, proposals, depth0, K)
-            elif config.objects != "default":
-                proposals = get_proposer(config.objects).propose(frame0)
     except OrionError as e:
         message = str(e)
         raise OrionError(message if message.startswith(str(demo.path)) else f"{demo.path}: {message}") from None
