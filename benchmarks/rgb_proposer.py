@@ -67,6 +67,9 @@ def main() -> None:
     parser.add_argument("--videos", type=Path, default=Path(__file__).resolve().parents[2] / "shared" / "real_videos")
     args = parser.parse_args()
     tasks = list(TASKS) if args.tasks == "all" else args.tasks.split(",")
+    unknown = [t for t in tasks if t not in TASKS]
+    if unknown:
+        parser.error(f"--tasks: unknown task {', '.join(unknown)} (one of: {', '.join(TASKS)}, or all)")
     found = total = whole = demos = extra = 0
     for task in tasks:
         for setting in args.settings.split(","):
