@@ -26,6 +26,12 @@ perception:
   fragment_distance: 0.02
   fragment_fraction: 0.3
   fragment_top_margin: 0.005
+  min_object_height: 0.004
+  filter_above_noise: 0.001
+  filter_size_px: 5
+  noise_height_factor: 3.0
+  replane_tilt_deg: 0.3
+  replane_height: 0.002
 correspondence:
   max_shape_cost: 1.2
   colour_weight: 3.0

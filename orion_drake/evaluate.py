@@ -2,7 +2,8 @@
 generalisation axes varied, summarised with confidence intervals.
 
     python -m orion_drake.evaluate --task mug_on_coaster --trials 50 --out RESULTS_DIR
-        [--axes layout,camera,background,instance]
+        [--axes layout,camera,background,instance|all|lab|depth_noise,...]
+        [--severity 0,0.5,1,2]
         [--policy orion|scripted|hand-motion|dense-correspondence]
         [--perception default|oracle] [--demo-settings kitchen,office,outdoor]
         [--workers N] [--first-seed N] [--ray ADDRESS] [--no-progress]
@@ -98,10 +99,11 @@ def run_trial(job: dict) -> dict:
 
     policy = job["policy"]
     config = policy_config_from_yaml(job["policy_config"]) if job.get("policy_config") else None
+    severity = job.get("severity", 1.0)
     r = run_episode(job["task"], policy, job["seed"],
                     plan=job.get("plan"), perception=job["perception"], axes=tuple(job["axes"]),
-                    policy_config=config, progress=False)
-    return {
+                    policy_config=config, progress=False, severity=severity)
+    row = {
         "task": job["task"], "seed": job["seed"], "policy": policy,
         "perception": job["perception"], "demo_setting": job.get("demo_setting"),
         "axes": r.details.get("variation", {"axes": list(job["axes"])}),
@@ -113,6 +115,16 @@ def run_trial(job: dict) -> dict:
         "max_joint_step_rad": round(r.max_joint_step_rad, 5),
         "trajectory_digest": r.details.get("trajectory_digest"),
     }
+    if "severity" in job:
+        row["severity"] = severity
+    for key in ("disturbance", "recoveries"):
+        if key in r.details:
+            row[key] = r.details[key]
+    return row
+
+
+def _severity(row: dict) -> float:
+    return float(row.get("severity", 1.0))
 
 
 def _read_finished(path: Path) -> list[dict]:
@@ -158,6 +170,28 @@ def _append_row(path: Path, row: dict) -> None:
 
 
 def summarize(rows: list[dict], policy: str) -> dict:
+    """Per task: trials, successes, rate, Wilson CI, failure modes; the
+    average; by demo setting; with several severities, the same per severity
+    (``by_severity``); with disturbances, how many were applied and recovered."""
+    summary = _summarize_rows(rows, policy)
+    severities = sorted({_severity(r) for r in rows})
+    if len(severities) > 1:
+        summary["by_severity"] = {
+            f"{s:g}": {k: v for k, v in _summarize_rows(
+                [r for r in rows if _severity(r) == s], policy).items()
+                if k in ("tasks", "average_rate")}
+            for s in severities}
+    disturbed = [r for r in rows if (r.get("disturbance") or {}).get("applied")]
+    if disturbed:
+        summary["disturbances"] = {
+            kind: {"applied": len(mine), "successes": sum(r["success"] for r in mine),
+                   "recovered": sum(1 for r in mine if r["success"] and r.get("recoveries"))}
+            for kind in sorted({r["disturbance"]["kind"] for r in disturbed})
+            for mine in [[r for r in disturbed if r["disturbance"]["kind"] == kind]]}
+    return summary
+
+
+def _summarize_rows(rows: list[dict], policy: str) -> dict:
     tasks = {}
     for task in sorted({r["task"] for r in rows}):
         mine = [r for r in rows if r["task"] == task]
@@ -218,6 +252,20 @@ def summary_table(summary: dict) -> str:
                      f"{t['ci95'][0]:.1%}-{t['ci95'][1]:.1%} | {fm['missed_tracking']} | "
                      f"{fm['missed_grasping']} | {fm['unsatisfied_contacts']} |")
     lines += ["", f"average success over tasks: {summary['average_rate']:.1%}"]
+    by_severity = summary.get("by_severity")
+    if by_severity:
+        levels = list(by_severity)
+        lines += ["", "success by severity of the lab axes:", "",
+                  "| task | " + " | ".join(levels) + " |", "|---|" + "---|" * len(levels)]
+        for task in summary["tasks"]:
+            lines.append(f"| {task} | " + " | ".join(
+                (lambda t: f"{t['successes']}/{t['trials']}" if t else "-")(
+                    by_severity[s]["tasks"].get(task)) for s in levels) + " |")
+        lines.append("| average | " + " | ".join(
+            f"{by_severity[s]['average_rate']:.1%}" for s in levels) + " |")
+    for kind, d in summary.get("disturbances", {}).items():
+        lines += ["", f"{kind} disturbances applied: {d['applied']}, trials then successful: "
+                      f"{d['successes']} (after a retry: {d['recovered']})"]
     comparison = summary.get("demo_settings")
     if comparison is not None:
         settings = list(comparison["settings"])
@@ -288,7 +336,30 @@ def _figures(rows: list[dict], summary: dict, out: Path) -> None:
     axes[0].set_ylabel("success rate")
     fig.tight_layout()
     _save(fig, out / "axes.png")
+    if "by_severity" in summary:
+        _severity_figure(summary, out, plt)
     plt.close("all")
+
+
+def _severity_figure(summary: dict, out: Path, plt) -> None:
+    """``severity.png``: success rate against the lab axes' severity, per
+    task and averaged, with the 50 % line."""
+    levels = list(summary["by_severity"])
+    x = [float(s) for s in levels]
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    for task in summary["tasks"]:
+        rates = [summary["by_severity"][s]["tasks"].get(task, {}).get("rate") for s in levels]
+        ax.plot(x, [float("nan") if r is None else r for r in rates], marker=".", lw=0.8,
+                alpha=0.6, label=task)
+    ax.plot(x, [summary["by_severity"][s]["average_rate"] for s in levels], color="black",
+            lw=2.2, marker="o", label="average")
+    ax.axhline(0.5, color="grey", ls="--", lw=0.8)
+    ax.set_xlabel("severity (1: default)")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(0, 1.02)
+    ax.legend(fontsize=6, loc="lower left")
+    fig.tight_layout()
+    _save(fig, out / "severity.png")
 
 
 def _bearing_bin(p) -> str:
@@ -311,10 +382,12 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
              demo_settings: tuple[str, ...] = ("kitchen", "office", "outdoor"),
              workers: int = 1, first_seed: int = 0, ray_address: str | None = None,
              progress: bool = True, figures: bool = True,
-             policy_config: str | None = None) -> dict:
+             policy_config: str | None = None,
+             severities: tuple[float, ...] | None = None) -> dict:
     """Runs (or resumes) an evaluation into ``out``; returns the summary.
     ``policy_config``: the policy's settings as YAML text (``OrionPolicyConfig``;
-    None: the shipped defaults), recorded in config.json."""
+    None: the shipped defaults), recorded in config.json; ``severities``: the
+    lab axes' severities, each seed run at each (None: 1 only)."""
     from tqdm import tqdm
 
     if policy not in EVAL_POLICIES:
@@ -338,6 +411,8 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
 
         policy_config_from_yaml(policy_config)  # Refused here, before any work, when bad.
         config["policy_config"] = policy_config
+    if severities is not None:
+        config["severities"] = [float(v) for v in severities]
     out.mkdir(parents=True, exist_ok=True)
     config_path = out / "config.json"
     if config_path.is_file():
@@ -351,32 +426,48 @@ def evaluate(tasks: list[str], trials: int, out: Path, *, policy: str = "orion",
         write_atomically(config_path, json.dumps(config, indent=1) + "\n")
     trials_path = out / "trials.jsonl"
     finished = _read_finished(trials_path)
-    done = {(r["task"], r["seed"]) for r in finished}
+    done = {(r["task"], r["seed"], _severity(r)) for r in finished}
     plans = _prepare_plans(tasks, demo_settings, policy, progress)
-    jobs = []
-    for task in tasks:
-        for seed in range(first_seed, first_seed + trials):
-            if (task, seed) in done:
-                continue
-            setting = demo_settings[seed % len(demo_settings)] if policy != "scripted" else None
-            jobs.append({"task": task, "seed": seed, "policy": policy, "perception": perception,
-                         "axes": list(axes), "demo_setting": setting,
-                         "plan": plans.get((task, setting)), "policy_config": policy_config})
+    levels = [1.0] if severities is None else [float(v) for v in severities]
+    jobs = _jobs(tasks, range(first_seed, first_seed + trials), levels, done, plans, {
+        "policy": policy, "perception": perception, "axes": list(axes),
+        "policy_config": policy_config}, demo_settings, severities is not None)
     bar = tqdm(total=len(jobs), desc="trials", unit="trial", disable=not progress)
     for row in _execute(jobs, workers, ray):
         _append_row(trials_path, row)
         finished.append(row)
         bar.update(1)
     bar.close()
-    wanted = {(t, s) for t in tasks for s in range(first_seed, first_seed + trials)}
-    rows = sorted((r for r in finished if (r["task"], r["seed"]) in wanted),
-                  key=lambda r: (r["task"], r["seed"]))
+    wanted = {(t, s, v) for t in tasks for s in range(first_seed, first_seed + trials)
+              for v in levels}
+    rows = sorted((r for r in finished if (r["task"], r["seed"], _severity(r)) in wanted),
+                  key=lambda r: (r["task"], r["seed"], _severity(r)))
     summary = summarize(rows, policy)
     write_atomically(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     write_atomically(out / "summary.md", summary_table(summary))
     if figures:
         _figures(rows, summary, out)
     return summary
+
+
+def _jobs(tasks, seeds, levels, done, plans, common: dict, demo_settings,
+          sweep: bool) -> list[dict]:
+    """The trials not ``done`` yet: one job per task, seed and severity level
+    (``sweep``: the job names its severity)."""
+    jobs = []
+    for task in tasks:
+        for seed in seeds:
+            for level in levels:
+                if (task, seed, level) in done:
+                    continue
+                setting = (demo_settings[seed % len(demo_settings)]
+                           if common["policy"] != "scripted" else None)
+                job = {"task": task, "seed": seed, **common, "demo_setting": setting,
+                       "plan": plans.get((task, setting))}
+                if sweep:
+                    job["severity"] = level
+                jobs.append(job)
+    return jobs
 
 
 def _comparable(config: dict) -> dict:
@@ -431,8 +522,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--task", default="mug_on_coaster", help="a task, a comma list, or 'all'")
     p.add_argument("--trials", type=int, default=50, help="trials per task (default: %(default)s)")
     p.add_argument("--axes", default="layout",
-                   help="axes varied per trial: any of layout,camera,background,instance, or "
-                        "'all' (default: %(default)s)")
+                   help="axes varied per trial: any of layout,camera,background,instance "
+                        "(the paper's four: 'all') and depth_noise,calibration,physics,"
+                        "disturbance ('lab': all eight) (default: %(default)s)")
+    p.add_argument("--severity", metavar="S[,S...]",
+                   help="severities of the lab axes, each seed run at each, e.g. 0,0.5,1,2 "
+                        "(default: 1)")
     p.add_argument("--policy", default="orion", choices=EVAL_POLICIES)
     p.add_argument("--perception", default="default", choices=("default", "oracle"))
     p.add_argument("--demo-settings", default="kitchen,office,outdoor",
@@ -455,10 +550,11 @@ def main(argv: list[str] | None = None) -> int:
 
     def body():
         from orion_drake.synth.settings import SETTINGS
-        from orion_drake.variation import parse_axes
+        from orion_drake.variation import parse_axes, parse_severities
 
         tasks = _task_names(args.task)
         axes = parse_axes(args.axes)
+        severities = None if args.severity is None else parse_severities(args.severity)
         settings = tuple(s.strip() for s in args.demo_settings.split(",") if s.strip())
         bad = [s for s in settings if s not in SETTINGS]
         if bad or not settings:
@@ -473,7 +569,8 @@ def main(argv: list[str] | None = None) -> int:
                            perception=args.perception, demo_settings=settings,
                            workers=args.workers, first_seed=args.first_seed,
                            ray_address=args.ray, progress=not args.no_progress,
-                           figures=not args.no_figures, policy_config=policy_config)
+                           figures=not args.no_figures, policy_config=policy_config,
+                           severities=severities)
         print(summary_table(summary), end="")
         print(f"results: {args.out}")
 

@@ -38,6 +38,7 @@ from orion_drake.station import (
     ARM_JOINTS,
     MakeStation,
     StartMeshcat,
+    apply_physics,
     body_render_labels,
     camera_intrinsics,
     station_plant,
@@ -54,7 +55,7 @@ from orion_drake.tasks.base import (
     body_pose,
     set_layout,
 )
-from orion_drake.variation import apply_variation
+from orion_drake.variation import apply_variation, footprint_in_view
 
 POLICIES = tuple(POLICY_BUILDERS)
 """``orion``; ``scripted`` (true poses: the upper bound); the paper's baselines
@@ -201,6 +202,7 @@ def run_episode(
     time_limit: float | None = None,
     scenario: str | Path | None = None,
     axes: tuple[str, ...] = (),
+    severity: float = 1.0,
 ) -> EpisodeResult:
     """Runs one episode and judges it with the task's success predicate.
 
@@ -215,7 +217,8 @@ def run_episode(
     their fps during the rollout; ``time_limit``: simulated seconds before the
     episode is cut; ``scenario``: a scenario file to use instead of the task's
     own; ``axes``: generalisation axes varied in this trial
-    (``variation.AXES``; ``layout`` is always the seed's).
+    (``variation.KNOWN_AXES``; ``layout`` is always the seed's);
+    ``severity``: how hard the lab's axes are (1: default).
     """
     spec = get_policy(policy)
     if perception not in PERCEPTIONS:
@@ -228,7 +231,7 @@ def run_episode(
         _resolve_plan(task_name, plan, demo, progress, timings, spec.tracker)
     if record is not None and meshcat is None:
         meshcat = StartMeshcat()
-    layout, variation, scenario = _trial_scenario(task, seed, axes, scenario)
+    layout, variation, scenario = _trial_scenario(task, seed, axes, scenario, severity)
     station = MakeStation(scenario, meshcat=meshcat)
     plant = station_plant(station)
     plant_context = plant.GetMyMutableContextFromRoot(station.CreateDefaultContext())
@@ -247,23 +250,39 @@ def run_episode(
     poller = _add_camera_poller(builder, station, scenario) if render_cameras else None
     simulator = Simulator(builder.Build())
     context = simulator.get_mutable_context()
-    set_layout(plant, plant.GetMyMutableContextFromRoot(context), layout)
+    _set_trial_state(station, context, layout, scenario)
+    disturber = _disturber(variation, task, plant, layout, scenario)
     simulator.Initialize()
     if meshcat is not None and record is not None:
         meshcat.StartRecording(set_visualizations_while_recording=False)
     steps = len(plan.steps) if plan is not None else len(task.steps())
     rollout = _simulate(simulator, plant, policy_system, task,
                         time_limit if time_limit is not None else 30.0 * (steps + 1),
-                        settle_time, progress and f"{task_name} {policy} seed {seed}")
+                        settle_time, progress and f"{task_name} {policy} seed {seed}", disturber)
     result = _judge(task, station, plant, context, rollout, policy_system, timings)
-    if variation is not None:
-        result.details["variation"] = variation.to_json()
-    if poller is not None:
-        result.details["camera_frames"] = poller.frames(poller.GetMyContextFromRoot(context))
+    _add_trial_details(result, variation, disturber, poller, context)
     if meshcat is not None and record is not None:
         _write_recording(meshcat, Path(record), result)
     return dc.replace(result, task=task_name, policy=policy, seed=seed,
                       wall_time_s=time.perf_counter() - wall_start)
+
+
+def _set_trial_state(station, context, layout, scenario) -> None:
+    """The trial's layout and the objects' physics in the root ``context``."""
+    plant = station_plant(station)
+    set_layout(plant, plant.GetMyMutableContextFromRoot(context), layout)
+    apply_physics(station, context, scenario)
+
+
+def _add_trial_details(result: EpisodeResult, variation, disturber, poller, context) -> None:
+    """The trial's variation, disturbance and recoveries, and frames rendered, in its details."""
+    if variation is not None:
+        result.details["variation"] = variation.to_json()
+    if disturber is not None:
+        result.details["disturbance"] = disturber.record
+        result.details["recoveries"] = _recoveries(result.decisions, disturber.record)
+    if poller is not None:
+        result.details["camera_frames"] = poller.frames(poller.GetMyContextFromRoot(context))
 
 
 def _write_recording(meshcat, path: Path, result: EpisodeResult) -> None:
@@ -288,22 +307,56 @@ def _task_scenario(task, scenario):
     return scenario
 
 
-def _trial_scenario(task, seed: int, axes: tuple[str, ...], scenario):
+def _trial_scenario(task, seed: int, axes: tuple[str, ...], scenario, severity: float = 1.0):
     """(layout, variation or None, the scenario edited by the variation) of the trial."""
-    layout, variation = _trial_layout(task, seed, axes)
+    layout, variation = _trial_layout(task, seed, axes, severity)
     return layout, variation, apply_variation(scenario, variation)
 
 
-def _trial_layout(task, seed: int, axes: tuple[str, ...]):
+def _trial_layout(task, seed: int, axes: tuple[str, ...], severity: float = 1.0):
     """(layout: object name -> X_WO, the variation or None) of the trial."""
     layout = task.sample_layout(seed)
     variation = None
     if set(axes) - {"layout"}:
         from orion_drake.variation import sample_variation
 
-        variation = sample_variation(task, seed, tuple(axes), layout)
+        variation = sample_variation(task, seed, tuple(axes), layout, severity)
         layout = dict(layout, **{d.name: d.X_WO for d in variation.distractors})
     return layout, variation
+
+
+def _disturber(variation, task, plant, layout, scenario):
+    """The trial's ``Disturber`` (None without a disturbance): every free
+    object may be moved, kept in the robot camera's view."""
+    if variation is None or variation.disturbance is None:
+        return None
+    from orion_drake.disturbances import Disturber
+
+    radii = {name: task.footprint_radius(name) for name in task.objects}
+    radii.update({d.name: d.footprint_radius for d in variation.distractors})
+    camera = next(iter(scenario.cameras))
+    X_WC = scenario.camera_poses[camera].rigid_transform() if camera in scenario.camera_poses \
+        else _camera_pose(scenario, camera)
+    K = camera_intrinsics(scenario, camera)
+
+    def in_view(name, X_WO):
+        return footprint_in_view(X_WC, K, X_WO, radii[name])
+
+    return Disturber(variation.disturbance, plant, radii,
+                     {name: float(X.translation()[2]) for name, X in layout.items()}, in_view)
+
+
+def _camera_pose(scenario, camera: str):
+    config = scenario.cameras[camera]
+    return config.X_PB.GetDeterministicValue() @ config.X_BC.GetDeterministicValue()
+
+
+def _recoveries(decisions: list, record: dict) -> int:
+    """Decisions after an applied disturbance that planned a step again (the
+    sequencer's ``retry``)."""
+    if not record.get("applied"):
+        return 0
+    return sum(1 for d in decisions if d.get("retry") and d["time_s"] >= record["time_s"])
 
 
 def _true_steps(task, plant, plant_context) -> list[tuple]:
@@ -364,9 +417,10 @@ class _EpisodeEnd:
 
 
 def _simulate(simulator, plant, policy_system, task, time_limit: float, settle_time: float,
-              progress_label: str | bool) -> _Rollout:
+              progress_label: str | bool, disturber=None) -> _Rollout:
     """Simulates the episode (``_EpisodeEnd`` says when it is over), sampling
-    the plant every ``EPISODE_STEP`` s."""
+    the plant every ``EPISODE_STEP`` s (and giving the ``disturber`` its
+    chance then)."""
     context = simulator.get_mutable_context()
     plant_context = plant.GetMyMutableContextFromRoot(context)
     end = _EpisodeEnd(policy_system, time_limit, settle_time)
@@ -389,6 +443,8 @@ def _simulate(simulator, plant, policy_system, task, time_limit: float, settle_t
                 raise
             diverged = f"the simulation diverged at t = {context.get_time():.2f} s ({e})"
             break
+        if disturber is not None:
+            disturber.check(context, _policy_mode(policy_system, context))
         monitor.sample(plant_context)
         bar.update(EPISODE_STEP)
     bar.close()

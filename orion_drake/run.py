@@ -52,6 +52,12 @@ def build_parser() -> argparse.ArgumentParser:
                              "(a path, or a name in diagrams/)")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the object layout (default: %(default)s)")
+    parser.add_argument("--axes", default="layout",
+                        help="what the seed varies: any of layout,camera,background,instance "
+                             "('all'), depth_noise,calibration,physics,disturbance ('lab': "
+                             "all eight) (default: %(default)s)")
+    parser.add_argument("--severity", type=float, default=1.0,
+                        help="severity of the lab axes (default: %(default)s)")
     parser.add_argument("--json", type=Path, metavar="FILE",
                         help="write the result as JSON to FILE")
     parser.add_argument("--record", type=Path, metavar="FILE.html",
@@ -84,6 +90,10 @@ def main(argv: list[str] | None = None) -> int:
             args.record = Path(f"orion_drake_{args.task}_{args.policy}_seed{args.seed}.html")
         if args.seed < 0:
             raise OrionError(f"--seed: seeds are >= 0, got {args.seed}")
+        from orion_drake.variation import parse_axes, parse_severities
+
+        axes = parse_axes(args.axes)
+        (severity,) = parse_severities(repr(args.severity))
         for path, flag, suffix in ((args.json, "--json", None), (args.record, "--record", ".html")):
             if path is not None:
                 check_output_file(path, flag, suffix)
@@ -98,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
                              perception=args.perception, policy_config=policy_config,
                              meshcat=meshcat,
                              record=args.record, progress=not args.no_progress,
-                             scenario=args.scenario)
+                             scenario=args.scenario, axes=axes, severity=severity)
         if args.json is not None:  # First: nothing after the rollout may lose it.
             write_atomically(args.json, json.dumps(result.to_json(), indent=2) + "\n")
         print(result.summary_line())

@@ -38,6 +38,7 @@ from pydrake.visualization import VisualizationConfig
 
 from orion_drake.errors import ScenarioError
 from orion_drake.resources import MODELS_PACKAGE, add_models_package, scenario_path
+from orion_drake.sensors import SensorModelConfig
 
 #: The ORION authors' joint impedance gains (deoxys), N m/rad and N m s/rad.
 ORION_KP = [100.0, 100.0, 100.0, 100.0, 75.0, 150.0, 50.0]
@@ -132,6 +133,31 @@ class BodyConfig:
 
 
 @dc.dataclass
+class CalibrationConfig:
+    """How far what the robot is told of itself is off from the truth (a
+    calibration error; zero by default)."""
+
+    camera_pose_errors: dict[str, Pose] = dc.field(default_factory=dict)
+    """Camera key -> X_CE: the camera's reported pose ``<camera>.X_WC`` is
+    X_WC X_CE, with X_WC its true pose (``<camera>.X_WC_true``)."""
+    joint_offsets: list[float] = dc.field(default_factory=list)
+    """Encoder offsets of joints 1..7, rad (empty: none): the arm's measured
+    position is q + offset, and the impedance controller servos that."""
+
+
+@dc.dataclass
+class ObjectPhysics:
+    """One free object's physical parameters, changed from its model's."""
+
+    mass_scale: float = 1.0
+    """Its mass times this (the inertia scales with it)."""
+    friction: float | None = None
+    """Coulomb friction (static = dynamic) of all its collision geometry (None: the model's)."""
+    com_offset: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """Its centre of mass moved by this in its body frame, m."""
+
+
+@dc.dataclass
 class Scenario:
     """Everything needed to build a station diagram."""
 
@@ -152,6 +178,12 @@ class Scenario:
     camera_poses: dict[str, Pose] = dc.field(default_factory=dict)
     """Camera key -> the pose X_WC of its colour frame, which then replaces
     what its ``X_PB`` says (an exact pose, e.g. a trial's camera)."""
+    sensor_models: dict[str, SensorModelConfig] = dc.field(default_factory=dict)
+    """Camera key -> its measurement errors (``orion_drake.sensors``); a
+    camera without one outputs the ideal images."""
+    calibration: CalibrationConfig = dc.field(default_factory=CalibrationConfig)
+    physics: dict[str, ObjectPhysics] = dc.field(default_factory=dict)
+    """Free object (model instance) name -> its changed physical parameters."""
 
 
 def load_scenario(path_or_name: str | Path) -> Scenario:
@@ -245,7 +277,45 @@ def check_scenario(scenario: Scenario, source: str = "scenario") -> None:
             raise ScenarioError(f"{source}: cameras.{name}: {e}") from None
         if not 0 < camera.fps < 1e4:
             raise ScenarioError(f"{source}: cameras.{name}.fps: must be in (0, 1e4) Hz, got {camera.fps}")
+    _check_lab_fields(scenario, source)
     _check_numbers(scenario, source)
+
+
+def _check_lab_fields(scenario: Scenario, source: str) -> None:
+    """The sensor models, calibration errors and physics name known cameras
+    and objects and hold values in range."""
+    for field_name, keys in (("sensor_models", scenario.sensor_models),
+                             ("calibration.camera_pose_errors",
+                              scenario.calibration.camera_pose_errors)):
+        for key in keys:
+            if key not in scenario.cameras:
+                raise ScenarioError(f"{source}: {field_name}.{key}: no camera '{key}' "
+                                    f"(cameras: {sorted(scenario.cameras)})")
+    offsets = scenario.calibration.joint_offsets
+    if offsets and len(offsets) != 7:
+        raise ScenarioError(f"{source}: calibration.joint_offsets: expected 7 values (rad) "
+                            f"or none, got {len(offsets)}")
+    for name, physics in scenario.physics.items():
+        where = f"{source}: physics.{name}"
+        if name not in scenario.objects:
+            raise ScenarioError(f"{where}: not a free object of the scenario "
+                                f"(objects: {scenario.objects})")
+        if not physics.mass_scale > 0:
+            raise ScenarioError(f"{where}.mass_scale: must be > 0, got {physics.mass_scale}")
+        if physics.friction is not None and not physics.friction > 0:
+            raise ScenarioError(f"{where}.friction: must be > 0, got {physics.friction}")
+        if len(physics.com_offset) != 3:
+            raise ScenarioError(f"{where}.com_offset: expected 3 values (m), "
+                                f"got {len(physics.com_offset)}")
+    for key, model in scenario.sensor_models.items():
+        depth = model.depth
+        if depth is not None and (depth.subpixel < 0 or depth.baseline_m <= 0
+                                  or depth.focal_px <= 0 or len(depth.shift_px) != 2):
+            raise ScenarioError(f"{source}: sensor_models.{key}.depth: subpixel must be >= 0, "
+                                f"baseline_m and focal_px > 0, shift_px two values (px)")
+        if model.colour is not None and len(model.colour.gain) != 3:
+            raise ScenarioError(f"{source}: sensor_models.{key}.colour.gain: expected 3 "
+                                f"values (r, g, b), got {len(model.colour.gain)}")
 
 
 class _UntaggedLoader(yaml.SafeLoader):

@@ -12,7 +12,13 @@ Outputs
   ``hand.state_measured``   [w, dw/dt] finger opening, m and m/s.
   ``<camera>.rgb_image``    ImageRgba8U, ``<camera>.depth_image`` ImageDepth32F (m),
   ``<camera>.label_image``  ImageLabel16I, ``<camera>.X_WC`` RigidTransform of the
-                            colour camera frame C (+z forward, +x right, +y down).
+                            colour camera frame C (+z forward, +x right, +y down)
+                            as calibrated (off by ``calibration.camera_pose_errors``).
+  ``<camera>.rgb_image_ideal``, ``<camera>.depth_image_ideal``, ``<camera>.X_WC_true``:
+                            what the renderer drew and where the camera truly is;
+                            with a ``sensor_models`` entry, ``rgb_image`` and
+                            ``depth_image`` are measured (``RgbdSensorModel``),
+                            else the ideal ones.
   ``plant_state``, ``body_poses``, ``contact_results``, ``query_object``:
                             simulator ground truth, for scoring and for the
                             ``scripted``/``oracle`` policies only.
@@ -22,6 +28,13 @@ stiffness and damping terms are the plant's PD-controlled actuators (integrated
 implicitly by the SAP solver, so the authors' gains are stable at any step); the
 gravity term tau_g is computed by ``GravityCompensation`` on a controller plant
 that holds the Panda alone. Actuator efforts are clamped to the Panda's effort limits.
+
+Calibration error (``scenario.calibration``): with joint offsets, the arm's
+reported state is q + offset and the desired state is servoed there (the plant
+receives q_d - offset), as a robot with miscalibrated encoders does. The
+objects' changed physics (``scenario.physics``): friction is set on their
+geometry when the station is built; mass and centre of mass are context
+parameters, set by ``apply_physics`` on each new context.
 """
 
 from __future__ import annotations
@@ -32,7 +45,9 @@ from pydrake.geometry import (
     MakeRenderEngineVtk,
     Meshcat,
     MeshcatParams,
+    ProximityProperties,
     RenderEngineVtkParams,
+    RoleAssign,
 )
 from pydrake.lcm import DrakeLcm
 from pydrake.math import RigidTransform
@@ -43,11 +58,18 @@ from pydrake.multibody.parsing import (
 )
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
+    CoulombFriction,
     MultibodyPlant,
 )
-from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
+from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains, SpatialInertia
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantValueSource, MatrixGain, Multiplexer
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantValueSource,
+    ConstantVectorSource,
+    MatrixGain,
+    Multiplexer,
+)
 from pydrake.systems.sensors import RgbdSensor
 from pydrake.visualization import ApplyVisualizationConfig
 
@@ -56,6 +78,7 @@ from orion_drake.errors import ScenarioError
 from orion_drake.resources import add_models_package
 from orion_drake.scenario import Scenario
 from orion_drake.systems.gravity_compensation import GravityCompensation
+from orion_drake.systems.rgbd_sensor_model import RgbdSensorModel
 
 ARM_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 FINGER_JOINTS = ["panda_finger_joint1", "panda_finger_joint2"]
@@ -146,11 +169,12 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     plant.set_name("plant")
-    panda = _add_station_models(scenario, plant)
+    panda = _add_station_models(scenario, plant, scene_graph)
     _add_gravity_compensation(builder, scenario, plant, panda)
-    _add_panda_command(builder, plant, panda)
-    _add_panda_state(builder, plant, panda)
-    _add_cameras(builder, scene_graph, scenario)
+    offsets = np.asarray(scenario.calibration.joint_offsets or np.zeros(7), float)
+    _add_panda_command(builder, plant, panda, offsets)
+    arm_state = _add_panda_state(builder, plant, panda, offsets)
+    _add_cameras(builder, scene_graph, scenario, _robot_labels(plant, panda), arm_state)
     _export_ground_truth(builder, plant, scene_graph)
     if meshcat is not None:
         ApplyVisualizationConfig(
@@ -162,11 +186,13 @@ def MakeStation(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
     return diagram
 
 
-def _add_station_models(scenario: Scenario, plant: MultibodyPlant):
+def _add_station_models(scenario: Scenario, plant: MultibodyPlant, scene_graph):
     """Adds the scenario's models (directives, then bodies) to ``plant``, sets
-    the Panda's gains and home positions, and finalises it; the Panda's instance."""
+    the objects' friction and the Panda's gains and home positions, and
+    finalises it; the Panda's instance."""
     _add_models(scenario, plant)
     add_bodies(plant, scenario.bodies)
+    _set_friction(scenario, plant, scene_graph)
     panda = plant.GetModelInstanceByName(scenario.panda.model)
     _set_panda_gains(plant, panda, scenario.panda)
     plant.Finalize()
@@ -174,6 +200,42 @@ def _add_station_models(scenario: Scenario, plant: MultibodyPlant):
     for name, q in zip(ARM_JOINTS + FINGER_JOINTS, q_home):
         plant.GetJointByName(name, panda).set_default_positions([q])
     return panda
+
+
+def _set_friction(scenario: Scenario, plant: MultibodyPlant, scene_graph) -> None:
+    """Each ``physics`` entry's friction on all its object's collision geometry."""
+    inspector = scene_graph.model_inspector()
+    for name, physics in scenario.physics.items():
+        if physics.friction is None:
+            continue
+        mu = CoulombFriction(physics.friction, physics.friction)
+        for body_index in plant.GetBodyIndices(plant.GetModelInstanceByName(name)):
+            for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(body_index)):
+                props = ProximityProperties(inspector.GetProximityProperties(geometry))
+                props.UpdateProperty("material", "coulomb_friction", mu)
+                scene_graph.AssignRole(plant.get_source_id(), geometry, props,
+                                       RoleAssign.kReplace)
+
+
+def apply_physics(station: Diagram, context, scenario: Scenario) -> None:
+    """Sets the ``physics`` entries' masses and centres of mass in ``context``
+    (the root context of a diagram holding the station, or the station's own
+    when it is the root): the plant holds them as context parameters, so each
+    new context needs this."""
+    plant = station_plant(station)
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    for name, physics in scenario.physics.items():
+        for body_index in plant.GetBodyIndices(plant.GetModelInstanceByName(name)):
+            body = plant.get_body(body_index)
+            M = body.default_spatial_inertia()
+            if not np.isfinite(M.get_mass()) or M.get_mass() <= 0:
+                continue
+            p_BoBcm_old = M.get_com()
+            G_BBcm = M.get_unit_inertia().ShiftToCenterOfMass(p_BoBcm_old)
+            p_BoBcm = p_BoBcm_old + np.asarray(physics.com_offset, float)
+            body.SetSpatialInertiaInBodyFrame(plant_context, SpatialInertia(
+                M.get_mass() * physics.mass_scale, p_BoBcm,
+                G_BBcm.ShiftFromCenterOfMass(-p_BoBcm)))
 
 
 def _set_panda_gains(plant: MultibodyPlant, panda, cfg) -> None:
@@ -215,34 +277,69 @@ def _add_gravity_compensation(builder: DiagramBuilder, scenario: Scenario,
     builder.Connect(gravity.get_output_port(0), plant.get_actuation_input_port(panda))
 
 
-def _add_panda_command(builder: DiagramBuilder, plant: MultibodyPlant, panda) -> None:
+def _add_panda_command(builder: DiagramBuilder, plant: MultibodyPlant, panda,
+                       offsets: np.ndarray) -> None:
     """The exported inputs ``panda.desired_state`` and ``hand.position_command``,
-    mapped to the plant's PD desired state of the Panda."""
+    mapped to the plant's PD desired state of the Panda (less the encoder
+    ``offsets``, rad, when any is not zero)."""
     command_mux = builder.AddNamedSystem("panda_command_mux", Multiplexer([14, 1]))
     command_gain = builder.AddNamedSystem(
         "panda_command_gain", MatrixGain(_desired_state_gain(plant, panda))
     )
     builder.Connect(command_mux.get_output_port(), command_gain.get_input_port())
-    builder.Connect(command_gain.get_output_port(), plant.get_desired_state_input_port(panda))
-    builder.ExportInput(command_mux.get_input_port(0), "panda.desired_state")
     builder.ExportInput(command_mux.get_input_port(1), "hand.position_command")
+    if not np.any(offsets):
+        builder.Connect(command_gain.get_output_port(), plant.get_desired_state_input_port(panda))
+        builder.ExportInput(command_mux.get_input_port(0), "panda.desired_state")
+        return
+    desired = _add_offset(builder, "panda_desired_offset", -offsets)
+    builder.Connect(desired.get_output_port(), command_mux.get_input_port(0))
+    builder.Connect(command_gain.get_output_port(), plant.get_desired_state_input_port(panda))
+    builder.ExportInput(desired.get_input_port(0), "panda.desired_state")
 
 
-def _add_panda_state(builder: DiagramBuilder, plant: MultibodyPlant, panda) -> None:
-    """The exported outputs ``panda.state_estimated`` (arm) and
-    ``hand.state_measured`` (finger opening), selected from the Panda's state."""
+def _add_offset(builder: DiagramBuilder, name: str, offsets: np.ndarray):
+    """An ``Adder`` that adds ``offsets`` (7, rad) to the positions of an arm
+    state [q (7), v (7)] fed to its input 0."""
+    adder = builder.AddNamedSystem(name, Adder(2, 14))
+    constant = builder.AddNamedSystem(f"{name}_value",
+                                      ConstantVectorSource(np.concatenate([offsets, np.zeros(7)])))
+    builder.Connect(constant.get_output_port(), adder.get_input_port(1))
+    return adder
+
+
+def _add_panda_state(builder: DiagramBuilder, plant: MultibodyPlant, panda,
+                     offsets: np.ndarray):
+    """The exported outputs ``panda.state_estimated`` (arm, plus the encoder
+    ``offsets``, rad) and ``hand.state_measured`` (finger opening), selected
+    from the Panda's state; the arm's true state (an output port)."""
     arm_rows, hand_rows = _state_selectors(plant, panda)
     arm_state = builder.AddNamedSystem("panda_state_selector", MatrixGain(arm_rows))
     hand_state = builder.AddNamedSystem("hand_state_selector", MatrixGain(hand_rows))
     builder.Connect(plant.get_state_output_port(panda), arm_state.get_input_port())
     builder.Connect(plant.get_state_output_port(panda), hand_state.get_input_port())
-    builder.ExportOutput(arm_state.get_output_port(), "panda.state_estimated")
+    if np.any(offsets):
+        measured = _add_offset(builder, "panda_measured_offset", offsets)
+        builder.Connect(arm_state.get_output_port(), measured.get_input_port(0))
+        builder.ExportOutput(measured.get_output_port(), "panda.state_estimated")
+    else:
+        builder.ExportOutput(arm_state.get_output_port(), "panda.state_estimated")
     builder.ExportOutput(hand_state.get_output_port(), "hand.state_measured")
+    return arm_state.get_output_port()
 
 
-def _add_cameras(builder: DiagramBuilder, scene_graph, scenario: Scenario) -> None:
+def _robot_labels(plant: MultibodyPlant, panda) -> list[int]:
+    """The label image values of the Panda's bodies (each geometry is labelled
+    with its body's index)."""
+    return [int(i) for i in plant.GetBodyIndices(panda)]
+
+
+def _add_cameras(builder: DiagramBuilder, scene_graph, scenario: Scenario,
+                 robot_labels: list[int], arm_state) -> None:
     """Each scenario camera as an ``RgbdSensor`` (one VTK renderer per
-    ``renderer_name``), at its ``camera_poses`` entry if it has one."""
+    ``renderer_name``), at its ``camera_poses`` entry if it has one, with its
+    sensor model and calibration error if it has them (``arm_state``: the
+    arm's true [q, v], for motion blur)."""
     renderers = set()
     for key, camera in scenario.cameras.items():
         if camera.renderer_name not in renderers:
@@ -253,7 +350,33 @@ def _add_cameras(builder: DiagramBuilder, scene_graph, scenario: Scenario) -> No
         if key in scenario.camera_poses:
             X_WC = scenario.camera_poses[key].rigid_transform()
             X_WB = X_WC @ camera.X_BC.GetDeterministicValue().inverse()
-        _add_camera(builder, scene_graph, camera, X_WB)
+        error = scenario.calibration.camera_pose_errors.get(key)
+        _add_camera(builder, scene_graph, camera, X_WB,
+                    None if error is None else error.rigid_transform())
+        if key in scenario.sensor_models:
+            _add_sensor_model(builder, camera, scenario.sensor_models[key], robot_labels,
+                              arm_state)
+        else:
+            sensor = builder.GetSubsystemByName(f"rgbd_sensor_{camera.name}")
+            builder.ExportOutput(sensor.color_image_output_port(), f"{camera.name}.rgb_image")
+            builder.ExportOutput(sensor.depth_image_32F_output_port(),
+                                 f"{camera.name}.depth_image")
+
+
+def _add_sensor_model(builder: DiagramBuilder, camera, config, robot_labels, arm_state) -> None:
+    """The camera's ``RgbdSensorModel`` between its renderer and its exported
+    ``rgb_image`` and ``depth_image``."""
+    sensor = builder.GetSubsystemByName(f"rgbd_sensor_{camera.name}")
+    color, _ = camera.MakeCameras()
+    K = np.asarray(color.core().intrinsics().intrinsic_matrix())
+    model = builder.AddNamedSystem(f"sensor_model_{camera.name}", RgbdSensorModel(
+        config, K, camera.width, camera.height, robot_labels))
+    builder.Connect(sensor.color_image_output_port(), model.GetInputPort("rgb_image_ideal"))
+    builder.Connect(sensor.depth_image_32F_output_port(), model.GetInputPort("depth_image_ideal"))
+    builder.Connect(sensor.label_image_output_port(), model.GetInputPort("label_image"))
+    builder.Connect(arm_state, model.GetInputPort("panda.state"))
+    builder.ExportOutput(model.GetOutputPort("rgb_image"), f"{camera.name}.rgb_image")
+    builder.ExportOutput(model.GetOutputPort("depth_image"), f"{camera.name}.depth_image")
 
 
 def _renderer_params(camera) -> RenderEngineVtkParams:
@@ -282,9 +405,11 @@ def _camera_body_pose(key: str, camera) -> RigidTransform:
     return camera.X_PB.GetDeterministicValue()
 
 
-def _add_camera(builder: DiagramBuilder, scene_graph, camera, X_WB: RigidTransform) -> None:
-    """An ``RgbdSensor`` with body pose X_WB; exports ``<name>.rgb_image``,
-    ``.depth_image``, ``.label_image`` and ``.X_WC`` (the colour camera's pose)."""
+def _add_camera(builder: DiagramBuilder, scene_graph, camera, X_WB: RigidTransform,
+                X_CE: RigidTransform | None) -> None:
+    """An ``RgbdSensor`` with body pose X_WB; exports ``.rgb_image_ideal``,
+    ``.depth_image_ideal``, ``.label_image``, ``.X_WC_true`` (the colour
+    camera's pose) and ``.X_WC`` (that pose as calibrated: X_WC X_CE)."""
     color, depth = camera.MakeCameras()
     sensor = builder.AddNamedSystem(
         f"rgbd_sensor_{camera.name}",
@@ -292,14 +417,16 @@ def _add_camera(builder: DiagramBuilder, scene_graph, camera, X_WB: RigidTransfo
                    color_camera=color, depth_camera=depth),
     )
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
-    builder.ExportOutput(sensor.color_image_output_port(), f"{camera.name}.rgb_image")
-    builder.ExportOutput(sensor.depth_image_32F_output_port(), f"{camera.name}.depth_image")
+    builder.ExportOutput(sensor.color_image_output_port(), f"{camera.name}.rgb_image_ideal")
+    builder.ExportOutput(sensor.depth_image_32F_output_port(),
+                         f"{camera.name}.depth_image_ideal")
     builder.ExportOutput(sensor.label_image_output_port(), f"{camera.name}.label_image")
     X_WC = X_WB @ camera.X_BC.GetDeterministicValue()
-    pose = builder.AddNamedSystem(
-        f"{camera.name}_pose", ConstantValueSource(AbstractValue.Make(X_WC))
-    )
-    builder.ExportOutput(pose.get_output_port(), f"{camera.name}.X_WC")
+    for name, X in (("X_WC_true", X_WC), ("X_WC", X_WC if X_CE is None else X_WC @ X_CE)):
+        pose = builder.AddNamedSystem(
+            f"{camera.name}_pose" if name == "X_WC" else f"{camera.name}_true_pose",
+            ConstantValueSource(AbstractValue.Make(X)))
+        builder.ExportOutput(pose.get_output_port(), f"{camera.name}.{name}")
 
 
 def _export_ground_truth(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph) -> None:

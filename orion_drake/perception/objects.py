@@ -157,7 +157,7 @@ class GeometricProposer:
         keep = (h > self.min_height) & (h < self.max_height)
         # Only what stands over the table: its footprint near the table's inliers.
         p_W = frame.plane.X_CW.inverse() @ p_C.T
-        table = np.abs(h) < 0.004
+        table = np.abs(h) < max(0.004, self.min_height)
         if table.sum() > 100:
             lo = np.percentile(p_W[:2, table], 1, axis=1) - 0.02
             hi = np.percentile(p_W[:2, table], 99, axis=1) + 0.02

@@ -76,6 +76,22 @@ class PerceptionConfig:
     """Points of the fragment over points of the cluster it joins, at most."""
     fragment_top_margin: float = 0.005
     """A fragment's top (98th percentile) is at most this (m) above that cluster's."""
+    min_object_height: float = 0.004
+    """What stands this high (m) over the table is an object's, at least."""
+    filter_above_noise: float = 0.001
+    """The depth image is median-filtered when the table's points scatter
+    about their plane by more than this (robust standard deviation, m):
+    ``policy.measured_view``."""
+    filter_size_px: int = 5
+    """Size of that median filter, px (3 or 5)."""
+    noise_height_factor: float = 3.0
+    """With a noisy camera, what stands this many times the table's (filtered)
+    noise over it is an object's (when more than ``min_object_height``)."""
+    replane_tilt_deg: float = 0.3
+    """The table plane the camera measures replaces the calibrated one (z = 0)
+    when their normals differ by more than this, deg ..."""
+    replane_height: float = 0.002
+    """... or their heights by more than this, m."""
 
 
 @dc.dataclass
@@ -382,6 +398,9 @@ def load_policy_config(path: "str | Path | None" = None) -> OrionPolicyConfig:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise OrionError(f"{path}: {first}") from None
     _check_finite(config, str(path))
+    if config.perception.filter_size_px not in (3, 5):
+        raise OrionError(f"{path}: perception.filter_size_px: must be 3 or 5 (px), "
+                         f"got {config.perception.filter_size_px}")
     return config
 
 

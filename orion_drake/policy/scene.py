@@ -90,6 +90,8 @@ class SceneObservation:
     """The depth image (m) the scene was seen in, with ``K`` and ``X_WC``."""
     K: np.ndarray | None = None
     X_WC: RigidTransform | None = None
+    measured: dict = dc.field(default_factory=dict)
+    """What perception made of the measured depth (``policy.measured_view``)."""
     _eroded: dict[int, np.ndarray] = dc.field(default_factory=dict, init=False, repr=False,
                                               compare=False)
     """``depth`` min-filtered, per filter half-size (``seen_free``)."""
@@ -178,14 +180,18 @@ def _objects_from_masks(masks, rgb, depth, K, X_WC, names=None,
 
 def propose_objects(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform,
                     exclude: np.ndarray | None = None, seed: int = 0,
-                    config: PerceptionConfig = _PERCEPTION) -> list[ObservedObject]:
-    """Label-free object proposals on the table (world plane z = 0)."""
+                    config: PerceptionConfig = _PERCEPTION,
+                    min_height: float | None = None) -> list[ObservedObject]:
+    """Label-free object proposals on the table (world plane z = 0):
+    what stands ``min_height`` (m; default ``config.min_object_height``) over it."""
     depth = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
     if exclude is not None:
         depth = np.where(exclude, 0.0, depth).astype(np.float32)
     plane = TablePlane(X_WC.inverse(), 1.0)
     # An object cut by the image border is still there (the robot is masked out).
-    proposer = GeometricProposer(keep_border_cut=True)
+    proposer = GeometricProposer(
+        min_height=config.min_object_height if min_height is None else min_height,
+        keep_border_cut=True)
     masks = [m.mask for m in proposer.propose(FirstFrame(rgb, depth, K, plane, seed))]
     return attach_fragments(_objects_from_masks(masks, rgb, depth, K, X_WC, config=config), config)
 

@@ -28,6 +28,8 @@ class ResultsConfig(Strict):
     demo_settings: list[str] = Field(min_length=1)
     first_seed: int = Field(ge=0)
     policy_config: str | None = None
+    severities: list[float] | None = None
+    """The lab axes' severities swept (absent: 1 only)."""
 
 
 class TrialRow(Open):
@@ -40,6 +42,8 @@ class TrialRow(Open):
     failure_mode: str | None
     reason: str | None = None
     trajectory_digest: str | None = None
+    severity: float | None = None
+    """The lab axes' severity of the trial (absent: 1)."""
 
 
 def load_results_config(path: Path) -> dict:

@@ -69,6 +69,7 @@ def MakeOrionPolicy(plan: ManipulationPlan, K: np.ndarray, q_home: np.ndarray,
     builder.ConnectInput("panda.state", optimizer.GetInputPort("panda.state"))
     builder.ConnectInput("panda.state", sequencer.GetInputPort("panda.state"))
     builder.ExportInput(perceive.GetInputPort("hand.state"), "hand.state")
+    builder.ConnectInput("hand.state", sequencer.GetInputPort("hand.state"))
 
     builder.Connect(perceive.GetOutputPort("observed_oog"), matcher.GetInputPort("observed_oog"))
     builder.Connect(perceive.GetOutputPort("observed_oog"), warper.GetInputPort("observed_oog"))

@@ -41,6 +41,7 @@ from orion_drake.policy.scene import (
     robot_pixels,
 )
 from orion_drake.policy.config import OrionPolicyConfig
+from orion_drake.policy.measured_view import measured_view
 from orion_drake.policy.step_planning import registration_setting
 
 PERCEPTION_BACKENDS = ("default", "oracle")
@@ -86,16 +87,19 @@ class OrionPerception(LeafSystem):
         q = self._robot.Eval(context)[:7]
         t_render = time.perf_counter() - t0
         cfg = self._config
+        exclude = robot_pixels(np.nan_to_num(depth, posinf=0.0), self._K, X_WC,
+                               self._kin.link_origins(q), cfg.perception.robot_radius,
+                               cfg.perception.robot_base_radius)
+        measured = measured_view(depth, self._K, X_WC, exclude, cfg.perception, cfg.seed)
+        if measured.filtered or measured.replaned:
+            depth, X_WC = measured.depth, measured.X_WC
         if self._objects == "oracle":
             label = np.asarray(self._label.Eval(context).data)[..., 0]
             objects = oracle_objects(rgb, depth, label, self._K, X_WC, self._label_names,
                                      cfg.perception)
         else:
-            exclude = robot_pixels(np.nan_to_num(depth, posinf=0.0), self._K, X_WC,
-                                   self._kin.link_origins(q), cfg.perception.robot_radius,
-                                   cfg.perception.robot_base_radius)
             objects = propose_objects(rgb, depth, self._K, X_WC, exclude, cfg.seed,
-                                      cfg.perception)
+                                      cfg.perception, measured.min_height)
         closed = float(self._hand.Eval(context)[0]) < cfg.perception.grip_closed_width
         view = SceneObservation(None, [], {}, [], depth=depth, K=self._K, X_WC=X_WC)
         fit = None
@@ -110,4 +114,5 @@ class OrionPerception(LeafSystem):
             correspondence_config=cfg.correspondence,
             graspable=gripper_fits(cfg.motion.grasp, cfg.seed) if self._objects != "oracle" else None)
         scene.timings_s = {"render": t_render, "perception": time.perf_counter() - t0 - t_render}
+        scene.measured = measured.to_json()
         output.set_value(scene)

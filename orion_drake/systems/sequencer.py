@@ -6,12 +6,21 @@ Modes (kept in abstract state, with the current joint plan):
                perception front-end and the OOG matcher): complete -> ``done``;
                otherwise pull ``step_plan`` (warper, optimiser, IK) -> ``execute``;
   ``execute``  follow the step's joint plan (phases pre_grasp, grasp, carry,
-               release, retreat; it ends at home) -> ``perceive``;
+               release, retreat; it ends at home) -> ``perceive``; when the
+               hand closes on nothing or loses what it held during the
+               carry (its opening under ``min_held_width``), the step is
+               cut short: the arm goes home (``reset``) and looks again;
   ``done``     hold still. ``status`` says why: ``complete``, ``step_limit``, or
                the ``FailureKind`` of a decision that could not be made.
 
 Inputs  ``panda.state`` [q, v] (7 + 7), ``keyframe_match`` (MatchResult),
-        ``step_plan`` (StepPlanResult).
+        ``step_plan`` (StepPlanResult), ``hand.state`` [w, dw/dt] (m, m/s;
+        optional: unconnected, a step is never cut short).
+
+A decision that plans a step an earlier decision planned already (the step
+did not bring its keyframe's contacts about: a missed grasp, a target
+dropped or pushed) is marked ``retry`` in the decision log; a step cut short
+gets ``cut_short`` (time, phase, why) in its decision's record.
 Outputs ``panda.desired_state`` [q_d, v_d] (rad, rad/s), ``hand.position_command``
         [w] (m), ``mode`` (SequencerState: mode, phase, status, decision log),
         ``object_memory`` (plan object id -> where the policy last knew it
@@ -76,12 +85,16 @@ class _Trajectories:
 
 class OrionSequencer(LeafSystem):
     def __init__(self, q_home: np.ndarray, max_steps: int = 4, period: float = 0.05,
-                 reset_speed: float = 0.6):
+                 reset_speed: float = 0.6, min_held_width: float = 0.003):
+        """``min_held_width``: the hand holds something in a carry when its
+        opening is at least this, m (closed on nothing, it reads 0)."""
         super().__init__()
         self._q_home = np.asarray(q_home, float)
         self._max_steps = max_steps
         self._reset_speed = reset_speed
+        self._min_held_width = min_held_width
         self._robot = self.DeclareVectorInputPort("panda.state", 14)
+        self._hand = self.DeclareVectorInputPort("hand.state", 2)
         self._match = self.DeclareAbstractInputPort("keyframe_match",
                                                     AbstractValue.Make(MatchResult.empty()))
         self._plan = self.DeclareAbstractInputPort("step_plan",
@@ -134,11 +147,38 @@ class OrionSequencer(LeafSystem):
         self._set(state, SequencerState("reset", plan, context.get_time(),
                                          max_joint_step=plan.max_joint_step()))
 
+    def _holds_nothing(self, context, s: SequencerState) -> bool:
+        """Whether the step's carry is under way with the hand closed on nothing."""
+        if s.mode != "execute" or not self._hand.HasValue(context):
+            return False
+        k = int(np.searchsorted(s.plan.times, context.get_time() - s.t_start))
+        k = min(k, len(s.plan.labels) - 1)
+        return (s.plan.labels[k] == "carry" and s.plan.width[k] < 0.5 * OPEN_WIDTH
+                and float(self._hand.Eval(context)[0]) < self._min_held_width)
+
+    def _cut_short(self, context, state, s: SequencerState) -> None:
+        """Ends the step now: home, then perceive (the step counts as done)."""
+        q = np.asarray(self._robot.Eval(context)[:7])
+        plan = self._reset_plan(q)
+        t = context.get_time()
+        decisions = s.decisions
+        if decisions:
+            last = dict(decisions[-1], cut_short={
+                "time_s": round(t, 4), "phase": self.phase(context),
+                "why": "the hand closed on nothing in the carry"})
+            decisions = decisions[:-1] + (last,)
+        self._set(state, dc.replace(s, mode="reset", plan=plan, t_start=t,
+                                    steps_done=s.steps_done + 1, decisions=decisions,
+                                    max_joint_step=max(s.max_joint_step, plan.max_joint_step())))
+
     def _update(self, context, state):
         s = self._state(context)
         t = context.get_time()
         if s.mode in ("reset", "execute"):
             if s.plan is not None and t - s.t_start < s.plan.duration:
+                if self._holds_nothing(context, s):
+                    self._cut_short(context, state, s)
+                    return
                 return EventStatus.DidNothing()
             steps = s.steps_done + (1 if s.mode == "execute" else 0)
             if s.mode == "execute" and s.plan.width[-1] < 0.5 * OPEN_WIDTH:
@@ -180,6 +220,8 @@ class OrionSequencer(LeafSystem):
             return
         step_plan = result.plan
         warped = step_plan.warped
+        if any(d.get("step") == match.step and "plan_duration_s" in d for d in s.decisions):
+            record["retry"] = True
         record["timings_s"].update(warped.timings_s)
         record["timings_s"].update(step_plan.timings_s)
         record.update({
