@@ -316,3 +316,50 @@ def test_a_pushed_mug_is_found_again_and_set_on_the_coaster():
     assert record["applied"] and record["kind"] == "push" and record["moved_m"] > 0.03
     assert any("cut_short" in d for d in r.decisions)
     assert r.details["recoveries"] >= 1 and r.success, r.reason
+
+
+def _robot_view(X_CE=None):
+    """(depth, K, reported X_WC, true X_WC, robot mask, q) of the mug scene's
+    first view, the camera's reported pose off by ``X_CE``."""
+    from orion_drake.policy.ik import PandaKinematics
+    from orion_drake.policy.scene import robot_pixels
+    from orion_drake.station import camera_intrinsics
+    from orion_drake.tasks.base import set_layout
+
+    scenario = load_scenario("mug_on_coaster")
+    if X_CE is not None:
+        scenario.calibration.camera_pose_errors["camera0"] = Pose.of(X_CE)
+    station = MakeStation(scenario)
+    context = station.CreateDefaultContext()
+    plant = station_plant(station)
+    set_layout(plant, plant.GetMyMutableContextFromRoot(context),
+               get_task("mug_on_coaster").sample_layout(0))
+    depth = station.GetOutputPort("camera0.depth_image").Eval(context).data[..., 0].copy()
+    X_told = station.GetOutputPort("camera0.X_WC").Eval(context)
+    X_true = station.GetOutputPort("camera0.X_WC_true").Eval(context)
+    K_cam, q = camera_intrinsics(scenario), np.array(scenario.panda.q_home)
+    mask = robot_pixels(np.nan_to_num(depth, posinf=0.0), K_cam, X_told,
+                        PandaKinematics().link_origins(q))
+    return depth, K_cam, X_told, X_true, mask, q
+
+
+def test_the_camera_is_calibrated_again_against_the_arm_it_sees():
+    """A camera 1.1 cm and 2.2 deg off puts the table's points up to 3 cm
+    off; registering the arm's points onto its surface brings them within
+    5 mm. With the true pose nothing is changed."""
+    from orion_drake.policy.self_calibration import RobotSurface, self_calibrate
+
+    surface = RobotSurface()
+    table = np.array([[x, y, 0.0] for x in (0.35, 0.5, 0.65) for y in (-0.2, 0.0, 0.2)])
+
+    def worst(X_est, X_true):
+        return np.max(np.linalg.norm((X_est @ X_true.inverse()).multiply(table.T).T - table, axis=1))
+
+    depth, K_cam, X_told, X_true, mask, q = _robot_view(
+        RigidTransform(RollPitchYaw(np.radians([1.0, -1.2, 1.5])), [0.008, -0.006, 0.005]))
+    result = self_calibrate(depth, K_cam, X_told, mask, surface, q, PerceptionConfig())
+    assert worst(X_told, X_true) > 0.02
+    assert result.applied and worst(result.X_WC, X_true) < 0.005
+    depth, K_cam, X_told, X_true, mask, q = _robot_view()
+    result = self_calibrate(depth, K_cam, X_told, mask, surface, q, PerceptionConfig())
+    assert not result.applied and result.X_WC is X_told and result.fitness > 0.95

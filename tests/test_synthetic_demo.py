@@ -149,8 +149,9 @@ def test_depth_noise_is_realistic():
     assert (noisy[:10, :10] == 0).all()
     near = noisy[20:, 20:70][noisy[20:, 20:70] > 0]
     far = noisy[20:, 90:150][noisy[20:, 90:150] > 0]
-    assert 0.0008 < near.std() < 0.0025 and 0.004 < far.std() < 0.009  # ~0.0015 z^2
-    assert (noisy[:, 79:81] == 0).mean() > 0.45  # readings lost at the depth edge
+    # The D435's typical 0.0036 z^2 (m; sensors.depth_sigma), in 1 mm steps.
+    assert 0.0028 < near.std() < 0.0045 and 0.011 < far.std() < 0.018
+    assert (noisy[:, 79:81] == 0).mean() > 0.3  # readings lost at the depth edge
 
 
 def test_cli_synth_refuses_existing_output(tmp_path):

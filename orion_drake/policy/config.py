@@ -92,6 +92,18 @@ class PerceptionConfig:
     when their normals differ by more than this, deg ..."""
     replane_height: float = 0.002
     """... or their heights by more than this, m."""
+    self_calibration: bool = True
+    """Refine the camera's pose against the arm it sees (``policy.self_calibration``)."""
+    self_calibration_min_points: int = 300
+    """... given at least this many of the arm's depth points (every 2nd pixel) ..."""
+    self_calibration_distances: list[float] = dc.field(default_factory=lambda: [0.05, 0.02, 0.01])
+    """... matched to its surface by ICP, coarse to fine: point-to-point within
+    the first distance, then point-to-plane within each of the others, m ..."""
+    self_calibration_min_fitness: float = 0.6
+    """... when at least this share of them is within the last distance after it ..."""
+    self_calibration_min_shift: float = 0.006
+    """... and it moves a point of the workspace (the table within the arm's
+    reach, ``self_calibration.WORKSPACE``) by more than this, m."""
 
 
 @dc.dataclass

@@ -143,14 +143,28 @@ def measured_view(depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform,
     filtered = noise > config.filter_above_noise
     if filtered:
         depth = median_filter_depth(depth, config.filter_size_px)
-        p_W, _ = _table_points(depth, K, X_WC, exclude)
-        fit = fit_table(p_W, rng) or fit
-        n, centre, inliers = fit
-        noise = _robust_std((p_W[inliers] - centre) @ n)
+    view = level_to_table(depth, K, X_WC, exclude, config, seed)
+    if not filtered:
+        view.table_noise = noise
+    view.filtered = filtered
+    view.min_height = max(config.min_object_height, config.noise_height_factor * view.table_noise)
+    return view
+
+
+def level_to_table(depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform,
+                   exclude: np.ndarray | None, config: PerceptionConfig,
+                   seed: int = 0) -> MeasuredView:
+    """``X_WC`` levelled to the table plane seen in ``depth`` (m, 0: none)
+    when the two disagree by more than ``replane_tilt_deg`` or ``replane_height``."""
+    p_W, _ = _table_points(depth, K, X_WC, exclude)
+    fit = fit_table(p_W, np.random.default_rng(seed))
+    if fit is None:
+        return MeasuredView(depth, X_WC, 0.0, config.min_object_height, False, False, 0.0, 0.0)
+    n, centre, inliers = fit
+    noise = _robust_std((p_W[inliers] - centre) @ n)
     tilt = float(np.degrees(np.arccos(np.clip(n[2], -1.0, 1.0))))
     height = float(centre[2])
     replaned = tilt > config.replane_tilt_deg or abs(height) > config.replane_height
     if replaned:
         X_WC = leveling_transform(n, centre) @ X_WC
-    min_height = max(config.min_object_height, config.noise_height_factor * noise)
-    return MeasuredView(depth, X_WC, noise, min_height, filtered, replaned, tilt, height)
+    return MeasuredView(depth, X_WC, noise, config.min_object_height, False, replaned, tilt, height)

@@ -76,7 +76,8 @@ class DemoSpec:
     setting: str = "kitchen"
     depth: bool = True
     depth_noise: bool = False
-    """Add D435-like noise (grows with depth squared) and holes at edges."""
+    """Add D435-like noise (grows with depth squared), holes and flying
+    pixels at edges (``orion_drake.sensors``, as on the robot's camera)."""
     novel_instance: bool = False
     """Draw another instance of the target (colour, size)."""
 
@@ -441,22 +442,13 @@ def _render_params(setting: Setting, X_WC: RigidTransform) -> RenderEngineVtkPar
 # ----------------------------------------------------------------------------
 
 def add_depth_noise(depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """RealSense-like depth: noise with sigma = 0.0015 z^2 (m), readings lost
-    at depth edges and in a few small blobs, quantised later to 1 mm."""
-    out = depth.astype(np.float32).copy()
-    valid = np.isfinite(out) & (out > 0)
-    out[valid] += rng.normal(0.0, 1.0, size=int(valid.sum())).astype(np.float32) * 0.0015 * out[valid] ** 2
-    z = np.where(valid, depth, 0.0)
-    gy, gx = np.gradient(z)
-    edges = (np.hypot(gx, gy) > 0.02) & (rng.random(z.shape) < 0.6)
-    out[edges] = 0.0
-    for _ in range(int(rng.integers(0, 4))):
-        cy, cx = rng.integers(0, depth.shape[0]), rng.integers(0, depth.shape[1])
-        ry, rx = rng.integers(3, 12, size=2)
-        yy, xx = np.ogrid[:depth.shape[0], :depth.shape[1]]
-        out[((yy - cy) / ry) ** 2 + ((xx - cx) / rx) ** 2 <= 1.0] = 0.0
-    out[~valid] = 0.0
-    return out
+    """RealSense-D435-like depth (``orion_drake.sensors``, its typical
+    figures: 3.6 mm at 1 m, growing as z^2; holes and flying pixels at depth
+    edges, 1 mm steps), 0 where there is no reading."""
+    from orion_drake.sensors import DepthNoiseConfig, measure_depth
+
+    K = np.array([[FX, 0.0, (WIDTH - 1) / 2], [0.0, FY, (HEIGHT - 1) / 2], [0.0, 0.0, 1.0]])
+    return measure_depth(depth, np.ones(depth.shape), K, DepthNoiseConfig(), rng)
 
 
 # ----------------------------------------------------------------------------

@@ -41,7 +41,8 @@ from orion_drake.policy.scene import (
     robot_pixels,
 )
 from orion_drake.policy.config import OrionPolicyConfig
-from orion_drake.policy.measured_view import measured_view
+from orion_drake.policy.measured_view import level_to_table, measured_view
+from orion_drake.policy.self_calibration import RobotSurface, self_calibrate
 from orion_drake.policy.step_planning import registration_setting
 
 PERCEPTION_BACKENDS = ("default", "oracle")
@@ -64,6 +65,7 @@ class OrionPerception(LeafSystem):
         self._objects = objects
         self._label_names = label_names or {}
         self._config = config or OrionPolicyConfig()
+        self._surface = RobotSurface(kinematics.X_WBase, kinematics.finger_q)
         self._rgb = self.DeclareAbstractInputPort(f"{camera}.rgb_image", AbstractValue.Make(ImageRgba8U()))
         self._depth = self.DeclareAbstractInputPort(f"{camera}.depth_image",
                                                     AbstractValue.Make(ImageDepth32F()))
@@ -91,6 +93,14 @@ class OrionPerception(LeafSystem):
                                self._kin.link_origins(q), cfg.perception.robot_radius,
                                cfg.perception.robot_base_radius)
         measured = measured_view(depth, self._K, X_WC, exclude, cfg.perception, cfg.seed)
+        calibration = None
+        if cfg.perception.self_calibration:
+            calibration = self_calibrate(measured.depth, self._K, measured.X_WC, exclude,
+                                         self._surface, q, cfg.perception)
+            if calibration.applied:
+                level = level_to_table(measured.depth, self._K, calibration.X_WC, exclude,
+                                       cfg.perception, cfg.seed)
+                measured.X_WC, measured.replaned = level.X_WC, True
         if measured.filtered or measured.replaned:
             depth, X_WC = measured.depth, measured.X_WC
         if self._objects == "oracle":
@@ -115,4 +125,6 @@ class OrionPerception(LeafSystem):
             graspable=gripper_fits(cfg.motion.grasp, cfg.seed) if self._objects != "oracle" else None)
         scene.timings_s = {"render": t_render, "perception": time.perf_counter() - t0 - t_render}
         scene.measured = measured.to_json()
+        if calibration is not None:
+            scene.measured["self_calibration"] = calibration.to_json()
         output.set_value(scene)
