@@ -363,3 +363,17 @@ def test_the_camera_is_calibrated_again_against_the_arm_it_sees():
     depth, K_cam, X_told, X_true, mask, q = _robot_view()
     result = self_calibrate(depth, K_cam, X_told, mask, surface, q, PerceptionConfig())
     assert not result.applied and result.X_WC is X_told and result.fitness > 0.95
+
+
+@pytest.mark.slow
+def test_a_mug_knocked_out_of_the_hand_is_picked_up_again():
+    """Seed 2 draws a knock during the carry: the hand closes on nothing, the
+    step is cut short, and the retry puts the mug on the coaster."""
+    from orion_drake.rollout import run_episode
+
+    r = run_episode("mug_on_coaster", "orion", 2, axes=("layout", "disturbance"), progress=False)
+    record = r.details["disturbance"]
+    assert record["applied"] and record["kind"] == "knock"
+    cut = [d["cut_short"] for d in r.decisions if "cut_short" in d]
+    assert cut and cut[0]["phase"] == "carry"
+    assert r.details["recoveries"] >= 1 and r.success, r.reason
