@@ -377,3 +377,18 @@ def test_a_mug_knocked_out_of_the_hand_is_picked_up_again():
     cut = [d["cut_short"] for d in r.decisions if "cut_short" in d]
     assert cut and cut[0]["phase"] == "carry"
     assert r.details["recoveries"] >= 1 and r.success, r.reason
+
+
+@pytest.mark.parametrize("module, args, needle", [
+    ("run", ["--axes", "layout,wind", "--no-record"], "--axes: unknown axis 'wind'"),
+    ("run", ["--severity", "-1", "--no-record"], "--severity"),
+    ("evaluate", ["--axes", "lab", "--severity", "1,x", "--out", "OUT"], "--severity"),
+])
+def test_cli_bad_axes_or_severity_exit_2(capsys, tmp_path, module, args, needle):
+    import importlib
+
+    main = importlib.import_module(f"orion_drake.{module}").main
+    args = [str(tmp_path / "r") if a == "OUT" else a for a in args]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
