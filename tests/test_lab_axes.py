@@ -316,6 +316,19 @@ def test_a_pushed_mug_is_found_again_and_set_on_the_coaster():
     assert record["applied"] and record["kind"] == "push" and record["moved_m"] > 0.03
     assert any("cut_short" in d for d in r.decisions)
     assert r.details["recoveries"] >= 1 and r.success, r.reason
+    json.dumps(r.to_json())
+
+
+def test_the_decision_log_says_how_the_camera_was_corrected():
+    """With a miscalibrated, noisy camera the first decision records the
+    filter, the levelling and the correction against the arm."""
+    from orion_drake.rollout import run_episode
+
+    r = run_episode("mug_on_coaster", "orion", 0, axes=("layout", "depth_noise", "calibration"),
+                    progress=False, time_limit=1.0)
+    camera = r.decisions[0]["camera"]
+    assert camera["filtered"] and camera["replaned"] and camera["self_calibration"]["applied"]
+    json.dumps(r.to_json())
 
 
 def _robot_view(X_CE=None):

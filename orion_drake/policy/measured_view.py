@@ -51,9 +51,10 @@ class MeasuredView:
     """Height of the measured table over the calibrated one (at its inliers' centre), m."""
 
     def to_json(self) -> dict:
-        return {"table_noise_mm": round(self.table_noise * 1000, 2), "filtered": self.filtered,
-                "replaned": self.replaned, "tilt_deg": round(self.tilt_deg, 3),
-                "height_mm": round(self.height * 1000, 2)}
+        return {"table_noise_mm": round(float(self.table_noise) * 1000, 2),
+                "filtered": bool(self.filtered), "replaned": bool(self.replaned),
+                "tilt_deg": round(float(self.tilt_deg), 3),
+                "height_mm": round(float(self.height) * 1000, 2)}
 
 
 def median_filter_depth(depth: np.ndarray, size: int = 5) -> np.ndarray:

@@ -29,6 +29,8 @@ class MatchResult:
     timings_s: dict[str, float]
     positions_W: dict[str, np.ndarray] = dc.field(default_factory=dict)
     """Plan object id -> the centroid (W, m) of its observed cloud."""
+    measured: dict = dc.field(default_factory=dict)
+    """What perception made of the measured camera (``SceneObservation.measured``)."""
 
     @staticmethod
     def empty() -> MatchResult:
@@ -52,4 +54,5 @@ class OogMatcher(LeafSystem):
         match = match_keyframe(self._plan, scene.oog)
         timings = dict(scene.timings_s, matching=time.perf_counter() - t0)
         positions = {pid: scene.cloud(pid).mean(axis=0) for pid in scene.correspondence}
-        output.set_value(MatchResult(match, list(scene.unmatched), timings, positions))
+        output.set_value(MatchResult(match, list(scene.unmatched), timings, positions,
+                                     dict(scene.measured)))

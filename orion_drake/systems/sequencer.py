@@ -204,6 +204,8 @@ class OrionSequencer(LeafSystem):
         record = {"time_s": round(t, 4), "match": match.reason, "complete": match.complete,
                   "step": match.step, "timings_s": dict(result.timings_s),
                   "decide_wall_s": t_match}
+        if result.measured.get("filtered") or result.measured.get("replaned"):
+            record["camera"] = dict(result.measured)
         if match.complete:
             self._set(state, dc.replace(s, mode="done", status="complete", reason=match.reason,
                                         decisions=s.decisions + (record,)))
