@@ -34,9 +34,11 @@ perception:
   replane_height: 0.002
   self_calibration: true
   self_calibration_min_points: 300
+  self_calibration_edge_jump: 0.015
   self_calibration_distances: [0.05, 0.02, 0.01]
   self_calibration_min_fitness: 0.6
   self_calibration_min_shift: 0.006
+  self_calibration_noise_factor: 3.0
 correspondence:
   max_shape_cost: 1.2
   colour_weight: 3.0

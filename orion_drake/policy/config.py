@@ -96,6 +96,9 @@ class PerceptionConfig:
     """Refine the camera's pose against the arm it sees (``policy.self_calibration``)."""
     self_calibration_min_points: int = 300
     """... given at least this many of the arm's depth points (every 2nd pixel) ..."""
+    self_calibration_edge_jump: float = 0.015
+    """... away from its silhouette (where the depth within 2 px spans more
+    than this, m) ..."""
     self_calibration_distances: list[float] = dc.field(default_factory=lambda: [0.05, 0.02, 0.01])
     """... matched to its surface by ICP, coarse to fine: point-to-point within
     the first distance, then point-to-plane within each of the others, m ..."""
@@ -103,7 +106,10 @@ class PerceptionConfig:
     """... when at least this share of them is within the last distance after it ..."""
     self_calibration_min_shift: float = 0.006
     """... and it moves a point of the workspace (the table within the arm's
-    reach, ``self_calibration.WORKSPACE``) by more than this, m."""
+    reach, ``self_calibration.WORKSPACE``) by more than this, m, ..."""
+    self_calibration_noise_factor: float = 3.0
+    """... plus this many times the table's depth noise (``measured_view``):
+    the registration's own error grows with the noise."""
 
 
 @dc.dataclass

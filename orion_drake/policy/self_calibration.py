@@ -11,9 +11,11 @@ again, which the table constrains better than the small part of the arm.
 
 The correction is used only when it is well supported (enough arm points,
 most of them explained after it) and moves some point of the workspace by
-more than ``PerceptionConfig.self_calibration_min_shift``: with an exact
-calibration (where the registration's own error, about 1.5 mm and 0.1 deg,
-is all it finds) the pose is left as it is.
+more than ``PerceptionConfig.self_calibration_min_shift`` plus
+``self_calibration_noise_factor`` times the depth noise: with an exact
+calibration (where the registration's own error, about 2 mm with an ideal
+camera and up to 7 mm with a typical D435's noise, is all it finds) the pose
+is left as it is.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import dataclasses as dc
 
 import numpy as np
 import open3d as o3d
+from scipy import ndimage
 from pydrake.geometry import Box, Cylinder, Role, Sphere
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
@@ -139,10 +142,18 @@ class SelfCalibration:
 
 
 def self_calibrate(depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform, robot_mask: np.ndarray,
-                   surface: RobotSurface, q: np.ndarray, config: PerceptionConfig) -> SelfCalibration:
+                   surface: RobotSurface, q: np.ndarray, config: PerceptionConfig,
+                   noise: float = 0.0) -> SelfCalibration:
     """The camera pose X_WC corrected by registering the arm's measured depth
-    points (``robot_mask`` pixels) onto its surface at joints ``q``."""
+    points (``robot_mask`` pixels) onto its surface at joints ``q``;
+    ``noise``: the depth noise measured on the table, m."""
     d = np.where(robot_mask & np.isfinite(depth) & (depth > 0), depth, 0.0).astype(np.float32)
+    # Not the arm's silhouette: a real camera's depth is least sure there
+    # (flying pixels, holes, depth shifted against its edges).
+    full = np.where(np.isfinite(depth) & (depth > 0), depth, 0.0)
+    spread = ndimage.maximum_filter(full, size=5) - ndimage.minimum_filter(
+        np.where(full > 0, full, np.inf), size=5)
+    d[spread > config.self_calibration_edge_jump] = 0.0
     p_C, _ = depth_to_points(d, K, stride=2)
     none = SelfCalibration(X_WC, False, len(p_C), 0.0, 0.0, 0.0)
     if len(p_C) < config.self_calibration_min_points:
@@ -165,6 +176,7 @@ def self_calibrate(depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform, robot
     shift = float(np.max(np.linalg.norm(T.multiply(WORKSPACE.T).T - WORKSPACE, axis=1)))
     turn = float(np.degrees(T.rotation().ToAngleAxis().angle()))
     supported = result.fitness >= config.self_calibration_min_fitness
-    applied = bool(supported and shift > config.self_calibration_min_shift)
+    threshold = config.self_calibration_min_shift + config.self_calibration_noise_factor * noise
+    applied = bool(supported and shift > threshold)
     return SelfCalibration(T @ X_WC if applied else X_WC, applied, len(p_C), float(result.fitness),
                            shift, turn)

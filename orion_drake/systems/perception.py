@@ -96,7 +96,7 @@ class OrionPerception(LeafSystem):
         calibration = None
         if cfg.perception.self_calibration:
             calibration = self_calibrate(measured.depth, self._K, measured.X_WC, exclude,
-                                         self._surface, q, cfg.perception)
+                                         self._surface, q, cfg.perception, measured.table_noise)
             if calibration.applied:
                 level = level_to_table(measured.depth, self._K, calibration.X_WC, exclude,
                                        cfg.perception, cfg.seed)
