@@ -37,6 +37,7 @@ perception:
   self_calibration_edge_jump: 0.015
   self_calibration_distances: [0.05, 0.02, 0.01]
   self_calibration_min_fitness: 0.6
+  self_calibration_min_gain: 0.1
   self_calibration_min_shift: 0.006
   self_calibration_noise_factor: 3.0
 correspondence:

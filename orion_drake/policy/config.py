@@ -104,6 +104,9 @@ class PerceptionConfig:
     the first distance, then point-to-plane within each of the others, m ..."""
     self_calibration_min_fitness: float = 0.6
     """... when at least this share of them is within the last distance after it ..."""
+    self_calibration_min_gain: float = 0.1
+    """... and that share has grown by this much (an exact pose already
+    explains nearly all of them) ..."""
     self_calibration_min_shift: float = 0.006
     """... and it moves a point of the workspace (the table within the arm's
     reach, ``self_calibration.WORKSPACE``) by more than this, m, ..."""

@@ -10,7 +10,7 @@ The table plane (``policy.measured_view``) then fixes the tilt and height
 again, which the table constrains better than the small part of the arm.
 
 The correction is used only when it is well supported (enough arm points,
-most of them explained after it) and moves some point of the workspace by
+most of them explained after it, clearly more than before it) and moves some point of the workspace by
 more than ``PerceptionConfig.self_calibration_min_shift`` plus
 ``self_calibration_noise_factor`` times the depth noise: with an exact
 calibration (where the registration's own error, about 2 mm with an ideal
@@ -131,6 +131,8 @@ class SelfCalibration:
     """Arm points measured."""
     fitness: float
     """Share of them within the last ICP distance of the arm's surface after the correction."""
+    fitness_before: float
+    """... and before it."""
     shift: float
     """How far the correction moves the farthest ``WORKSPACE`` corner, m."""
     turn_deg: float
@@ -138,6 +140,7 @@ class SelfCalibration:
 
     def to_json(self) -> dict:
         return {"applied": self.applied, "points": self.points, "fitness": round(self.fitness, 3),
+                "fitness_before": round(self.fitness_before, 3),
                 "shift_mm": round(self.shift * 1000, 2), "turn_deg": round(self.turn_deg, 3)}
 
 
@@ -155,7 +158,7 @@ def self_calibrate(depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform, robot
         np.where(full > 0, full, np.inf), size=5)
     d[spread > config.self_calibration_edge_jump] = 0.0
     p_C, _ = depth_to_points(d, K, stride=2)
-    none = SelfCalibration(X_WC, False, len(p_C), 0.0, 0.0, 0.0)
+    none = SelfCalibration(X_WC, False, len(p_C), 0.0, 0.0, 0.0, 0.0)
     if len(p_C) < config.self_calibration_min_points:
         return none
     p_W = X_WC.multiply(p_C.T).T
@@ -164,6 +167,8 @@ def self_calibrate(depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform, robot
     target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(model))
     target.normals = o3d.utility.Vector3dVector(normals)
     icp = o3d.pipelines.registration
+    before = icp.evaluate_registration(source, target, config.self_calibration_distances[-1],
+                                       np.eye(4)).fitness
     transform = np.eye(4)
     for k, distance in enumerate(config.self_calibration_distances):
         # Tukey's loss: what the mask holds besides the arm does not pull.
@@ -175,8 +180,9 @@ def self_calibrate(depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform, robot
     T = RigidTransform(np.asarray(transform))
     shift = float(np.max(np.linalg.norm(T.multiply(WORKSPACE.T).T - WORKSPACE, axis=1)))
     turn = float(np.degrees(T.rotation().ToAngleAxis().angle()))
-    supported = result.fitness >= config.self_calibration_min_fitness
+    supported = (result.fitness >= config.self_calibration_min_fitness
+                 and result.fitness - before >= config.self_calibration_min_gain)
     threshold = config.self_calibration_min_shift + config.self_calibration_noise_factor * noise
     applied = bool(supported and shift > threshold)
     return SelfCalibration(T @ X_WC if applied else X_WC, applied, len(p_C), float(result.fitness),
-                           shift, turn)
+                           float(before), shift, turn)
