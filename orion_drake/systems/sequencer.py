@@ -16,11 +16,6 @@ Modes (kept in abstract state, with the current joint plan):
 Inputs  ``panda.state`` [q, v] (7 + 7), ``keyframe_match`` (MatchResult),
         ``step_plan`` (StepPlanResult), ``hand.state`` [w, dw/dt] (m, m/s;
         optional: unconnected, a step is never cut short).
-
-A decision that plans a step an earlier decision planned already (the step
-did not bring its keyframe's contacts about: a missed grasp, a target
-dropped or pushed) is marked ``retry`` in the decision log; a step cut short
-gets ``cut_short`` (time, phase, why) in its decision's record.
 Outputs ``panda.desired_state`` [q_d, v_d] (rad, rad/s), ``hand.position_command``
         [w] (m), ``mode`` (SequencerState: mode, phase, status, decision log),
         ``object_memory`` (plan object id -> where the policy last knew it
@@ -29,6 +24,11 @@ Outputs ``panda.desired_state`` [q_d, v_d] (rad, rad/s), ``hand.position_command
         ``registration_memory`` (plan object id -> the registration X_WD of
         the last step that had it for reference; dropped when a step moves
         it; the warper's prior).
+
+A decision that plans a step an earlier decision planned already (the step
+did not bring its keyframe's contacts about: a missed grasp, a target
+dropped or pushed) is marked ``retry`` in the decision log; a step cut short
+gets ``cut_short`` (time, phase, why) in its decision's record.
 """
 
 from __future__ import annotations
