@@ -347,6 +347,7 @@ def _disturber(variation, task, plant, layout, scenario):
 
 
 def _camera_pose(scenario, camera: str):
+    """X_WC of ``camera``'s colour frame as its ``X_PB`` puts it (the world is its parent)."""
     config = scenario.cameras[camera]
     return config.X_PB.GetDeterministicValue() @ config.X_BC.GetDeterministicValue()
 
