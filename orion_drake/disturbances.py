@@ -38,37 +38,37 @@ KNOCK_GAP = 0.04
 _AFTER_GRASP = {"carry", "release", "retreat", "hold", "lift"}
 
 
+def _runs(labels: list[str], name: str):
+    """(first, last) knot indices of each run of consecutive ``name`` labels
+    (from the second knot: the first is the plan's start)."""
+    i = 1
+    while i < len(labels):
+        if labels[i] == name:
+            j = i
+            while j + 1 < len(labels) and labels[j + 1] == name:
+                j += 1
+            yield i, j
+            i = j
+        i += 1
+
+
 def approach_windows(labels: list[str], times: np.ndarray) -> list[tuple[float, float, int]]:
     """Each grasp's approach in a joint plan: (start, end, index of the grasp
-    phase's last knot), s from the plan's start."""
-    out, start, i = [], 0.0, 1
-    while i < len(labels):
-        if labels[i] == "grasp" and labels[i - 1] != "grasp":
-            j = i
-            while j + 1 < len(labels) and labels[j + 1] == "grasp":
-                j += 1
-            out.append((start, float(times[i - 1]), j))
-            i = j + 1
-            continue
-        if labels[i] in _AFTER_GRASP:
-            start = float(times[i])
-        i += 1
+    phase's last knot), s from the plan's start: from the last knot of a
+    carry, release, retreat, hold or lift before it (or the plan's start) to
+    where the grasp phase starts."""
+    out = []
+    for first, last in _runs(labels, "grasp"):
+        after = [k for k in range(1, first) if labels[k] in _AFTER_GRASP]
+        start = float(times[after[-1]]) if after else 0.0
+        out.append((start, float(times[first - 1]), last))
     return out
 
 
 def carry_windows(labels: list[str], times: np.ndarray) -> list[tuple[float, float, int]]:
     """Each carry in a joint plan: (start, end, its last knot), s from the plan's start."""
-    out, i = [], 1
-    while i < len(labels):
-        if labels[i] == "carry" and labels[i - 1] != "carry":
-            j = i
-            while j + 1 < len(labels) and labels[j + 1] == "carry":
-                j += 1
-            out.append((float(times[i - 1]), float(times[j]), j))
-            i = j + 1
-            continue
-        i += 1
-    return out
+    return [(float(times[first - 1]), float(times[last]), last)
+            for first, last in _runs(labels, "carry")]
 
 
 class Disturber:

@@ -41,6 +41,7 @@ from orion_drake.station import (
     apply_physics,
     body_render_labels,
     camera_intrinsics,
+    camera_pose,
     station_plant,
 )
 from orion_drake.systems.orion_policy import connect_to_station
@@ -335,21 +336,13 @@ def _disturber(variation, task, plant, layout, scenario):
     radii = {name: task.footprint_radius(name) for name in task.objects}
     radii.update({d.name: d.footprint_radius for d in variation.distractors})
     camera = next(iter(scenario.cameras))
-    X_WC = scenario.camera_poses[camera].rigid_transform() if camera in scenario.camera_poses \
-        else _camera_pose(scenario, camera)
-    K = camera_intrinsics(scenario, camera)
+    X_WC, K = camera_pose(scenario, camera), camera_intrinsics(scenario, camera)
 
     def in_view(name, X_WO):
         return footprint_in_view(X_WC, K, X_WO, radii[name])
 
     return Disturber(variation.disturbance, plant, radii,
                      {name: float(X.translation()[2]) for name, X in layout.items()}, in_view)
-
-
-def _camera_pose(scenario, camera: str):
-    """X_WC of ``camera``'s colour frame as its ``X_PB`` puts it (the world is its parent)."""
-    config = scenario.cameras[camera]
-    return config.X_PB.GetDeterministicValue() @ config.X_BC.GetDeterministicValue()
 
 
 def _recoveries(decisions: list, record: dict) -> int:

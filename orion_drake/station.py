@@ -443,6 +443,15 @@ def station_plant(station: Diagram) -> MultibodyPlant:
     return station.GetSubsystemByName("plant")
 
 
+def camera_pose(scenario: Scenario, key: str) -> RigidTransform:
+    """X_WC of the colour frame of the scenario's camera ``key``, where it truly
+    is: its ``camera_poses`` entry, else its ``X_PB`` (the world its parent)."""
+    if key in scenario.camera_poses:
+        return scenario.camera_poses[key].rigid_transform()
+    camera = scenario.cameras[key]
+    return _camera_body_pose(key, camera) @ camera.X_BC.GetDeterministicValue()
+
+
 def camera_intrinsics(scenario: Scenario, camera: str = "camera0") -> np.ndarray:
     """K (3x3, px) of the colour image of the scenario's camera ``camera``."""
     for key, config in scenario.cameras.items():

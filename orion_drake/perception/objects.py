@@ -130,6 +130,12 @@ class ObjectProposer(Protocol):
     def propose(self, frame: FirstFrame) -> list[ObjectMask]: ...
 
 
+def cut_by_border(v: np.ndarray, u: np.ndarray, H: int, W: int) -> bool:
+    """Whether pixels (rows ``v``, columns ``u``) reach within 2 px of the
+    border of an H x W image (an object cut by it)."""
+    return bool(v.min() <= 2 or u.min() <= 2 or v.max() >= H - 3 or u.max() >= W - 3)
+
+
 class GeometricProposer:
     """Clusters of what stands on the table in the first RGB-D frame."""
 
@@ -175,9 +181,7 @@ class GeometricProposer:
             extent = np.ptp(pts[sel], axis=0)
             if np.max(extent) > self.max_extent:
                 continue
-            v, u = vu[sel, 0], vu[sel, 1]
-            cut = v.min() <= 2 or u.min() <= 2 or v.max() >= H - 3 or u.max() >= W - 3
-            if cut and not self.keep_border_cut:
+            if cut_by_border(vu[sel, 0], vu[sel, 1], H, W) and not self.keep_border_cut:
                 continue  # Cut by the border: an arm, or an object not fully in view.
             kept.append(label)
         if not kept:
@@ -348,7 +352,7 @@ class AppearanceProposer:
         if area < self.min_area_px or area > self.max_area_fraction * H * W:
             return None
         vv, uu = np.nonzero(blob)
-        if uu.min() <= 2 or vv.min() <= 2 or uu.max() >= W - 3 or vv.max() >= H - 3:
+        if cut_by_border(vv, uu, H, W):
             return None
         below = np.zeros_like(blob)
         below[self.below_px:] = blob[:-self.below_px]

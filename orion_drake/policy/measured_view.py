@@ -134,20 +134,11 @@ def measured_view(depth: np.ndarray, K: np.ndarray, X_WC: RigidTransform,
     """The depth image and camera pose to perceive with (see the module);
     ``exclude``: pixels of the robot (never table)."""
     depth = np.where(np.isfinite(depth) & (depth > 0), depth, 0.0).astype(np.float32)
-    rng = np.random.default_rng(seed)
-    p_W, _ = _table_points(depth, K, X_WC, exclude)
-    fit = fit_table(p_W, rng)
-    if fit is None:
-        return MeasuredView(depth, X_WC, 0.0, config.min_object_height, False, False, 0.0, 0.0)
-    n, centre, inliers = fit
-    noise = _robust_std((p_W[inliers] - centre) @ n)
-    filtered = noise > config.filter_above_noise
-    if filtered:
-        depth = median_filter_depth(depth, config.filter_size_px)
     view = level_to_table(depth, K, X_WC, exclude, config, seed)
-    if not filtered:
-        view.table_noise = noise
-    view.filtered = filtered
+    if view.table_noise > config.filter_above_noise:
+        view = level_to_table(median_filter_depth(depth, config.filter_size_px), K, X_WC,
+                              exclude, config, seed)
+        view.filtered = True
     view.min_height = max(config.min_object_height, config.noise_height_factor * view.table_noise)
     return view
 

@@ -151,8 +151,7 @@ class OrionSequencer(LeafSystem):
         """Whether the step's carry is under way with the hand closed on nothing."""
         if s.mode != "execute" or not self._hand.HasValue(context):
             return False
-        k = int(np.searchsorted(s.plan.times, context.get_time() - s.t_start))
-        k = min(k, len(s.plan.labels) - 1)
+        k = self._knot(context, s)
         return (s.plan.labels[k] == "carry" and s.plan.width[k] < 0.5 * OPEN_WIDTH
                 and float(self._hand.Eval(context)[0]) < self._min_held_width)
 
@@ -283,5 +282,10 @@ class OrionSequencer(LeafSystem):
         s = self._state(context)
         if s.mode != "execute" or s.plan is None:
             return s.mode
+        return s.plan.labels[self._knot(context, s)]
+
+    @staticmethod
+    def _knot(context, s: SequencerState) -> int:
+        """Index of the plan knot the current time is heading for (the last at the end)."""
         k = int(np.searchsorted(s.plan.times, context.get_time() - s.t_start))
-        return s.plan.labels[min(k, len(s.plan.labels) - 1)]
+        return min(k, len(s.plan.labels) - 1)
