@@ -405,3 +405,20 @@ def test_cli_bad_axes_or_severity_exit_2(capsys, tmp_path, module, args, needle)
     assert main(args) == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err
+
+
+def test_a_bad_filter_size_is_named(tmp_path):
+    from orion_drake.policy.config import load_policy_config
+
+    path = tmp_path / "policy.yaml"
+    path.write_text("perception: {filter_size_px: 4}\n")
+    with pytest.raises(OrionError, match="perception.filter_size_px: must be 3 or 5"):
+        load_policy_config(path)
+
+
+def test_the_lab_benchmark_refuses_an_unknown_part_before_any_trial(tmp_path):
+    from benchmarks.lab import main as lab_main
+
+    with pytest.raises(OrionError, match="unknown part or sweep axis 'wind'"):
+        lab_main(["--out", str(tmp_path / "lab"), "--first-seed", "0", "--parts", "ideal,wind"])
+    assert not (tmp_path / "lab").exists()

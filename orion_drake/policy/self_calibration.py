@@ -13,9 +13,8 @@ The correction is used only when it is well supported (enough arm points,
 most of them explained after it, clearly more than before it) and moves some point of the workspace by
 more than ``PerceptionConfig.self_calibration_min_shift`` plus
 ``self_calibration_noise_factor`` times the depth noise: with an exact
-calibration (where the registration's own error, about 2 mm with an ideal
-camera and up to 7 mm with a typical D435's noise, is all it finds) the pose
-is left as it is.
+calibration (where the registration's own error, which grows with the depth
+noise, is all it finds) the pose is left as it is (``docs/tuning.md``).
 """
 
 from __future__ import annotations
