@@ -18,7 +18,9 @@ the trial's ``severity`` (1: the default; 0: none):
 - ``calibration``: the reported camera pose off by a sampled error (1 cm and
   2 deg standard deviation) and the arm's encoders off by up to 0.5 deg per joint;
 - ``physics``: each task object's mass (+-30 %), friction (0.3-1.0) and
-  centre of mass (up to a quarter of its footprint radius off);
+  centre of mass (up to a quarter of its footprint radius off), and the varied
+  object's size (``Task.variants``: a size from its instance range, its look
+  kept; tasks without variants keep their sizes);
 - ``disturbance``: the target pushed 3-10 cm and turned up to 30 deg before a
   grasp closes, or knocked out of the hand during a carry (``Disturbance``;
   the rollout applies it).
@@ -150,6 +152,9 @@ class StationVariation:
     joint_offsets: list[float] = dc.field(default_factory=list)
     """Encoder offsets, rad (calibration)."""
     physics: dict[str, ObjectPhysics] = dc.field(default_factory=dict)
+    resized: object | None = None
+    """A ``tasks.base.ObjectInstance``: the varied object in another size, its
+    look kept (physics; not drawn when the instance axis is on)."""
     disturbance: Disturbance | None = None
 
     def to_json(self) -> dict:
@@ -171,6 +176,11 @@ class StationVariation:
                                   "friction": None if v.friction is None else round(v.friction, 3),
                                   "com_offset_m": [round(c, 4) for c in v.com_offset]}
                               for k, v in self.physics.items()}
+            if self.resized is not None:
+                d = self.resized.demo_object
+                out["physics"]["size"] = {"object": self.resized.name,
+                                          "radius": round(d.grasp_radius, 4),
+                                          "height": round(d.height, 4)}
         if self.disturbance is not None:
             out["disturbance"] = self.disturbance.to_json()
         if self.X_WC is not None:
@@ -227,11 +237,11 @@ def apply_variation(scenario: Scenario, variation: StationVariation | None) -> S
     if variation.joint_offsets:
         out.calibration.joint_offsets = list(variation.joint_offsets)
     out.physics.update(variation.physics)
-    if variation.instance is not None:
-        name = variation.instance.name
-        out.directives = [d for d in out.directives
-                          if not (d.add_model is not None and d.add_model.name == name)]
-        out.bodies.append(instance_body(variation.instance))
+    for instance in (variation.instance, variation.resized):
+        if instance is not None:
+            out.directives = [d for d in out.directives
+                              if not (d.add_model is not None and d.add_model.name == instance.name)]
+            out.bodies.append(instance_body(instance))
     return out
 
 
@@ -375,6 +385,8 @@ def _sample_lab(v: StationVariation, task, seed: int, severity: float) -> None:
         v.X_CE, v.joint_offsets = sample_calibration(stream["calibration"], severity)
     if "physics" in v.axes:
         v.physics = sample_physics(stream["physics"], task, severity)
+        if task.variants is not None and "instance" not in v.axes and severity > 0:
+            v.resized = task.variants.resized(stream["physics"], min(float(severity), 1.0))
     if "disturbance" in v.axes:
         v.disturbance = sample_disturbance(stream["disturbance"], task, severity)
 

@@ -168,6 +168,41 @@ def test_object_physics_sets_mass_centre_of_mass_and_friction():
         assert mu.static_friction() == pytest.approx(0.35)
 
 
+def test_physics_axis_draws_the_varied_objects_size_from_its_instance_range():
+    """The mug's radius and height come from the instance axis's range, its
+    colour stays the robot's, and the plant holds a mug of that size and mass."""
+    task = get_task("mug_on_coaster")
+    layout = task.sample_layout(5)
+    sizes = []
+    for seed in range(6):
+        v = sample_variation(task, seed, ("layout", "physics"), layout)
+        d = v.resized.demo_object
+        assert v.resized.description == task.variants.demo_object().description
+        assert 0.028 <= d.grasp_radius <= 0.036 and 0.080 <= d.height <= 0.100
+        sizes.append((d.grasp_radius, d.height))
+    assert len(set(sizes)) == 6
+    half = sample_variation(task, 0, ("layout", "physics"), layout, severity=0.5).resized
+    full = sample_variation(task, 0, ("layout", "physics"), layout).resized
+    nominal = task.variants.demo_object()
+    assert half.demo_object.height == pytest.approx((nominal.height + full.demo_object.height) / 2)
+    assert sample_variation(task, 0, ("layout", "physics"), layout, severity=0).resized is None
+    assert sample_variation(task, 0, ("layout", "physics", "instance"), layout).resized is None
+    station = MakeStation(apply_variation(load_scenario(task.scenario), v))
+    plant = station_plant(station)
+    mug = plant.GetBodyByName("mug")
+    assert mug.default_mass() == pytest.approx(v.resized.mass)
+    inspector = station.GetSubsystemByName("scene_graph").model_inspector()
+    top = max(inspector.GetPoseInFrame(g).translation()[2] + _half_height(inspector.GetShape(g))
+              for g in plant.GetCollisionGeometriesForBody(mug))
+    assert top == pytest.approx(v.resized.demo_object.height, abs=0.003)
+    assert v.to_json()["physics"]["size"]["height"] == pytest.approx(v.resized.demo_object.height, abs=1e-4)
+
+
+def _half_height(shape) -> float:
+    """Half the z extent of a box or cylinder in its own frame, m."""
+    return shape.height() / 2 if hasattr(shape, "height") else shape.length() / 2
+
+
 def test_lab_fields_name_what_is_wrong():
     scenario, _ = _lab_scenario()
     scenario.physics["teapot"] = ObjectPhysics()

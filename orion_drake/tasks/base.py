@@ -347,6 +347,9 @@ class Variants:
     nominal: tuple
     sample: Callable[[np.random.Generator], tuple]
     mass: Callable[..., float]
+    size_args: int = 1
+    """How many of the args, at their end, give the size (m: a number each, or
+    a tuple); the others give the look (colour, label)."""
 
     def demo_object(self, rng: np.random.Generator | None = None) -> DemoObject:
         """The robot's instance, or with ``rng`` another one."""
@@ -354,10 +357,27 @@ class Variants:
 
     def instance(self, rng: np.random.Generator) -> ObjectInstance:
         """Another instance for the robot scene, drawn from ``rng``."""
-        args = self.sample(rng)
+        return self._instance(self.sample(rng))
+
+    def resized(self, rng: np.random.Generator, fraction: float = 1.0) -> ObjectInstance:
+        """The robot's instance in another size from the instance range: its
+        look kept, each size arg moved ``fraction`` (0-1) of the way from the
+        nominal to one drawn from ``rng``."""
+        k = self.size_args
+        drawn = self.sample(rng)[-k:]
+        sizes = tuple(_towards(n, d, fraction) for n, d in zip(self.nominal[-k:], drawn))
+        return self._instance((*self.nominal[:-k], *sizes))
+
+    def _instance(self, args: tuple) -> ObjectInstance:
         demo_object = self.build(*args)
         return ObjectInstance(self.name, demo_object.description, demo_object,
                               self.mass(*args))
+
+
+def _towards(nominal, drawn, fraction: float):
+    """``nominal + fraction (drawn - nominal)``, a number or a tuple as given."""
+    value = np.asarray(nominal, float) + fraction * (np.asarray(drawn, float) - np.asarray(nominal, float))
+    return float(value) if value.ndim == 0 else tuple(float(v) for v in value)
 
 
 def sample_coloured_size(rng: np.random.Generator, colours, ranges) -> tuple:

@@ -91,7 +91,7 @@ class MugOnCoaster(PolarLayout, Task):
     objects = ("mug", "coaster")
     footprints = {"mug": MUG_HANDLE_REACH, "coaster": COASTER_RADIUS}
     variants = Variants("mug", mug_demo_object, ("blue", MUG_COLOUR, MUG_RADIUS, MUG_HEIGHT),
-                        _mug_variant, _mug_mass)
+                        _mug_variant, _mug_mass, size_args=2)
     demo_builders = {"coaster": coaster_demo_object}
     outcome = staticmethod(mug_on_coaster_outcome)
 

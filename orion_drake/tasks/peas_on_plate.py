@@ -66,7 +66,7 @@ class PeasOnPlate(PolarLayout, Task):
     objects = ("peas_can", "plate")
     footprints = {"peas_can": CAN_RADIUS, "plate": PLATE.radius}
     variants = Variants("peas_can", can_demo_object, ("green", CAN_COLOUR, CAN_RADIUS, CAN_HEIGHT),
-                        _can_variant, _can_mass)
+                        _can_variant, _can_mass, size_args=2)
     demo_builders = {"plate": plate_demo_object}
     outcome = staticmethod(peas_on_plate_outcome)
 

@@ -195,7 +195,7 @@ class SucculentsInLlamaVase(PolarLayout, Task):
     objects = ("succulent_pot", "llama_vase")
     footprints = {"succulent_pot": POT_RADIUS + LIP_OVERHANG, "llama_vase": vase_footprint_radius()}
     variants = Variants("succulent_pot", pot_demo_object,
-                        ("terracotta", POT_COLOUR, POT_RADIUS, POT_HEIGHT), _pot_variant, _pot_mass)
+                        ("terracotta", POT_COLOUR, POT_RADIUS, POT_HEIGHT), _pot_variant, _pot_mass, size_args=2)
     demo_builders = {"llama_vase": vase_demo_object}
     outcome = staticmethod(succulents_in_llama_vase_outcome)
 
