@@ -16,11 +16,16 @@ carry; the disturbance comes ``fraction`` of the way through its window. A
 move is put where the object stays clear of the others (1 cm), within the
 robot's reach and in the camera's view; when no such place is found nothing
 is done and the record says so.
+
+With a Meshcat, an applied disturbance is drawn under ``/orion_lab/
+disturbance`` from its moment on (``draw_disturbance``): a red disc where
+the object stood and a red line to where it was put.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from pydrake.geometry import Cylinder, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 
@@ -76,16 +81,18 @@ class Disturber:
     the runner's steps); ``record`` says what it did (JSON)."""
 
     def __init__(self, disturbance: Disturbance, plant, objects: dict[str, float],
-                 rest_heights: dict[str, float], in_view=None):
+                 rest_heights: dict[str, float], in_view=None, meshcat=None):
         """``objects``: body name -> footprint radius (m) of every free object
         (task objects and distractors); ``rest_heights``: name -> z (m) of its
         frame standing on the table (the layout's); ``in_view(name, X_WO)``:
-        whether the camera would see the object there (None: not checked)."""
+        whether the camera would see the object there (None: not checked);
+        ``meshcat``: where an applied disturbance is drawn (None: nowhere)."""
         self.disturbance = disturbance
         self.plant = plant
         self.objects = dict(objects)
         self.rest_heights = dict(rest_heights)
         self.in_view = in_view
+        self.meshcat = meshcat
         self._scratch = plant.CreateDefaultContext()
         self._plans: list[float] = []
         self._windows: list[tuple[float, float, float, np.ndarray]] = []
@@ -108,6 +115,8 @@ class Disturber:
         plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
         moved = (self._push if self.disturbance.kind == "push" else self._knock)(plant_context, q)
         self.record.update(moved, time_s=round(root_context.get_time(), 3))
+        if self.meshcat is not None and self.record["applied"]:
+            draw_disturbance(self.meshcat, self.record, self.objects[self.record["object"]])
 
     def _register(self, mode) -> None:
         """Adds the windows of a plan not seen before (times in the episode's clock)."""
@@ -187,6 +196,7 @@ class Disturber:
                 moved = float(np.linalg.norm(p[:2] - X_WO.translation()[:2]))
                 return {"applied": True, "why_not": None, "object": name,
                         "moved_m": round(moved, 4),
+                        "p_WO_from": [round(float(v), 4) for v in X_WO.translation()],
                         "p_WO": [round(float(v), 4) for v in p]}
         return {"why_not": f"no free place for {name}"}
 
@@ -197,3 +207,22 @@ class Disturber:
         return all(np.linalg.norm(self._pose(plant_context, other).translation()[:2] - p_xy)
                    > r + r_other + CLEARANCE
                    for other, r_other in self.objects.items() if other != name)
+
+
+DISTURBANCE_RGBA = Rgba(0.9, 0.1, 0.1, 0.5)
+
+
+def draw_disturbance(meshcat, record: dict, radius: float, prefix: str = "/orion_lab") -> None:
+    """An applied disturbance (a ``Disturber.record``) in Meshcat, shown from
+    its time on in a recording: ``disturbance/from`` a red disc of the
+    object's footprint ``radius`` (m) where it stood, ``disturbance/path`` a
+    red line from there to where it was put (W, 5 mm above the table)."""
+    path = f"{prefix}/disturbance"
+    p_from, p_to = np.asarray(record["p_WO_from"], float), np.asarray(record["p_WO"], float)
+    lift = np.array([0.0, 0.0, 0.005])
+    meshcat.SetObject(f"{path}/from", Cylinder(radius, 0.002), DISTURBANCE_RGBA)
+    meshcat.SetTransform(f"{path}/from", RigidTransform(np.r_[p_from[:2], p_to[2]] + lift))
+    meshcat.SetLine(f"{path}/path", np.c_[p_from + lift, p_to + lift], 4.0,
+                    Rgba(0.9, 0.1, 0.1, 1.0))
+    meshcat.SetProperty(path, "visible", False, 0.0)
+    meshcat.SetProperty(path, "visible", True, float(record["time_s"]))

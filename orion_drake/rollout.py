@@ -252,7 +252,7 @@ def run_episode(
     simulator = Simulator(builder.Build())
     context = simulator.get_mutable_context()
     _set_trial_state(station, context, layout, scenario)
-    disturber = _disturber(variation, task, plant, layout, scenario)
+    disturber = _disturber(variation, task, plant, layout, scenario, meshcat)
     simulator.Initialize()
     if meshcat is not None and record is not None:
         meshcat.StartRecording(set_visualizations_while_recording=False)
@@ -326,9 +326,10 @@ def _trial_layout(task, seed: int, axes: tuple[str, ...], severity: float = 1.0)
     return layout, variation
 
 
-def _disturber(variation, task, plant, layout, scenario):
+def _disturber(variation, task, plant, layout, scenario, meshcat=None):
     """The trial's ``Disturber`` (None without a disturbance): every free
-    object may be moved, kept in the robot camera's view."""
+    object may be moved, kept in the robot camera's view; drawn in
+    ``meshcat`` when one is given."""
     if variation is None or variation.disturbance is None:
         return None
     from orion_drake.disturbances import Disturber
@@ -342,7 +343,8 @@ def _disturber(variation, task, plant, layout, scenario):
         return footprint_in_view(X_WC, K, X_WO, radii[name])
 
     return Disturber(variation.disturbance, plant, radii,
-                     {name: float(X.translation()[2]) for name, X in layout.items()}, in_view)
+                     {name: float(X.translation()[2]) for name, X in layout.items()}, in_view,
+                     meshcat)
 
 
 def _recoveries(decisions: list, record: dict) -> int:

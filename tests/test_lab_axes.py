@@ -340,17 +340,29 @@ def test_a_severity_sweep_is_summarised_and_drawn(tmp_path):
     assert [(j["seed"], j["severity"]) for j in jobs] == [(0, 1.0), (1, 0.0), (1, 1.0)]
 
 
-def test_a_pushed_mug_is_found_again_and_set_on_the_coaster():
+def test_a_pushed_mug_is_found_again_and_set_on_the_coaster(tmp_path):
     """The push moves the mug while the arm approaches it: the grasp closes on
     nothing, the step is cut short, the policy looks again, plans the step
-    again and succeeds (seed 1 draws a push of 6.9 cm)."""
+    again and succeeds (seed 1 draws a push of 6.9 cm). The recording shows
+    the push, the cut and the retry."""
     from orion_drake.rollout import run_episode
+    from orion_drake.station import StartMeshcat
 
-    r = run_episode("mug_on_coaster", "orion", 1, axes=("layout", "disturbance"), progress=False)
+    meshcat = StartMeshcat()
+    r = run_episode("mug_on_coaster", "orion", 1, axes=("layout", "disturbance"), progress=False,
+                    meshcat=meshcat, record=tmp_path / "push.html")
     record = r.details["disturbance"]
     assert record["applied"] and record["kind"] == "push" and record["moved_m"] > 0.03
-    assert any("cut_short" in d for d in r.decisions)
-    assert r.details["recoveries"] >= 1 and r.success, r.reason
+    assert np.linalg.norm(np.subtract(record["p_WO"], record["p_WO_from"])[:2]) == \
+        pytest.approx(record["moved_m"], abs=1e-3)
+    cut = [k for k, d in enumerate(r.decisions) if "cut_short" in d]
+    retry = [k for k, d in enumerate(r.decisions) if d.get("retry")]
+    assert cut and retry and r.details["recoveries"] >= 1 and r.success, r.reason
+    assert meshcat.HasPath("/orion_lab/disturbance/path")
+    assert meshcat.HasPath(f"/orion_policy/decision_{cut[0]}/cut_short")
+    assert meshcat.HasPath(f"/orion_policy/decision_{retry[0]}/retry")
+    assert not meshcat.HasPath(f"/orion_policy/decision_{cut[0]}/retry")
+    assert (tmp_path / "push.html").stat().st_size > 0
     json.dumps(r.to_json())
 
 

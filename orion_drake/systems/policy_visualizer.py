@@ -8,18 +8,23 @@ made a plan, it draws under ``/orion_policy/decision_K``:
 - ``demo/target``, ``demo/reference``  the demo clouds registered onto them (light);
 - ``keypoints``      the warped keypoint paths (one line each);
 - ``goal``           the target's observed cloud moved to its goal, with a triad;
-- ``gripper_path``   the planned tool path of the carry, with a triad at the grasp.
+- ``gripper_path``   the planned tool path of the carry, with a triad at the grasp;
+- ``retry``          a decision that plans a step again (the log's ``retry``:
+                     a recovery): an orange ring around the target's cloud;
+- ``cut_short``      shown from the moment the step was cut short (the hand
+                     closed on nothing in the carry): a red ball at its grasp.
 
 While Meshcat records, decision K is shown from its time on and hidden when
 the next one comes, so the recording shows why a trial went as it did. The
-decisions drawn so far are this system's discrete state.
+last decision drawn and whether its cut was drawn are this system's discrete
+state.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import Cylinder, Meshcat, Rgba
+from pydrake.geometry import Cylinder, Meshcat, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.perception import BaseField, Fields, PointCloud
 from pydrake.systems.framework import LeafSystem
@@ -42,23 +47,41 @@ class PolicyVisualizer(LeafSystem):
         self._colours = {pid: PALETTE[i % len(PALETTE)] for i, pid in enumerate(object_ids)}
         self._prefix = prefix
         self._mode = self.DeclareAbstractInputPort("mode", AbstractValue.Make(SequencerState()))
-        self._drawn = self.DeclareDiscreteState([-1.0])
+        self._drawn = self.DeclareDiscreteState([-1.0, 0.0])
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     def _update(self, context, discrete_state):
-        view = self._mode.Eval(context).view
-        last = int(context.get_discrete_state(self._drawn).GetAtIndex(0))
-        if view is None or view.step_index <= last:
+        mode = self._mode.Eval(context)
+        view = mode.view
+        drawn = context.get_discrete_state(self._drawn)
+        last, cut_drawn = int(drawn.GetAtIndex(0)), drawn.GetAtIndex(1) > 0
+        if view is None:
             return
         t = context.get_time()
         path = f"{self._prefix}/decision_{view.step_index}"
+        record = mode.decisions[view.step_index] if view.step_index < len(mode.decisions) else {}
+        if view.step_index <= last:
+            if record.get("cut_short") and not cut_drawn:
+                self._draw_cut(path, view, t)
+                discrete_state.get_mutable_vector(self._drawn).SetAtIndex(1, 1.0)
+            return
         self._draw(path, view)
+        if record.get("retry"):
+            _ring(self._meshcat, f"{path}/retry", view.observed_W.get(view.target, view.demo_target_W))
         # The times count only in a recording; live, the last call holds.
         self._meshcat.SetProperty(path, "visible", False, 0.0)
         self._meshcat.SetProperty(path, "visible", True, t)
         if last >= 0:
             self._meshcat.SetProperty(f"{self._prefix}/decision_{last}", "visible", False, t)
-        discrete_state.get_mutable_vector(self._drawn).SetAtIndex(0, view.step_index)
+        discrete_state.get_mutable_vector(self._drawn).SetFromVector([view.step_index, 0.0])
+
+    def _draw_cut(self, path: str, view: DecisionView, t: float) -> None:
+        """A red ball at the step's grasp, from time ``t`` (s) on."""
+        cut = f"{path}/cut_short"
+        self._meshcat.SetObject(cut, Sphere(0.02), Rgba(0.9, 0.1, 0.1, 0.7))
+        self._meshcat.SetTransform(cut, RigidTransform(view.X_WG_path[0][:3, 3]))
+        self._meshcat.SetProperty(cut, "visible", False, 0.0)
+        self._meshcat.SetProperty(cut, "visible", True, t)
 
     def _draw(self, path: str, view: DecisionView) -> None:
         m = self._meshcat
@@ -89,6 +112,18 @@ def _cloud(meshcat: Meshcat, path: str, points_W: np.ndarray, rgba: Rgba, size: 
     cloud = PointCloud(len(points_W), Fields(BaseField.kXYZs))
     cloud.mutable_xyzs()[:] = points_W.T
     meshcat.SetObject(path, cloud, point_size=size, rgba=rgba)
+
+
+def _ring(meshcat: Meshcat, path: str, points_W: np.ndarray, segments: int = 48) -> None:
+    """An orange horizontal ring around ``points_W`` (W, m), 1 cm outside
+    their footprint, at their lowest point."""
+    points_W = np.asarray(points_W, float).reshape(-1, 3)
+    centre = points_W.mean(axis=0)
+    radius = float(np.max(np.linalg.norm(points_W[:, :2] - centre[:2], axis=1))) + 0.01
+    a = np.linspace(0.0, 2.0 * np.pi, segments + 1)
+    ring = np.c_[centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a),
+                 np.full_like(a, points_W[:, 2].min() + 0.003)]
+    meshcat.SetLine(path, ring.T, 4.0, Rgba(1.0, 0.55, 0.0, 1.0))
 
 
 def _triad(meshcat: Meshcat, path: str, X_WF: RigidTransform, length: float = 0.05,
