@@ -169,6 +169,14 @@ motion:
     cylinder_top_ratio: 0.75
     cylinder_inliers: 0.6
     hidden_tolerance: 0.15
+  watch:
+    enabled: true
+    tolerance: 0.015
+    noise_factor: 3.0
+    moved_share: 0.25
+    min_pixels: 30
+    erode_px: 2
+    max_pixels: 400
   approach_height: 0.12
   approach_speed: 0.25
   grasp_speed: 0.06

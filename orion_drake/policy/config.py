@@ -349,10 +349,32 @@ class PlacementConfig:
 
 
 @dc.dataclass
+class GraspWatchConfig:
+    """The look at the target before the gripper descends to it
+    (``policy.grasp_watch``): a step whose target has left its place is cut
+    short, and the policy looks again (a push, a nudge)."""
+
+    enabled: bool = True
+    tolerance: float = 0.015
+    """A watched pixel's depth may grow by this before it counts as gone, m ..."""
+    noise_factor: float = 3.0
+    """... or by this many times the measured depth noise, if more."""
+    moved_share: float = 0.25
+    """The target has gone when at least this share of its seen pixels see farther."""
+    min_pixels: int = 30
+    """Fewer watched (or now seen) pixels: no verdict, the step goes on."""
+    erode_px: int = 2
+    """The target's mask is eroded by this before its pixels are taken, px."""
+    max_pixels: int = 400
+    """At most this many pixels are watched."""
+
+
+@dc.dataclass
 class MotionConfig:
     """The step's joint plan: approach, grasp, carry, release, retreat."""
 
     grasp: GraspConfig = dc.field(default_factory=GraspConfig)
+    watch: GraspWatchConfig = dc.field(default_factory=GraspWatchConfig)
     approach_height: float = 0.12
     """Pre-grasp and retreat height above the grasp / release pose, m."""
     approach_speed: float = 0.25

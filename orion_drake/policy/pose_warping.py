@@ -16,7 +16,9 @@ frames built from what both scenes show:
   target comes from.
 - the target's start: the demo target's cloud registered onto the observed
   one, where the plan has that cloud and it registers (its heading then
-  known: which end is the spout); else the task frame A (origin at the
+  known: which end is the spout; for a lifted RGB-only plan only the
+  heading is kept, the demo footprint centre put on the observed one,
+  ``centred_on``); else the task frame A (origin at the
   target, x towards the reference), the target's heading relative to the
   reference taken from the demo.
 The demo motion is replayed from the start; its end is moved to the goal,
@@ -135,6 +137,16 @@ def _registered_target(plan: ManipulationPlan, step, k0: int, scene: SceneObserv
         return None
 
 
+def centred_on(M: RigidTransform, p_demo: np.ndarray, p_seen: np.ndarray) -> RigidTransform:
+    """``M`` (demo W to robot W) moved so that it takes the demo footprint
+    centre ``p_demo`` to the observed one ``p_seen`` (both W, m), its rotation
+    kept. A lifted RGB-only cloud is a stand-in of the prior's size (a
+    cylinder on the mask): its registration gives the target's heading (which
+    end is the spout), not its place, which the footprint centres give."""
+    R = M.rotation()
+    return RigidTransform(R, np.asarray(p_seen, float) - R.multiply(np.asarray(p_demo, float)))
+
+
 def _fixed_registration(X: RigidTransform, method: str) -> Registration:
     """A ``Registration`` record of the target's demo-to-robot transform as
     the step used it (its fitness and error not kept: NaN)."""
@@ -163,6 +175,8 @@ def pose_trajectory_warp(plan: ManipulationPlan, match: KeyframeMatch, scene: Sc
     p_r = footprint_centre(reference) if reference is not None else None
     Q = _keypoints(target, config.warping.observed_keypoints, config.seed)
     M_target = _registered_target(plan, step, k0, scene, config)
+    if M_target is not None and plan.lift is not None:
+        M_target = centred_on(M_target, p_t_demo, p_t)
     P, G, M = replay_in_task_frame(poses, p_t_demo, p_r_demo, Q, p_t, p_r, M_target,
                                    config.warping.task_frame_min_separation)
     ids = {step.target, step.reference}

@@ -3,8 +3,8 @@
 Input  ``observed_oog``   ``policy.scene.SceneObservation``.
 Output ``keyframe_match`` ``MatchResult``: the ``policy.matching.KeyframeMatch``
                           (complete / step / target / reference), the plan
-                          objects not seen, where the seen ones are, and
-                          ``timings_s["matching"]``.
+                          objects not seen, where the seen ones are, their
+                          image masks, and ``timings_s["matching"]``.
 """
 
 from __future__ import annotations
@@ -31,6 +31,8 @@ class MatchResult:
     """Plan object id -> the centroid (W, m) of its observed cloud."""
     measured: dict = dc.field(default_factory=dict)
     """What perception made of the measured camera (``SceneObservation.measured``)."""
+    masks: dict[str, np.ndarray] = dc.field(default_factory=dict)
+    """Plan object id -> its (H, W) bool mask in the robot camera's image."""
 
     @staticmethod
     def empty() -> MatchResult:
@@ -54,5 +56,6 @@ class OogMatcher(LeafSystem):
         match = match_keyframe(self._plan, scene.oog)
         timings = dict(scene.timings_s, matching=time.perf_counter() - t0)
         positions = {pid: scene.cloud(pid).mean(axis=0) for pid in scene.correspondence}
+        masks = {pid: scene.objects[i].mask for pid, i in scene.correspondence.items()}
         output.set_value(MatchResult(match, list(scene.unmatched), timings, positions,
-                                     dict(scene.measured)))
+                                     dict(scene.measured), masks))

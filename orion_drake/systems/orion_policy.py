@@ -58,7 +58,8 @@ def MakeOrionPolicy(plan: ManipulationPlan, K: np.ndarray, q_home: np.ndarray,
     optimizer = builder.AddNamedSystem("trajectory_optimizer", TrajectoryOptimizer(
         kinematics, q_home, config, motion_source))
     steps = len(plan.steps) + 2 if max_steps is None else max_steps
-    sequencer = builder.AddNamedSystem("sequencer", OrionSequencer(q_home, max_steps=steps))
+    sequencer = builder.AddNamedSystem("sequencer", OrionSequencer(
+        q_home, max_steps=steps, watch=config.motion.watch))
 
     names = [f"{camera}.rgb_image", f"{camera}.depth_image", f"{camera}.X_WC"]
     if perception == "oracle":
@@ -68,6 +69,7 @@ def MakeOrionPolicy(plan: ManipulationPlan, K: np.ndarray, q_home: np.ndarray,
     builder.ExportInput(perceive.GetInputPort("panda.state"), "panda.state")
     builder.ConnectInput("panda.state", optimizer.GetInputPort("panda.state"))
     builder.ConnectInput("panda.state", sequencer.GetInputPort("panda.state"))
+    builder.ConnectInput(f"{camera}.depth_image", sequencer.GetInputPort("depth_image"))
     builder.ExportInput(perceive.GetInputPort("hand.state"), "hand.state")
     builder.ConnectInput("hand.state", sequencer.GetInputPort("hand.state"))
 

@@ -8,14 +8,18 @@ Modes (kept in abstract state, with the current joint plan):
   ``execute``  follow the step's joint plan (phases pre_grasp, grasp, carry,
                release, retreat; it ends at home) -> ``perceive``; when the
                hand closes on nothing or loses what it held during the
-               carry (its opening under ``min_held_width``), the step is
-               cut short: the arm goes home (``reset``) and looks again;
+               carry (its opening under ``min_held_width``), or when, at the
+               pre-grasp pose, the target is seen to have left its place
+               (``policy.grasp_watch``), the step is cut short: the arm goes
+               home (``reset``) and looks again;
   ``done``     hold still. ``status`` says why: ``complete``, ``step_limit``, or
                the ``FailureKind`` of a decision that could not be made.
 
 Inputs  ``panda.state`` [q, v] (7 + 7), ``keyframe_match`` (MatchResult),
         ``step_plan`` (StepPlanResult), ``hand.state`` [w, dw/dt] (m, m/s;
-        optional: unconnected, a step is never cut short).
+        optional: unconnected, a step is never cut short for an empty hand),
+        ``depth_image`` (ImageDepth32F of the robot camera, m; optional:
+        unconnected, the target is not watched).
 Outputs ``panda.desired_state`` [q_d, v_d] (rad, rad/s), ``hand.position_command``
         [w] (m), ``mode`` (SequencerState: mode, phase, status, decision log),
         ``object_memory`` (plan object id -> where the policy last knew it
@@ -28,7 +32,8 @@ Outputs ``panda.desired_state`` [q_d, v_d] (rad, rad/s), ``hand.position_command
 A decision that plans a step an earlier decision planned already (the step
 did not bring its keyframe's contacts about: a missed grasp, a target
 dropped or pushed) is marked ``retry`` in the decision log; a step cut short
-gets ``cut_short`` (time, phase, why) in its decision's record.
+gets ``cut_short`` (time, phase, why) in its decision's record, and the look
+at the target before its grasp ``grasp_watch`` (time, pixels seen, share gone).
 """
 
 from __future__ import annotations
@@ -39,7 +44,10 @@ import time
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
+from pydrake.systems.sensors import ImageDepth32F
 
+from orion_drake.policy.config import GraspWatchConfig
+from orion_drake.policy.grasp_watch import WatchedTarget, target_gone, watch_target
 from orion_drake.policy.joint_plan import OPEN_WIDTH, JointPlan
 from orion_drake.policy.step_planning import DecisionView, StepPlanResult
 from orion_drake.systems.oog_matcher import MatchResult
@@ -69,6 +77,9 @@ class SequencerState:
     reference (the plan's W to the world)."""
     view: DecisionView | None = None
     """What the last decision that made a plan saw and planned (for drawing)."""
+    watch: WatchedTarget | None = None
+    """The step's target as seen at its decision, until it is looked at again
+    at the pre-grasp pose (``policy.grasp_watch``)."""
 
 
 class _Trajectories:
@@ -85,16 +96,21 @@ class _Trajectories:
 
 class OrionSequencer(LeafSystem):
     def __init__(self, q_home: np.ndarray, max_steps: int = 4, period: float = 0.05,
-                 reset_speed: float = 0.6, min_held_width: float = 0.003):
+                 reset_speed: float = 0.6, min_held_width: float = 0.003,
+                 watch: GraspWatchConfig | None = None):
         """``min_held_width``: the hand holds something in a carry when its
-        opening is at least this, m (closed on nothing, it reads 0)."""
+        opening is at least this, m (closed on nothing, it reads 0);
+        ``watch``: the look at the target before the grasp (default settings
+        when None)."""
         super().__init__()
         self._q_home = np.asarray(q_home, float)
         self._max_steps = max_steps
         self._reset_speed = reset_speed
         self._min_held_width = min_held_width
+        self._watch = watch or GraspWatchConfig()
         self._robot = self.DeclareVectorInputPort("panda.state", 14)
         self._hand = self.DeclareVectorInputPort("hand.state", 2)
+        self._depth = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F()))
         self._match = self.DeclareAbstractInputPort("keyframe_match",
                                                     AbstractValue.Make(MatchResult.empty()))
         self._plan = self.DeclareAbstractInputPort("step_plan",
@@ -155,7 +171,35 @@ class OrionSequencer(LeafSystem):
         return (s.plan.labels[k] == "carry" and s.plan.width[k] < 0.5 * OPEN_WIDTH
                 and float(self._hand.Eval(context)[0]) < self._min_held_width)
 
-    def _cut_short(self, context, state, s: SequencerState) -> None:
+    def _depth_now(self, context) -> np.ndarray | None:
+        if not self._depth.HasValue(context):
+            return None
+        return np.asarray(self._depth.Eval(context).data)[..., 0]
+
+    def _check_due(self, context, s: SequencerState) -> bool:
+        """Whether the watched target is to be looked at now: the arm has
+        reached the pre-grasp pose and begins its descent."""
+        return s.watch is not None and s.mode == "execute" and \
+            s.plan.labels[self._knot(context, s)] == "grasp"
+
+    def _check_target(self, context, state, s: SequencerState) -> None:
+        """Looks at the watched target once: the step is cut short when it
+        has gone, else it goes on (and the target is no longer watched)."""
+        depth = self._depth_now(context)
+        gone, share, seen = (False, 0.0, 0) if depth is None else \
+            target_gone(s.watch, depth, self._watch)
+        look = {"time_s": round(context.get_time(), 4), "seen_px": seen,
+                "gone_share": round(share, 3)}
+        decisions = s.decisions[:-1] + (dict(s.decisions[-1], grasp_watch=look),)
+        s = dc.replace(s, watch=None, decisions=decisions)
+        if gone:
+            self._cut_short(context, state, s, "the target left its place before the grasp",
+                            gone_share=round(share, 3))
+        else:
+            self._set(state, s)
+
+    def _cut_short(self, context, state, s: SequencerState,
+                   why: str = "the hand closed on nothing in the carry", **details) -> None:
         """Ends the step now: home, then perceive (the step counts as done)."""
         q = np.asarray(self._robot.Eval(context)[:7])
         plan = self._reset_plan(q)
@@ -163,10 +207,9 @@ class OrionSequencer(LeafSystem):
         decisions = s.decisions
         if decisions:
             last = dict(decisions[-1], cut_short={
-                "time_s": round(t, 4), "phase": self.phase(context),
-                "why": "the hand closed on nothing in the carry"})
+                "time_s": round(t, 4), "phase": self.phase(context), "why": why, **details})
             decisions = decisions[:-1] + (last,)
-        self._set(state, dc.replace(s, mode="reset", plan=plan, t_start=t,
+        self._set(state, dc.replace(s, mode="reset", plan=plan, t_start=t, watch=None,
                                     steps_done=s.steps_done + 1, decisions=decisions,
                                     max_joint_step=max(s.max_joint_step, plan.max_joint_step())))
 
@@ -177,6 +220,9 @@ class OrionSequencer(LeafSystem):
             if s.plan is not None and t - s.t_start < s.plan.duration:
                 if self._holds_nothing(context, s):
                     self._cut_short(context, state, s)
+                    return
+                if self._check_due(context, s):
+                    self._check_target(context, state, s)
                     return
                 return EventStatus.DidNothing()
             steps = s.steps_done + (1 if s.mode == "execute" else 0)
@@ -195,7 +241,7 @@ class OrionSequencer(LeafSystem):
                                         reason=f"{s.steps_done} steps done, task not complete"))
             return
         t0 = time.perf_counter()
-        result = self._match.Eval(context)
+        result = matched = self._match.Eval(context)
         t_match = time.perf_counter() - t0
         match = result.match
         memory = dict(s.memory, **{k: np.asarray(v, float) for k, v in result.positions_W.items()})
@@ -244,7 +290,16 @@ class OrionSequencer(LeafSystem):
         self._set(state, dc.replace(
             s, mode="execute", plan=plan, t_start=t, decisions=s.decisions + (record,),
             registrations=registrations, view=DecisionView.of(len(s.decisions), step_plan),
+            watch=self._watch_target(context, matched, warped.step.target),
             max_joint_step=max(s.max_joint_step, plan.max_joint_step())))
+
+    def _watch_target(self, context, matched: MatchResult, target: str) -> WatchedTarget | None:
+        """The step's target as the decision saw it (None: not watched)."""
+        depth = self._depth_now(context)
+        if not self._watch.enabled or depth is None or target not in matched.masks:
+            return None
+        noise = float(matched.measured.get("table_noise_mm", 0.0)) / 1000.0
+        return watch_target(target, matched.masks[target], depth, noise, self._watch)
 
     # -- outputs -------------------------------------------------------------
     def _hold(self, s: SequencerState):
