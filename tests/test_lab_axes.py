@@ -203,6 +203,46 @@ def _half_height(shape) -> float:
     return shape.height() / 2 if hasattr(shape, "height") else shape.length() / 2
 
 
+def _table_with_box(shift_px: int = 0, arm_rows: slice | None = None, noise: float = 0.0,
+                    seed: int = 0):
+    """(depth image, box mask): a table at 1 m with a box face 10 cm nearer
+    (60 x 60 px, shifted ``shift_px`` to the right), an arm 30 cm nearer over
+    ``arm_rows``, and Gaussian depth noise of ``noise`` m."""
+    depth = np.full((240, 320), 1.0)
+    mask = np.zeros(depth.shape, bool)
+    mask[90:150, 130 + shift_px:190 + shift_px] = True
+    depth[mask] = 0.9
+    if arm_rows is not None:
+        depth[arm_rows, 100:220] = 0.6
+    depth += np.random.default_rng(seed).normal(0.0, noise, depth.shape)
+    return depth, mask
+
+
+def test_grasp_watch_sees_a_target_that_left_its_place_and_not_one_hidden_by_the_arm():
+    from orion_drake.policy.config import GraspWatchConfig
+    from orion_drake.policy.grasp_watch import target_gone, watch_pixels, watch_target
+
+    config = GraspWatchConfig()
+    before, mask = _table_with_box(noise=0.003)
+    v, u = watch_pixels(mask, config)
+    assert len(v) <= config.max_pixels and mask[v, u].all()
+    assert v.min() >= 90 + config.erode_px and u.max() <= 189 - config.erode_px   # edges left out
+    watched = watch_target("o0", mask, before, 0.003, config)
+    assert watched.tolerance == pytest.approx(0.015)
+    assert not target_gone(watched, _table_with_box(noise=0.003, seed=1)[0], config)[0]
+    # The arm over the target hides most of it: no verdict of "gone".
+    hidden, _ = _table_with_box(arm_rows=slice(80, 140), noise=0.003, seed=2)
+    assert not target_gone(watched, hidden, config)[0]
+    # Pushed by a third of its width: the table shows through where it stood.
+    gone, share, seen = target_gone(watched, _table_with_box(shift_px=20, seed=3)[0], config)
+    assert gone and 0.25 <= share <= 0.45 and seen >= config.min_pixels
+    # Much noisier depth raises the tolerance with it (3 x the noise).
+    noisy = watch_target("o0", mask, before, 0.01, config)
+    assert noisy.tolerance == pytest.approx(0.03)
+    assert not target_gone(noisy, _table_with_box(noise=0.01, seed=4)[0], config)[0]
+    assert watch_target("o0", np.zeros_like(mask), before, 0.0, config) is None
+
+
 def test_lab_fields_name_what_is_wrong():
     scenario, _ = _lab_scenario()
     scenario.physics["teapot"] = ObjectPhysics()
@@ -341,10 +381,10 @@ def test_a_severity_sweep_is_summarised_and_drawn(tmp_path):
 
 
 def test_a_pushed_mug_is_found_again_and_set_on_the_coaster(tmp_path):
-    """The push moves the mug while the arm approaches it: the grasp closes on
-    nothing, the step is cut short, the policy looks again, plans the step
-    again and succeeds (seed 1 draws a push of 6.9 cm). The recording shows
-    the push, the cut and the retry."""
+    """The push moves the mug while the arm approaches it (seed 1 draws a
+    push of 6.9 cm): the look from the pre-grasp pose sees it gone, the step
+    is cut short there, the policy looks again, plans the step again and
+    succeeds. The recording shows the push, the cut and the retry."""
     from orion_drake.rollout import run_episode
     from orion_drake.station import StartMeshcat
 
@@ -358,6 +398,12 @@ def test_a_pushed_mug_is_found_again_and_set_on_the_coaster(tmp_path):
     cut = [k for k, d in enumerate(r.decisions) if "cut_short" in d]
     retry = [k for k, d in enumerate(r.decisions) if d.get("retry")]
     assert cut and retry and r.details["recoveries"] >= 1 and r.success, r.reason
+    # Seen at the pre-grasp pose, before the fingers could knock it over.
+    first = r.decisions[cut[0]]
+    assert first["cut_short"]["phase"] == "grasp" and "left its place" in first["cut_short"]["why"]
+    assert first["grasp_watch"]["gone_share"] >= 0.25
+    assert all(d["grasp_watch"]["gone_share"] < 0.25 for d in r.decisions[cut[0] + 1:]
+               if "grasp_watch" in d)
     assert meshcat.HasPath("/orion_lab/disturbance/path")
     assert meshcat.HasPath(f"/orion_policy/decision_{cut[0]}/cut_short")
     assert meshcat.HasPath(f"/orion_policy/decision_{retry[0]}/retry")
