@@ -7,7 +7,12 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
-from orion_drake.policy.pose_warping import footprint_centre, replay_in_task_frame, task_frame
+from orion_drake.policy.pose_warping import (
+    centred_on,
+    footprint_centre,
+    replay_in_task_frame,
+    task_frame,
+)
 
 
 def _pour_motion(T: int = 30) -> np.ndarray:
@@ -64,6 +69,29 @@ def test_demo_motion_replays_towards_the_observed_reference():
     up = R.matrix()[:, 2]
     assert np.degrees(np.arccos(up[2])) == pytest.approx(60.0, abs=1e-6)
     assert up[1] > 0.8 and abs(up[0]) < 1e-9
+
+
+def test_a_lifted_targets_registration_keeps_its_heading_and_takes_the_footprints_place():
+    """A registration 4 cm off the observed target (a stand-in cloud of the
+    wrong size) would carry the goal 4 cm off; centred on the footprint
+    centres it starts where the target is and ends where the reference-frame
+    goal is, with the registration's heading."""
+    poses = _pour_motion()
+    p_t, p_r = np.array([1.0, 1.0, 0.0]), np.array([1.0, 1.5, 0.0])
+    Q = p_t + np.random.default_rng(2).uniform(-0.02, 0.02, size=(30, 3)) + [0.0, 0.0, 0.05]
+    Q -= Q.mean(axis=0) - (p_t + [0.0, 0.0, 0.05])
+    turn = RotationMatrix.MakeZRotation(np.radians(100.0))
+    exact = RigidTransform(turn, p_t)           # demo origin (its footprint centre) -> p_t
+    off = RigidTransform(turn, p_t + [0.04, 0.0, 0.0])
+    args = (poses, np.zeros(3), np.array([0.35, 0.0, 0.0]), Q, p_t, p_r)
+    _, G_exact, _ = replay_in_task_frame(*args, exact)
+    _, G_off, _ = replay_in_task_frame(*args, off)
+    assert np.linalg.norm(G_off.mean(axis=0) - G_exact.mean(axis=0)) > 0.03
+    M = centred_on(off, np.zeros(3), p_t)
+    np.testing.assert_allclose(M.GetAsMatrix4(), exact.GetAsMatrix4(), atol=1e-12)
+    P, G, _ = replay_in_task_frame(*args, M)
+    np.testing.assert_allclose(P[0], Q, atol=1e-12)
+    np.testing.assert_allclose(G, G_exact, atol=1e-12)
 
 
 @pytest.mark.slow
