@@ -243,6 +243,31 @@ def test_grasp_watch_sees_a_target_that_left_its_place_and_not_one_hidden_by_the
     assert watch_target("o0", np.zeros_like(mask), before, 0.0, config) is None
 
 
+def test_a_step_cut_short_remembers_its_target_where_it_was_seen():
+    """Perception's prior after a cut: the target where its decision saw it,
+    not at the goal the step would have put it on (where a fragment of the
+    reference would then be taken for it)."""
+    from orion_drake.policy.step_planning import DecisionView
+    from orion_drake.systems.sequencer import OrionSequencer, SequencerState
+
+    q_home = np.array([0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
+    seq = OrionSequencer(q_home)
+    context = seq.CreateDefaultContext()
+    seq.GetInputPort("panda.state").FixValue(context, np.r_[q_home + 0.1, np.zeros(7)])
+    seen = np.random.default_rng(0).normal([0.55, -0.1, 0.05], 0.01, size=(50, 3))
+    none = np.zeros((0, 3))
+    view = DecisionView(0, "o0", "o1", {"o0": seen}, none, none, None, np.zeros((2, 1, 3)),
+                        none, [np.eye(4)])
+    s = SequencerState("execute", memory={"o0": np.array([0.4, 0.25, 0.08]),
+                                          "o1": np.array([0.4, 0.25, 0.03])},
+                       view=view, decisions=({"time_s": 0.5},))
+    seq._cut_short(context, context.get_mutable_state(), s, "the target left its place")
+    after = seq.GetOutputPort("mode").Eval(context)
+    assert after.mode == "reset" and after.decisions[0]["cut_short"]["why"] == "the target left its place"
+    np.testing.assert_allclose(after.memory["o0"], seen.mean(axis=0))
+    np.testing.assert_allclose(after.memory["o1"], [0.4, 0.25, 0.03])
+
+
 def test_lab_fields_name_what_is_wrong():
     scenario, _ = _lab_scenario()
     scenario.physics["teapot"] = ObjectPhysics()

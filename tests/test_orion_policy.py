@@ -289,8 +289,19 @@ def test_matcher_retrieves_the_step_and_completion(kitchen_plan):
     m = match_keyframe(plan, _oog([]))
     assert (m.step, m.keyframe, m.target, m.reference, m.exact, m.complete) == \
         (0, 0, "o0", "o1", True, False)
-    done = match_keyframe(plan, _oog([("o0", "o1")]))
+    final = plan.oogs[-1]
+    done = match_keyframe(plan, dc.replace(final, frame=-1))
     assert done.complete and done.step is None
+    # Touching the coaster but standing on the table beside it (pushed
+    # against it): not done; the step is done again.
+    mug, coaster = final.object("o0"), final.object("o1")
+    beside = mug.points_W - [0.0, 0.0, mug.points_W[:, 2].min()]
+    gap = coaster.points_W[:, 0].max() - beside[:, 0].min()
+    beside = beside + [gap + 0.004, 0.0, 0.0]
+    scene = dc.replace(final, frame=-1, objects=[dc.replace(mug, points_W=beside), coaster])
+    assert not match_keyframe(plan, scene).complete
+    again = match_keyframe(plan, scene)
+    assert again.step == 0 and "instead of resting on it" in again.reason
     lost = match_keyframe(plan, _oog([], ids=("o1",)))
     assert lost.step is None and not lost.complete
     # Not complete while an object of the final relations is out of view (a
@@ -304,7 +315,7 @@ def test_matcher_retrieves_the_step_and_completion(kitchen_plan):
     system = OogMatcher(plan)
     context = system.CreateDefaultContext()
     scene = observed_oog(plan, [])
-    scene = dc.replace(scene, oog=_oog([("o0", "o1")]))
+    scene = dc.replace(scene, oog=dc.replace(final, frame=-1))
     system.GetInputPort("observed_oog").FixValue(context, scene)
     assert system.GetOutputPort("keyframe_match").Eval(context).match.complete
 

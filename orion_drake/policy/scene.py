@@ -617,8 +617,23 @@ def _min_distance(a: np.ndarray, b: np.ndarray) -> float:
     return float(d.min())
 
 
-def _on(top: np.ndarray, below: np.ndarray, gripper_closed: bool,
-        config: PerceptionConfig) -> bool:
+def centre_over(top: np.ndarray, below: np.ndarray) -> bool:
+    """Whether the middle of ``top``'s footprint (W) lies within the x-y
+    convex hull of ``below``: what rests on an object stands over it, what
+    stands against it does not."""
+    from orion_drake.policy.placement import footprint_centre
+
+    if len(top) == 0 or len(below) < 3:
+        return False
+    try:
+        return bool(Delaunay(np.asarray(below, float)[:, :2]).find_simplex(
+            footprint_centre(top)[:2]) >= 0)
+    except QhullError:  # A degenerate footprint (collinear points) holds nothing.
+        return False
+
+
+def rests_on_object(top: np.ndarray, below: np.ndarray, gripper_closed: bool,
+                    config: PerceptionConfig) -> bool:
     """Whether ``top`` (W) rests on ``below``: its bottom within the rest gap
     of the top under it, or, with nothing held, standing clear of the table
     over it (nothing floats: what holds it up is what is under it; a part in
@@ -658,8 +673,8 @@ def observed_oog(plan: ManipulationPlan, objects: list[ObservedObject],
     for i, a in enumerate(nodes):
         for b in nodes[i + 1:]:
             if _min_distance(a.points_W, b.points_W) < CONTACT_DISTANCE or \
-                    _on(a.points_W, b.points_W, gripper_closed, config) or \
-                    _on(b.points_W, a.points_W, gripper_closed, config):
+                    rests_on_object(a.points_W, b.points_W, gripper_closed, config) or \
+                    rests_on_object(b.points_W, a.points_W, gripper_closed, config):
                 contacts.append(tuple(sorted((a.id, b.id))))
     oog = Oog(frame=-1, objects=nodes, grasp=GraspNode(None, bool(gripper_closed)), points=[],
               object_contacts=sorted(contacts), hand_contacts=[])

@@ -17,6 +17,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from orion_drake.oog import ManipulationPlan
+from orion_drake.policy.config import PerceptionConfig
 from orion_drake.policy.matching import KeyframeMatch, match_keyframe
 from orion_drake.policy.scene import SceneObservation
 
@@ -42,9 +43,11 @@ class MatchResult:
 
 
 class OogMatcher(LeafSystem):
-    def __init__(self, plan: ManipulationPlan):
+    def __init__(self, plan: ManipulationPlan, config: PerceptionConfig | None = None):
+        """``config``: what resting on an object means (``match_keyframe``)."""
         super().__init__()
         self._plan = plan
+        self._config = config or PerceptionConfig()
         self._scene = self.DeclareAbstractInputPort(
             "observed_oog", AbstractValue.Make(SceneObservation.empty()))
         self.DeclareAbstractOutputPort("keyframe_match",
@@ -53,7 +56,7 @@ class OogMatcher(LeafSystem):
     def _calc(self, context, output):
         scene = self._scene.Eval(context)
         t0 = time.perf_counter()
-        match = match_keyframe(self._plan, scene.oog)
+        match = match_keyframe(self._plan, scene.oog, self._config)
         timings = dict(scene.timings_s, matching=time.perf_counter() - t0)
         positions = {pid: scene.cloud(pid).mean(axis=0) for pid in scene.correspondence}
         masks = {pid: scene.objects[i].mask for pid, i in scene.correspondence.items()}

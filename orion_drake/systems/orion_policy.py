@@ -53,7 +53,7 @@ def MakeOrionPolicy(plan: ManipulationPlan, K: np.ndarray, q_home: np.ndarray,
     builder = DiagramBuilder()
     perceive = builder.AddNamedSystem("perception", OrionPerception(
         plan, K, kinematics, perception, label_names, camera, config))
-    matcher = builder.AddNamedSystem("oog_matcher", OogMatcher(plan))
+    matcher = builder.AddNamedSystem("oog_matcher", OogMatcher(plan, config.perception))
     warper = builder.AddNamedSystem("trajectory_warper", TrajectoryWarper(plan, config, warp))
     optimizer = builder.AddNamedSystem("trajectory_optimizer", TrajectoryOptimizer(
         kinematics, q_home, config, motion_source))

@@ -200,8 +200,17 @@ class OrionSequencer(LeafSystem):
 
     def _cut_short(self, context, state, s: SequencerState,
                    why: str = "the hand closed on nothing in the carry", **details) -> None:
-        """Ends the step now: home, then perceive (the step counts as done)."""
+        """Ends the step now: home, then perceive (the step counts as done).
+        The target is remembered where its decision saw it, not where the
+        step would have put it."""
         q = np.asarray(self._robot.Eval(context)[:7])
+        memory = dict(s.memory)
+        if s.view is not None:
+            seen = s.view.observed_W.get(s.view.target)
+            if seen is not None and len(seen):
+                memory[s.view.target] = np.asarray(seen, float).mean(axis=0)
+            else:
+                memory.pop(s.view.target, None)
         plan = self._reset_plan(q)
         t = context.get_time()
         decisions = s.decisions
@@ -210,6 +219,7 @@ class OrionSequencer(LeafSystem):
                 "time_s": round(t, 4), "phase": self.phase(context), "why": why, **details})
             decisions = decisions[:-1] + (last,)
         self._set(state, dc.replace(s, mode="reset", plan=plan, t_start=t, watch=None,
+                                    memory=memory,
                                     steps_done=s.steps_done + 1, decisions=decisions,
                                     max_joint_step=max(s.max_joint_step, plan.max_joint_step())))
 
