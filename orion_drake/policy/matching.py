@@ -62,8 +62,10 @@ def _standing_beside(plan: ManipulationPlan, scene: Oog, config: PerceptionConfi
     """The first plan step whose target rests on its reference in the final
     keyframe but is seen touching it without resting on it (None: none)."""
     final = plan.oogs[-1]
+    seen = {o.id for o in scene.objects}
     for s, step in enumerate(plan.steps):
-        if step.reference is None or step.reference == step.target:
+        if step.reference is None or step.reference == step.target or \
+                not {step.target, step.reference} <= seen:
             continue
         if _resting(final, step.target, step.reference, config) and \
                 not _resting(scene, step.target, step.reference, config):

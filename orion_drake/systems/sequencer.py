@@ -306,10 +306,11 @@ class OrionSequencer(LeafSystem):
     def _watch_target(self, context, matched: MatchResult, target: str) -> WatchedTarget | None:
         """The step's target as the decision saw it (None: not watched)."""
         depth = self._depth_now(context)
-        if not self._watch.enabled or depth is None or target not in matched.masks:
+        mask = matched.masks.get(target)
+        if not self._watch.enabled or depth is None or mask is None or mask.shape != depth.shape:
             return None
         noise = float(matched.measured.get("table_noise_mm", 0.0)) / 1000.0
-        return watch_target(target, matched.masks[target], depth, noise, self._watch)
+        return watch_target(target, mask, depth, noise, self._watch)
 
     # -- outputs -------------------------------------------------------------
     def _hold(self, s: SequencerState):
