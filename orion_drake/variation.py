@@ -177,10 +177,7 @@ class StationVariation:
                                   "com_offset_m": [round(c, 4) for c in v.com_offset]}
                               for k, v in self.physics.items()}
             if self.resized is not None:
-                d = self.resized.demo_object
-                out["physics"]["size"] = {"object": self.resized.name,
-                                          "radius": round(d.grasp_radius, 4),
-                                          "height": round(d.height, 4)}
+                out["physics"]["size"] = _instance_size(self.resized)
         if self.disturbance is not None:
             out["disturbance"] = self.disturbance.to_json()
         if self.X_WC is not None:
@@ -196,11 +193,16 @@ class StationVariation:
                                    "p_WO": [round(float(v), 4) for v in d.X_WO.translation()]}
                                   for d in self.distractors]
         if self.instance is not None:
-            d = self.instance.demo_object
-            out["instance"] = {"object": self.instance.name,
-                               "description": self.instance.description,
-                               "radius": round(d.grasp_radius, 4), "height": round(d.height, 4)}
+            out["instance"] = {**_instance_size(self.instance),
+                               "description": self.instance.description}
         return out
+
+
+def _instance_size(instance) -> dict:
+    """An ``ObjectInstance``'s name and size (grasp radius and height, m) for JSON."""
+    d = instance.demo_object
+    return {"object": instance.name, "radius": round(d.grasp_radius, 4),
+            "height": round(d.height, 4)}
 
 
 TABLE_COVER = (1.6, 1.2, 0.001)

@@ -20,6 +20,7 @@ import dataclasses as dc
 
 from orion_drake.oog import ManipulationPlan, Oog
 from orion_drake.policy.config import PerceptionConfig
+from orion_drake.policy.scene import centre_over, rests_on_object
 
 
 @dc.dataclass
@@ -52,8 +53,6 @@ def _jaccard(a: set, b: set) -> float:
 def _resting(oog: Oog, top: str, below: str, config: PerceptionConfig) -> bool:
     """Whether object ``top`` rests on object ``below`` in ``oog``: on it
     (``rests_on_object``) with its footprint's middle over it (``centre_over``)."""
-    from orion_drake.policy.scene import centre_over, rests_on_object
-
     P, Q = oog.object(top).points_W, oog.object(below).points_W
     return rests_on_object(P, Q, oog.grasp.closed, config) and centre_over(P, Q)
 

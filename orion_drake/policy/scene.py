@@ -45,6 +45,7 @@ from orion_drake.policy.config import (
     RegistrationConfig,
 )
 from orion_drake.policy.grasping import GraspError, plan_grasp
+from orion_drake.policy.placement import footprint_centre
 from orion_drake.policy.registration import (
     RegistrationError,
     handle_point,
@@ -621,8 +622,6 @@ def centre_over(top: np.ndarray, below: np.ndarray) -> bool:
     """Whether the middle of ``top``'s footprint (W) lies within the x-y
     convex hull of ``below``: what rests on an object stands over it, what
     stands against it does not."""
-    from orion_drake.policy.placement import footprint_centre
-
     if len(top) == 0 or len(below) < 3:
         return False
     try:

@@ -11,8 +11,9 @@ made a plan, it draws under ``/orion_policy/decision_K``:
 - ``gripper_path``   the planned tool path of the carry, with a triad at the grasp;
 - ``retry``          a decision that plans a step again (the log's ``retry``:
                      a recovery): an orange ring around the target's cloud;
-- ``cut_short``      shown from the moment the step was cut short (the hand
-                     closed on nothing in the carry): a red ball at its grasp.
+- ``cut_short``      shown from the moment the step was cut short (the target
+                     gone before the grasp, or the hand closed on nothing in
+                     the carry): a red ball at its grasp.
 
 While Meshcat records, decision K is shown from its time on and hidden when
 the next one comes, so the recording shows why a trial went as it did. The

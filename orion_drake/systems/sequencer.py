@@ -193,13 +193,12 @@ class OrionSequencer(LeafSystem):
         decisions = s.decisions[:-1] + (dict(s.decisions[-1], grasp_watch=look),)
         s = dc.replace(s, watch=None, decisions=decisions)
         if gone:
-            self._cut_short(context, state, s, "the target left its place before the grasp",
-                            gone_share=round(share, 3))
+            self._cut_short(context, state, s, "the target left its place before the grasp")
         else:
             self._set(state, s)
 
     def _cut_short(self, context, state, s: SequencerState,
-                   why: str = "the hand closed on nothing in the carry", **details) -> None:
+                   why: str = "the hand closed on nothing in the carry") -> None:
         """Ends the step now: home, then perceive (the step counts as done).
         The target is remembered where its decision saw it, not where the
         step would have put it."""
@@ -216,7 +215,7 @@ class OrionSequencer(LeafSystem):
         decisions = s.decisions
         if decisions:
             last = dict(decisions[-1], cut_short={
-                "time_s": round(t, 4), "phase": self.phase(context), "why": why, **details})
+                "time_s": round(t, 4), "phase": self.phase(context), "why": why})
             decisions = decisions[:-1] + (last,)
         self._set(state, dc.replace(s, mode="reset", plan=plan, t_start=t, watch=None,
                                     memory=memory,
