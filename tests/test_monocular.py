@@ -245,6 +245,35 @@ def test_rest_schedule_and_repeated_targets():
     assert _without_repeated_targets(k, [StepObjects(0, 0, 1), StepObjects(2, 1, 0)]) is k
 
 
+def test_a_pour_takes_the_object_beside_it_and_a_support_does_not_move_after_a_placing():
+    """RGB-only step objects: a carton tilted at a bowl's rim makes no
+    contact and its lifted pose is not over the bowl: the bowl beside it in
+    the image is its reference, not a box far off. And a step that moves the
+    coaster right after the mug was put on it is dropped (what moved was the
+    mug's keypoints dragging the coaster's)."""
+    from orion_drake.perception.tracking import KeypointTracks
+    from orion_drake.planning.build_plan import (Keyframes, StepObjects, _beside_in_image,
+                                                 _without_support_moves)
+
+    def square(u, v, half=20.0):
+        return np.array([[u - half, v - half], [u + half, v - half], [u - half, v + half], [u + half, v + half]])
+
+    # Frame 1: the carton (0) at (300, 200), the bowl (1) 50 px right of it
+    # (a gap of 10 px), a box (2) far off at (100, 400).
+    uv = np.stack([np.concatenate([square(300, 100), square(350, 200), square(100, 400)]),
+                   np.concatenate([square(300, 200), square(350, 200), square(100, 400)])])
+    kp = KeypointTracks(uv, np.ones(uv.shape[:2], bool), np.repeat([0, 1, 2], 4), None, None)
+    assert _beside_in_image(kp, 0, 1, reach=0.5) == 1
+    assert _beside_in_image(kp, 0, 0, reach=0.5) is None  # Frame 0: 60 px above the bowl's box.
+    assert _beside_in_image(kp, 2, 1, reach=0.5) is None
+
+    k = Keyframes([65, 109, 144], np.zeros((150, 2)), [0, 1], 15.0)
+    kept = _without_support_moves(k, [StepObjects(0, 0, 1), StepObjects(1, 1, 0)])
+    assert kept.frames == [65, 109]
+    other = [StepObjects(0, 0, 1), StepObjects(1, 2, 1)]  # Another object onto it: kept.
+    assert _without_support_moves(k, other) is k
+
+
 def test_a_whole_cylinder_proxy_has_its_footprint_middle_on_its_axis():
     from orion_drake.policy.pose_warping import footprint_centre
 

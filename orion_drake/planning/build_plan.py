@@ -148,6 +148,11 @@ class PlanConfig:
     max_over_gap: float = 0.25
     """A target that makes no contact takes as reference the object it ends
     over, up to this far above it, m."""
+    beside_reach: float = 0.5
+    """RGB-only: a target that neither makes contact nor ends over an object
+    takes as reference the object beside it in the image at the step's end,
+    its keypoints' box at most this many of the target box's diagonals away
+    (``_beside_in_image``)."""
     relocalise: bool = True
     """Correct where a carried object came to rest once it is seen again."""
     held_refit: HeldRefitConfig = dc.field(default_factory=HeldRefitConfig)
@@ -1010,10 +1015,37 @@ def _step_objects(ctx: PlanContext, scene: TrackedObjects, keyframes: Keyframes,
                     for b in range(len(scene.clouds0)) if b != target}
             gaps = {b: g for b, g in gaps.items() if g is not None and g < ctx.config.max_over_gap}
             reference = min(gaps, key=gaps.get) if gaps else None
+        if reference is None and not ctx.use_depth:
+            reference = _beside_in_image(scene.keypoints, target, f1, ctx.config.beside_reach)
         steps.append(StepObjects(l, target, reference))
     if not steps:
         raise OrionError(f"{ctx.demo.path}: no object moves between keyframes {frames}")
     return steps
+
+
+def _keypoint_box(kp: KeypointTracks, k: int, f: int) -> np.ndarray:
+    """(4,) u0, v0, u1, v1: the image box of all object ``k``'s keypoints
+    in frame ``f`` (hidden ones where its tracks put them), px."""
+    uv = kp.uv[f, kp.object_index == k]
+    return np.r_[uv.min(axis=0), uv.max(axis=0)]
+
+
+def _beside_in_image(kp: KeypointTracks, target: int, f: int, reach: float) -> int | None:
+    """RGB-only: the object whose keypoints' image box comes nearest the
+    target's in frame ``f``, where the gap between the two boxes is under
+    ``reach`` times the target box's diagonal (a carton tilted at a bowl's
+    rim: its lifted pose is too coarse to find it over the bowl); else None."""
+    box = _keypoint_box(kp, target, f)
+    size = float(np.linalg.norm(box[2:] - box[:2]))
+    best, best_gap = None, reach * size
+    for k in range(int(kp.object_index.max()) + 1):
+        if k == target:
+            continue
+        other = _keypoint_box(kp, k, f)
+        gap = np.maximum(0.0, np.maximum(other[:2] - box[2:], box[:2] - other[2:]))
+        if float(np.linalg.norm(gap)) < best_gap:
+            best, best_gap = k, float(np.linalg.norm(gap))
+    return best
 
 
 def _without_repeated_targets(keyframes: Keyframes, step_objects: list[StepObjects]) -> Keyframes:
@@ -1022,6 +1054,19 @@ def _without_repeated_targets(keyframes: Keyframes, step_objects: list[StepObjec
     faltered in the hand); ``keyframes`` itself when there are none."""
     drop = {keyframes.frames[b.segment] for a, b in zip(step_objects, step_objects[1:])
             if a.target == b.target and b.segment == a.segment + 1}
+    if not drop:
+        return keyframes
+    return dc.replace(keyframes, frames=[f for f in keyframes.frames if f not in drop])
+
+
+def _without_support_moves(keyframes: Keyframes, step_objects: list[StepObjects]) -> Keyframes:
+    """RGB-only: the keyframes less the end of each step that moves, right
+    after a step put its target on it, the object under that target (it
+    could not move without carrying the target along: what moved was the
+    target's, or the hand's, keypoints dragging the support's);
+    ``keyframes`` itself when there are none."""
+    drop = {keyframes.frames[b.segment + 1] for a, b in zip(step_objects, step_objects[1:])
+            if a.reference is not None and b.target == a.reference and b.segment == a.segment + 1}
     if not drop:
         return keyframes
     return dc.replace(keyframes, frames=[f for f in keyframes.frames if f not in drop])
@@ -1185,7 +1230,13 @@ def build_oogs(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks,
         if merged is not keyframes:
             ctx.notes.append(f"RGB-only: keyframes {sorted(set(keyframes.frames) - set(merged.frames))} "
                              "dropped inside one object's carry (its steps merged)")
-            keyframes = merged
+        kept = _without_support_moves(merged, step_objects)
+        if kept is not merged:
+            ctx.notes.append(f"RGB-only: keyframes {sorted(set(merged.frames) - set(kept.frames))} "
+                             "dropped: they ended a move of the object the step before had just "
+                             "put its target on (the target's keypoints dragging the support's)")
+        if kept is not keyframes:
+            keyframes = kept
             contacts = {f: contacts[f] for f in keyframes.frames}
             relevant = _relevant_objects(keyframes.moving, contacts)
             step_objects = _step_objects(ctx, scene, keyframes, contacts, relevant, positions)
