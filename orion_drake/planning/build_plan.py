@@ -1230,13 +1230,14 @@ def build_oogs(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks,
         if merged is not keyframes:
             ctx.notes.append(f"RGB-only: keyframes {sorted(set(keyframes.frames) - set(merged.frames))} "
                              "dropped inside one object's carry (its steps merged)")
-        kept = _without_support_moves(merged, step_objects)
-        if kept is not merged:
-            ctx.notes.append(f"RGB-only: keyframes {sorted(set(merged.frames) - set(kept.frames))} "
+        # Both against the keyframes the steps' segments index.
+        unmoved = _without_support_moves(keyframes, step_objects)
+        if unmoved is not keyframes:
+            ctx.notes.append(f"RGB-only: keyframes {sorted(set(keyframes.frames) - set(unmoved.frames))} "
                              "dropped: they ended a move of the object the step before had just "
                              "put its target on (the target's keypoints dragging the support's)")
-        if kept is not keyframes:
-            keyframes = kept
+        if merged is not keyframes or unmoved is not keyframes:
+            keyframes = dc.replace(keyframes, frames=[f for f in merged.frames if f in unmoved.frames])
             contacts = {f: contacts[f] for f in keyframes.frames}
             relevant = _relevant_objects(keyframes.moving, contacts)
             step_objects = _step_objects(ctx, scene, keyframes, contacts, relevant, positions)
