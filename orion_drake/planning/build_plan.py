@@ -1072,6 +1072,28 @@ def _without_support_moves(keyframes: Keyframes, step_objects: list[StepObjects]
     return dc.replace(keyframes, frames=[f for f in keyframes.frames if f not in drop])
 
 
+def _rgb_only_keyframes(keyframes: Keyframes, step_objects: list[StepObjects]
+                        ) -> tuple[Keyframes, list[str]]:
+    """RGB-only: the keyframes less those inside one object's carry
+    (``_without_repeated_targets``) and those ending a support's move
+    (``_without_support_moves``), both found against the keyframes the
+    steps' segments index; ``keyframes`` itself when none is dropped; and
+    the plan's notes saying which were dropped and why."""
+    merged = _without_repeated_targets(keyframes, step_objects)
+    unmoved = _without_support_moves(keyframes, step_objects)
+    notes = []
+    if merged is not keyframes:
+        notes.append(f"RGB-only: keyframes {sorted(set(keyframes.frames) - set(merged.frames))} "
+                     "dropped inside one object's carry (its steps merged)")
+    if unmoved is not keyframes:
+        notes.append(f"RGB-only: keyframes {sorted(set(keyframes.frames) - set(unmoved.frames))} "
+                     "dropped: they ended a move of the object the step before had just put its "
+                     "target on (the target's keypoints dragging the support's)")
+    if not notes:
+        return keyframes, notes
+    return dc.replace(keyframes, frames=[f for f in merged.frames if f in unmoved.frames]), notes
+
+
 def _plan_order(step_objects: list[StepObjects]) -> list[int]:
     """The plan's objects in id order: targets and references as they first
     appear. Other objects that touched a moving one at a keyframe (a fragment
@@ -1226,18 +1248,10 @@ def build_oogs(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks,
     relevant = _relevant_objects(keyframes.moving, contacts)
     step_objects = _step_objects(ctx, scene, keyframes, contacts, relevant, positions)
     if not ctx.use_depth:
-        merged = _without_repeated_targets(keyframes, step_objects)
-        if merged is not keyframes:
-            ctx.notes.append(f"RGB-only: keyframes {sorted(set(keyframes.frames) - set(merged.frames))} "
-                             "dropped inside one object's carry (its steps merged)")
-        # Both against the keyframes the steps' segments index.
-        unmoved = _without_support_moves(keyframes, step_objects)
-        if unmoved is not keyframes:
-            ctx.notes.append(f"RGB-only: keyframes {sorted(set(keyframes.frames) - set(unmoved.frames))} "
-                             "dropped: they ended a move of the object the step before had just "
-                             "put its target on (the target's keypoints dragging the support's)")
-        if merged is not keyframes or unmoved is not keyframes:
-            keyframes = dc.replace(keyframes, frames=[f for f in merged.frames if f in unmoved.frames])
+        kept, notes = _rgb_only_keyframes(keyframes, step_objects)
+        ctx.notes += notes
+        if kept is not keyframes:
+            keyframes = kept
             contacts = {f: contacts[f] for f in keyframes.frames}
             relevant = _relevant_objects(keyframes.moving, contacts)
             step_objects = _step_objects(ctx, scene, keyframes, contacts, relevant, positions)
