@@ -253,7 +253,7 @@ def test_a_pour_takes_the_object_beside_it_and_a_support_does_not_move_after_a_p
     mug's keypoints dragging the coaster's)."""
     from orion_drake.perception.tracking import KeypointTracks
     from orion_drake.planning.build_plan import (Keyframes, StepObjects, _beside_in_image,
-                                                 _rgb_only_keyframes, _without_support_moves)
+                                                 _rgb_only_keyframes, _support_move_ends)
 
     def square(u, v, half=20.0):
         return np.array([[u - half, v - half], [u + half, v - half], [u - half, v + half], [u + half, v + half]])
@@ -268,10 +268,9 @@ def test_a_pour_takes_the_object_beside_it_and_a_support_does_not_move_after_a_p
     assert _beside_in_image(kp, 2, 1, reach=0.5) is None
 
     k = Keyframes([65, 109, 144], np.zeros((150, 2)), [0, 1], 15.0)
-    kept = _without_support_moves(k, [StepObjects(0, 0, 1), StepObjects(1, 1, 0)])
-    assert kept.frames == [65, 109]
+    assert _support_move_ends(k, [StepObjects(0, 0, 1), StepObjects(1, 1, 0)]) == {144}
     other = [StepObjects(0, 0, 1), StepObjects(1, 2, 1)]  # Another object onto it: kept.
-    assert _without_support_moves(k, other) is k
+    assert _support_move_ends(k, other) == set()
 
     # A carry cut in two (steps 0 and 1 move the mug), then the coaster
     # dragged: both drops read the keyframes the segments index.

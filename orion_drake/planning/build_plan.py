@@ -1042,56 +1042,60 @@ def _beside_in_image(kp: KeypointTracks, target: int, f: int, reach: float) -> i
         if k == target:
             continue
         other = _keypoint_box(kp, k, f)
-        gap = np.maximum(0.0, np.maximum(other[:2] - box[2:], box[:2] - other[2:]))
-        if float(np.linalg.norm(gap)) < best_gap:
-            best, best_gap = k, float(np.linalg.norm(gap))
+        apart = np.maximum(0.0, np.maximum(other[:2] - box[2:], box[:2] - other[2:]))  # (du, dv) px
+        gap = float(np.linalg.norm(apart))
+        if gap < best_gap:
+            best, best_gap = k, gap
     return best
 
 
-def _without_repeated_targets(keyframes: Keyframes, step_objects: list[StepObjects]) -> Keyframes:
-    """RGB-only: the keyframes less those between two consecutive steps
-    that move the same object (one carry cut in two where its tracking
-    faltered in the hand); ``keyframes`` itself when there are none."""
-    drop = {keyframes.frames[b.segment] for a, b in zip(step_objects, step_objects[1:])
+def _repeated_target_cuts(keyframes: Keyframes, step_objects: list[StepObjects]) -> set[int]:
+    """RGB-only: the keyframes between two consecutive steps that move the
+    same object (one carry cut in two where its tracking faltered in the hand)."""
+    return {keyframes.frames[b.segment] for a, b in zip(step_objects, step_objects[1:])
             if a.target == b.target and b.segment == a.segment + 1}
-    if not drop:
-        return keyframes
-    return dc.replace(keyframes, frames=[f for f in keyframes.frames if f not in drop])
 
 
-def _without_support_moves(keyframes: Keyframes, step_objects: list[StepObjects]) -> Keyframes:
-    """RGB-only: the keyframes less the end of each step that moves, right
-    after a step put its target on it, the object under that target (it
-    could not move without carrying the target along: what moved was the
-    target's, or the hand's, keypoints dragging the support's);
-    ``keyframes`` itself when there are none."""
-    drop = {keyframes.frames[b.segment + 1] for a, b in zip(step_objects, step_objects[1:])
+def _support_move_ends(keyframes: Keyframes, step_objects: list[StepObjects]) -> set[int]:
+    """RGB-only: the keyframes ending a step that moves, right after a step
+    put its target on it, the object under that target (it could not move
+    without carrying the target along: what moved was the target's, or the
+    hand's, keypoints dragging the support's)."""
+    return {keyframes.frames[b.segment + 1] for a, b in zip(step_objects, step_objects[1:])
             if a.reference is not None and b.target == a.reference and b.segment == a.segment + 1}
+
+
+def _less(keyframes: Keyframes, drop: set[int]) -> Keyframes:
+    """``keyframes`` less the frames ``drop``; ``keyframes`` itself when none is."""
     if not drop:
         return keyframes
     return dc.replace(keyframes, frames=[f for f in keyframes.frames if f not in drop])
+
+
+def _without_repeated_targets(keyframes: Keyframes, step_objects: list[StepObjects]) -> Keyframes:
+    """RGB-only: the keyframes less those inside one object's carry
+    (``_repeated_target_cuts``); ``keyframes`` itself when there are none."""
+    return _less(keyframes, _repeated_target_cuts(keyframes, step_objects))
 
 
 def _rgb_only_keyframes(keyframes: Keyframes, step_objects: list[StepObjects]
                         ) -> tuple[Keyframes, list[str]]:
     """RGB-only: the keyframes less those inside one object's carry
-    (``_without_repeated_targets``) and those ending a support's move
-    (``_without_support_moves``), both found against the keyframes the
-    steps' segments index; ``keyframes`` itself when none is dropped; and
-    the plan's notes saying which were dropped and why."""
-    merged = _without_repeated_targets(keyframes, step_objects)
-    unmoved = _without_support_moves(keyframes, step_objects)
+    (``_repeated_target_cuts``) and those ending a support's move
+    (``_support_move_ends``), both found against the keyframes the steps'
+    segments index; ``keyframes`` itself when none is dropped; and the
+    plan's notes saying which were dropped and why."""
+    cuts = _repeated_target_cuts(keyframes, step_objects)
+    ends = _support_move_ends(keyframes, step_objects)
     notes = []
-    if merged is not keyframes:
-        notes.append(f"RGB-only: keyframes {sorted(set(keyframes.frames) - set(merged.frames))} "
-                     "dropped inside one object's carry (its steps merged)")
-    if unmoved is not keyframes:
-        notes.append(f"RGB-only: keyframes {sorted(set(keyframes.frames) - set(unmoved.frames))} "
-                     "dropped: they ended a move of the object the step before had just put its "
-                     "target on (the target's keypoints dragging the support's)")
-    if not notes:
-        return keyframes, notes
-    return dc.replace(keyframes, frames=[f for f in merged.frames if f in unmoved.frames]), notes
+    if cuts:
+        notes.append(f"RGB-only: keyframes {sorted(cuts)} dropped inside one object's carry "
+                     "(its steps merged)")
+    if ends:
+        notes.append(f"RGB-only: keyframes {sorted(ends)} dropped: they ended a move of the object "
+                     "the step before had just put its target on (the target's keypoints "
+                     "dragging the support's)")
+    return _less(keyframes, cuts | ends), notes
 
 
 def _plan_order(step_objects: list[StepObjects]) -> list[int]:
