@@ -138,6 +138,7 @@ placement:
     clearance: 0.02
     max_lift: 0.15
     footprint: 0.015
+    reference_margin: 0.02
   - !FitAmongWalls
     wall_height: 0.007
     search: 0.02

@@ -85,3 +85,43 @@ def test_a_coarse_demo_path_is_lifted_and_set_down_straight():
     assert np.allclose(coarse[-1].translation(), end)
     exact = rule.adjust_carry(Carry(path), PlacementContext(pot, None, None, True))
     assert exact.waypoints is path
+
+
+def test_an_rgbd_step_that_sets_its_target_into_the_reference_says_so(monkeypatch):
+    """The RGB-D warper tells the placement rules that the demo sets the
+    target into its reference (``PlacementContext.ends_inside``), so
+    ``IntoOpening`` finds the observed vase's opening; a target set on top
+    of its reference is not set into it."""
+    import dataclasses as dc
+    from types import SimpleNamespace
+
+    from pydrake.math import RigidTransform
+
+    from orion_drake.policy import step_planning
+    from orion_drake.policy.matching import KeyframeMatch
+    from orion_drake.policy.registration import Registration
+    from tests.test_plan_inputs import small_plan
+
+    identity = Registration(RigidTransform(), 1.0, 0.0, "test", 0.0, 1.0, 1, [])
+    monkeypatch.setattr(step_planning, "_register_step", lambda *a: (identity, identity))
+    seen = {}
+
+    def capture(rules, S, G, context):
+        seen["context"] = context
+        return G
+
+    monkeypatch.setattr(step_planning, "adjust_goal", capture)
+    vase = _box_walls((0.30, 0.10), 0.038, 0.10)
+    pot_inside = _pot(0.02, 0.06) + [0.30, 0.10, 0.008]
+    for into, expected in ((True, True), (False, False)):
+        plan = small_plan()
+        if into:
+            last = plan.oogs[-1]
+            objects = [dc.replace(o, points_W=pot_inside if o.id == "o0" else vase)
+                       for o in last.objects]
+            plan.oogs[-1] = dc.replace(last, objects=objects)
+        scene = SimpleNamespace(cloud=lambda pid: _pot() + [0.1, 0.0, 0.0] if pid == "o0" else vase,
+                                correspondence={"o0": 0, "o1": 1}, objects=[], depth=None,
+                                seen_free=None)
+        step_planning.warp_step(plan, KeyframeMatch(False, 0, 0, "o0", "o1", True, "test"), scene)
+        assert seen["context"].ends_inside is expected

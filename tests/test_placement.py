@@ -97,6 +97,31 @@ def test_clear_obstacles_lifts_the_carry_over_what_stands_in_its_way():
     assert pl.ClearObstacles().adjust_carry(carry, dc.replace(ctx, obstacles_W=None)) is carry
 
 
+def test_a_target_let_go_passes_over_its_references_parts_beside_the_goal():
+    """A pot carried into a vase's opening passes over the vase's head, which
+    stands beside the opening on its way; what stands round the goal is
+    left to the descent onto it."""
+    target = _box([0.0, 0.0, 0.0], (0.02, 0.02, 0.04))              # 8 cm tall, bottom at z = 0
+    floor = _box([0.30, 0.0, 0.0], (0.03, 0.03, 0.0)) + [0, 0, 0.008]
+    head = _box([0.20, 0.0, 0.0], (0.02, 0.03, 0.05))                # 10 cm tall, on the way
+    vase = np.vstack([floor, head])
+    carry = pl.Carry(_line([[0.0, 0, 0.10], *[[x, 0, 0.13] for x in np.linspace(0.05, 0.25, 9)],
+                            [0.30, 0, 0.108]]))
+    ctx = pl.PlacementContext(target, vase, release=True)
+    out = pl.ClearObstacles(clearance=0.02).adjust_carry(carry, ctx)
+    bottom_at_tool = 0.10   # the tool 10 cm above the target's bottom
+    over_head = [X.translation()[2] - bottom_at_tool for X in out.waypoints
+                 if abs(X.translation()[0] - 0.20) < 0.03]
+    assert min(over_head) >= head[:, 2].max() + 0.02 - 0.002
+    np.testing.assert_allclose(out.waypoints[-1].translation(), carry.waypoints[-1].translation())
+    # The floor under the goal is no obstacle; a target held to the end
+    # (pouring) or a negative margin keeps the path.
+    away = pl.reference_parts_away(carry.waypoints, target, vase, 0.02)
+    assert not np.any(np.linalg.norm(away[:, :2] - [0.30, 0.0], axis=1) < 0.02)
+    assert pl.ClearObstacles().adjust_carry(carry, dc.replace(ctx, release=False)) is carry
+    assert pl.ClearObstacles(reference_margin=-1).adjust_carry(carry, ctx) is carry
+
+
 def test_fit_among_walls_moves_a_goal_off_a_wall_and_only_when_let_go():
     block = _box([0.0, 0.0, 0.0], (0.015, 0.015, 0.02))
     # A slot 4 cm wide centred at x = 0.31: walls at x = 0.29 and 0.33.

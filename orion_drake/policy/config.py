@@ -298,9 +298,9 @@ class WarpingConfig:
     """The RGB case: points of the observed target cloud that serve as its
     keypoints."""
     inside_depth: float = 0.02
-    """The RGB case: a demo target whose bottom ends more than this (m) below
-    its reference's top, over it, is set into it
-    (``placement.IntoOpening``)."""
+    """A demo target whose bottom ends more than this (m) below its
+    reference's top, over it, is set into it (``placement.IntoOpening``),
+    from RGB-D and RGB-only plans alike."""
 
 
 @dc.dataclass

@@ -338,7 +338,10 @@ def bound_carry(waypoints: list[RigidTransform], max_detour: float,
 class ClearObstacles(_Rule):
     """The carried target passes at least ``clearance`` above the other objects
     the robot sees under its way (within ``footprint``), each pose raised by at
-    most ``max_lift``; 0 clearance: the path as it is."""
+    most ``max_lift``; 0 clearance: the path as it is. A target that is let
+    go also passes over the parts of its reference away from its goal
+    (``reference_parts_away``: a vase's ears beside its opening) before it
+    goes down onto the goal."""
 
     clearance: float = 0.02
     """m."""
@@ -346,13 +349,40 @@ class ClearObstacles(_Rule):
     """m."""
     footprint: float = 0.015
     """m."""
+    reference_margin: float = 0.02
+    """Reference points farther than this (m, xy) outside the target's
+    footprint at its goal are obstacles on the way (< 0: the reference is
+    not one)."""
 
     def adjust_carry(self, carry, context):
-        if self.clearance <= 0 or context.obstacles_W is None or not len(context.obstacles_W):
+        if self.clearance <= 0:
+            return carry
+        obstacles = [] if context.obstacles_W is None else [context.obstacles_W]
+        if context.release and self.reference_margin >= 0 and context.reference_points_W is not None:
+            obstacles.append(reference_parts_away(carry.waypoints, context.target_points_W,
+                                                  context.reference_points_W, self.reference_margin))
+        obstacles = [o for o in obstacles if len(o)]
+        if not obstacles:
             return carry
         return dc.replace(carry, waypoints=clear_obstacles(
-            carry.waypoints, context.target_points_W, context.obstacles_W, self.clearance,
+            carry.waypoints, context.target_points_W, np.vstack(obstacles), self.clearance,
             self.max_lift, self.footprint))
+
+
+def reference_parts_away(waypoints: list[RigidTransform], target_W: np.ndarray,
+                         reference_W: np.ndarray, margin: float) -> np.ndarray:
+    """(M, 3) the reference points (W, m) farther than ``margin`` m (xy)
+    outside the footprint (xy radius about its middle) of the target where
+    the carry ``waypoints`` (tool poses X_WG, the first the grasp) set it
+    down: what the target must pass over on its way, not what it lands on."""
+    R = np.asarray(reference_W, float)
+    if len(target_W) == 0 or len(R) == 0:
+        return np.zeros((0, 3))
+    at_goal = (waypoints[-1] @ waypoints[0].inverse()).multiply(np.asarray(target_W, float).T).T
+    lo, hi = np.percentile(at_goal[:, :2], 2, axis=0), np.percentile(at_goal[:, :2], 98, axis=0)
+    radius = 0.5 * float(np.max(hi - lo))
+    away = np.linalg.norm(R[:, :2] - 0.5 * (lo + hi), axis=1) > radius + margin
+    return R[away]
 
 
 def above(X: RigidTransform, dz: float) -> RigidTransform:

@@ -40,6 +40,7 @@ from orion_drake.policy.placement import (
     above,
     adjust_carry,
     adjust_goal,
+    ends_inside,
     tilt_deg,
     yaw_part,
 )
@@ -305,7 +306,8 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
     context = PlacementContext(
         scene.cloud(step.target), scene.cloud(step.reference) if reg_r is not None else None,
         _obstacles(scene, ids), step.release,
-        reg_r is not None and any(set(c) == ids for c in plan.oogs[k1].object_contacts))
+        reg_r is not None and any(set(c) == ids for c in plan.oogs[k1].object_contacts),
+        reg_r is not None and ends_inside(plan, step, k1, config.warping.inside_depth))
     S = reg_t.apply(P[0])
     G = reg_r.apply(P[-1]) if reg_r is not None else reg_t.apply(P[-1])
     G = adjust_goal(config.placement.rules, S, G, context)
