@@ -146,6 +146,32 @@ class _TrackerBase:
         """Frames without motion after which an object counts as at rest."""
         self.carried_distance = 0.02
         """Travel (m) between two rests that counts as carried and set down."""
+        self.carry_vote_margin = 0.15
+        """Without depth: an object with too few keypoints seen to follow
+        them moves with what moves over it (a hand) only when that brings
+        this much larger a share of its keypoints onto their first-frame
+        colour than staying does (< 0: never)."""
+        self.carry_min_share = 0.2
+        """... and at least this share."""
+        self.carry_table_share = 0.3
+        """... and only once this share of its hidden keypoints shows, where
+        it stood, the colours round it (the table: the object has left its
+        place; a hand over it, or an object set on it, shows other colours)."""
+        self.carry_release_margin = 0.05
+        """A carried object is let go where staying keeps this much larger a
+        share of its keypoints on their colour than moving on does."""
+        self.carry_keep_share = 0.1
+        """A carried object is let go where under this share of its hidden
+        keypoints show their first-frame colour."""
+        self.carry_mover_like = 0.25
+        """A keypoint whose first-frame colour is that of this share of the
+        moving features (a cork coaster's, a hand's) does not vote."""
+        self.carry_margin = 12
+        """Pixels round an object's keypoints where what moves over it is looked for."""
+        self.carry_min_features = 6
+        """Fewest moving corner features that make a motion over an object."""
+        self.carry_min_motion = 1.0
+        """Image motion (px per frame) of a corner feature that counts as moving."""
 
     def _flow(self, prev_gray, gray, uv):  # -> (uv_new, ok)
         raise NotImplementedError
@@ -234,6 +260,12 @@ class _TrackerBase:
             blurred = cv2.blur(rgb, (3, 3)).astype(np.float32)
             if t == 0:
                 self._start(s, uv0, gray, blurred, depth, K)
+                if not use_depth:
+                    s.around = self._surroundings(blurred, uv0, object_index)
+                    s.distinct = np.ones(N, bool)
+                    for k, palette in enumerate(s.around):
+                        idx = np.nonzero(object_index == k)[0]
+                        s.distinct[idx] = ~self._like(s.ref_colour[idx], palette)
                 prev_gray = gray
                 continue
             new, seen = self._image_step(s, t, prev_gray, gray, blurred)
@@ -242,7 +274,9 @@ class _TrackerBase:
                 self._move_objects(s, t, new, seen, object_index, depth, K, hand, up_C, object_clouds)
                 s.hand_prev = hand
             else:
-                _follow_similarity(s, t, new, seen, object_index)
+                left = _follow_similarity(s, t, new, seen, object_index)
+                if self.carry_vote_margin >= 0:
+                    self._follow_movers(s, t, prev_gray, gray, blurred, new, seen, object_index, left)
             s.uv[t] = new
             s.vis[t] = seen
             prev_gray = gray
@@ -278,6 +312,155 @@ class _TrackerBase:
         colour_ok[inside] = _same_surface(_sample(blurred, new[inside]), s.ref_colour[inside],
                                           self.colour_threshold)
         return new, ok & inside & colour_ok & s.trackable
+
+    def _follow_movers(self, s: _TrackState, t: int, prev_gray: np.ndarray, gray: np.ndarray,
+                       blurred: np.ndarray, new: np.ndarray, seen: np.ndarray,
+                       object_index: np.ndarray, objects: list[int]) -> None:
+        """Without depth, for each of ``objects`` (too few keypoints seen to
+        follow them: hidden in a hand, or evenly coloured): two hypotheses
+        of where its keypoints are, that it stays and that it moves with what
+        moves over it (``_motion_over``), the one that keeps clearly more of
+        its keypoints on their first-frame colour (``carry_vote_margin``)
+        wins: a hand carrying a can takes the can's colours along, a hand
+        passing over a board leaves the board's where they were. Keypoints
+        of the mover's own colours, or of the colours round the object (a
+        cork coaster's on a wooden table), do not vote. An object at rest
+        keeps the moving hypothesis apart (``_TrackState.carry_uv``), started
+        afresh wherever the motion stops or the hypothesis loses, until it
+        wins where the table shows through the object's place
+        (``carry_table_share``); a carried one is let go where staying wins
+        (``carry_release_margin``) or its colours are lost
+        (``carry_keep_share``) (``new`` updated in place)."""
+        for k in range(len(s.released)):
+            if k not in objects:
+                s.carried[k], s.carry_uv[k] = False, None
+                continue
+            idx = np.nonzero(object_index == k)[0]
+            hidden = idx[~seen[idx]]
+            if len(hidden):
+                self._follow_mover(s, k, prev_gray, gray, blurred, new, idx, hidden)
+
+    def _follow_mover(self, s: _TrackState, k: int, prev_gray: np.ndarray, gray: np.ndarray,
+                      blurred: np.ndarray, new: np.ndarray, idx: np.ndarray,
+                      hidden: np.ndarray) -> None:
+        """``_follow_movers`` for object ``k`` (its keypoints ``idx``, the
+        hidden ones ``hidden``, indices into ``new``)."""
+        here = new[idx]
+        is_hidden = np.isin(idx, hidden)
+        ref = s.ref_colour[hidden]
+        if s.carried[k]:
+            mover = self._motion_over(prev_gray, gray, blurred, here)
+            moved = here if mover is None else _apply(mover[0], here)
+            vote = self._vote(blurred, here[is_hidden], moved[is_hidden], ref,
+                              None if mover is None else mover[1], s.distinct[hidden])
+            H, W = gray.shape
+            lost = self._colour_share(blurred, moved[is_hidden], ref, H, W) < self.carry_keep_share
+            if lost or (vote is not None and vote < -self.carry_release_margin):
+                s.carried[k] = False  # Let go (or lost): it stays.
+            else:
+                new[hidden] = moved[is_hidden]
+            return
+        guess = here if s.carry_uv[k] is None else s.carry_uv[k]
+        mover = self._motion_over(prev_gray, gray, blurred, guess)
+        if mover is not None:
+            guess = _apply(mover[0], guess)
+        vote = self._vote(blurred, here[is_hidden], guess[is_hidden], ref,
+                          None if mover is None else mover[1], s.distinct[hidden])
+        if vote is not None and vote >= self.carry_vote_margin and \
+                self._like(_sample(blurred, here[is_hidden]), s.around[k]).mean() >= self.carry_table_share:
+            new[hidden] = guess[is_hidden]
+            s.carried[k], s.carry_uv[k] = True, None
+        elif vote is None or vote < -self.carry_vote_margin or (mover is None and vote <= 0):
+            s.carry_uv[k] = None  # Started afresh where it stands.
+        else:
+            s.carry_uv[k] = guess
+
+    def _surroundings(self, blurred: np.ndarray, uv0: np.ndarray,
+                      object_index: np.ndarray) -> list[np.ndarray]:
+        """Per object, (M, 3) first-frame colours of a band ``carry_margin``
+        px wide round its keypoints' box (at most 150 of them): the table
+        about it."""
+        H, W = blurred.shape[:2]
+        out = []
+        for k in range(int(object_index.max()) + 1 if len(object_index) else 0):
+            idx = np.nonzero(object_index == k)[0]
+            if len(idx) == 0:
+                out.append(np.zeros((0, 3), np.float32))
+                continue
+            lo, hi = uv0[idx].min(axis=0) - 3, uv0[idx].max(axis=0) + 3
+            m = self.carry_margin
+            g = np.stack(np.meshgrid(np.arange(lo[0] - m, hi[0] + m, 3), np.arange(lo[1] - m, hi[1] + m, 3)),
+                         axis=-1).reshape(-1, 2)
+            band = g[~np.all((g >= lo) & (g <= hi), axis=1)]
+            band = band[(band[:, 0] >= 0) & (band[:, 0] <= W - 1) & (band[:, 1] >= 0) & (band[:, 1] <= H - 1)]
+            out.append(_sample(blurred, band[:: max(1, len(band) // 150)]))
+        return out
+
+    def _like(self, colours: np.ndarray, palette: np.ndarray) -> np.ndarray:
+        """(N,) whether each of ``colours`` (N, 3) is the surface of at least
+        ``carry_mover_like`` of ``palette`` (M, 3) (``_same_surface``)."""
+        if len(palette) == 0:
+            return np.zeros(len(colours), bool)
+        return np.array([_same_surface(palette, np.repeat(c[None], len(palette), 0),
+                                       self.colour_threshold).mean() >= self.carry_mover_like
+                         for c in colours], bool)
+
+    def _vote(self, blurred: np.ndarray, here: np.ndarray, moved: np.ndarray, ref: np.ndarray,
+              mover_colours: np.ndarray | None, distinct: np.ndarray | None = None) -> float | None:
+        """(the share of keypoints on their first-frame colours ``ref``
+        (N, 3) at ``moved`` (N, 2) px) - (that share at ``here``), over the
+        keypoints that are ``distinct`` (N,) from their surroundings and
+        whose colour is not the mover's (``mover_colours`` (M, 3): a
+        ``carry_mover_like`` share of them the same surface), at most 0 where the moved share is
+        under ``carry_min_share``; None when too few keypoints vote (under
+        ``carry_min_share`` of them, or 3)."""
+        H, W = blurred.shape[:2]
+        voters = np.ones(len(ref), bool) if distinct is None else distinct.copy()
+        if mover_colours is not None and len(mover_colours):
+            voters &= ~self._like(ref, mover_colours)
+        if voters.sum() < max(3, self.carry_min_share * len(ref)):
+            return None
+        share_moved = self._colour_share(blurred, moved[voters], ref[voters], H, W)
+        gain = share_moved - self._colour_share(blurred, here[voters], ref[voters], H, W)
+        # Under carry_min_share the moved hypothesis may lose, never win.
+        return gain if share_moved >= self.carry_min_share else min(gain, 0.0)
+
+    def _motion_over(self, prev_gray: np.ndarray, gray: np.ndarray, blurred: np.ndarray,
+                     uv: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """(the 2x3 image translation, the median of the corner features
+        that move more than ``carry_min_motion`` px from ``prev_gray`` to
+        ``gray`` in the box about ``uv`` (N, 2) px padded by ``carry_margin``
+        (a hand's turn in one frame is small), (M, 3) the blurred colours
+        where those features are now); None when fewer than
+        ``carry_min_features`` move."""
+        H, W = gray.shape
+        lo = np.maximum(np.floor(uv.min(axis=0)) - self.carry_margin, 0).astype(int)
+        hi = np.minimum(np.ceil(uv.max(axis=0)) + self.carry_margin, [W - 1, H - 1]).astype(int)
+        if np.any(hi - lo < 4):
+            return None
+        mask = np.zeros_like(prev_gray)
+        mask[lo[1]:hi[1] + 1, lo[0]:hi[0] + 1] = 255
+        corners = cv2.goodFeaturesToTrack(prev_gray, 80, 0.01, 4, mask=mask)
+        if corners is None or len(corners) < self.carry_min_features:
+            return None
+        p0 = corners.reshape(-1, 2)
+        p1, ok = self._flow(prev_gray, gray, p0)
+        moving = ok & (np.linalg.norm(p1 - p0, axis=1) > self.carry_min_motion)
+        if moving.sum() < self.carry_min_features:
+            return None
+        shift = np.median(p1[moving] - p0[moving], axis=0)
+        A = np.array([[1.0, 0.0, shift[0]], [0.0, 1.0, shift[1]]])
+        return A, _sample(blurred, p1[moving])
+
+    def _colour_share(self, blurred: np.ndarray, uv: np.ndarray, reference: np.ndarray,
+                      H: int, W: int) -> float:
+        """The share of pixels ``uv`` (N, 2) that lie inside the image and
+        show their ``reference`` colour (``_same_surface``); 0 for none."""
+        inside = (uv[:, 0] >= 0) & (uv[:, 0] <= W - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= H - 1)
+        if not inside.any():
+            return 0.0
+        same = _same_surface(_sample(blurred, uv[inside]), reference[inside], self.colour_threshold)
+        return float(same.sum()) / len(uv)
 
     def _move_objects(self, s: _TrackState, t: int, new: np.ndarray, seen: np.ndarray,
                       object_index: np.ndarray, depth: np.ndarray, K: np.ndarray,
@@ -393,6 +576,19 @@ class _TrackState:
     """(N, 3) where each object's keypoints last came to rest, m."""
     hand_prev: np.ndarray | None = None
     """(M, 3) the hand's points in the previous frame, m."""
+    carried: np.ndarray | None = None
+    """(n_objects,) without depth: moving with what moves over it
+    (``_TrackerBase._follow_movers``)."""
+    around: list | None = None
+    """Per object, without depth: (M, 3) the first-frame colours round it
+    (``_TrackerBase._surroundings``)."""
+    distinct: np.ndarray | None = None
+    """(N,) without depth: whether each keypoint's first-frame colour stands
+    out from its object's surroundings (``around``)."""
+    carry_uv: list | None = None
+    """Per object, without depth: (N_k, 2) where its keypoints would be had
+    it moved with what moves over it since it came to rest (None: where it
+    stands), px."""
 
     @staticmethod
     def empty(T: int, N: int, n_obj: int, use_depth: bool) -> _TrackState:
@@ -400,16 +596,19 @@ class _TrackState:
                            np.zeros((T, N, 3)) if use_depth else None,
                            np.tile(np.eye(4), (n_obj, T, 1, 1)) if use_depth else None,
                            np.zeros(n_obj, bool), np.zeros(n_obj, int), np.zeros(n_obj, int),
-                           np.zeros(n_obj, int))
+                           np.zeros(n_obj, int), carried=np.zeros(n_obj, bool),
+                           carry_uv=[None] * n_obj)
 
 
 def _follow_similarity(s: _TrackState, t: int, new: np.ndarray, seen: np.ndarray,
-                       object_index: np.ndarray) -> None:
+                       object_index: np.ndarray) -> list[int]:
     """Without depth: each object's hidden keypoints follow a 2D similarity
     fitted (RANSAC) to its seen ones from frame t-1 to t, or stay where they
     were when fewer than ``MIN_SEEN_FRACTION`` of its keypoints are seen (a
     few left uncovered by a passing hand, or taken over by it, are not the
-    object's motion) (``new`` updated in place)."""
+    object's motion) (``new`` updated in place). Returns the objects whose
+    hidden keypoints stayed for want of seen ones."""
+    left = []
     for k in range(len(s.released)):
         idx = np.nonzero(object_index == k)[0]
         good = idx[seen[idx]]
@@ -424,8 +623,10 @@ def _follow_similarity(s: _TrackState, t: int, new: np.ndarray, seen: np.ndarray
             A = None
         if A is None:
             new[hidden] = s.uv[t - 1, hidden]
+            left.append(k)
         else:
             new[hidden] = s.uv[t - 1, hidden] @ A[:, :2].T + A[:, 2]
+    return left
 
 
 MIN_SEEN_FRACTION = 0.25
@@ -526,6 +727,11 @@ def _near(a: np.ndarray, b: np.ndarray, distance: float) -> bool:
 
     d, _ = cKDTree(a).query(b, k=1, distance_upper_bound=distance)
     return bool(np.isfinite(d).any())
+
+
+def _apply(A: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Pixels ``uv`` (N, 2) moved by the 2x3 image transform ``A``."""
+    return uv @ A[:, :2].T + A[:, 2]
 
 
 def _sample(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
