@@ -277,6 +277,26 @@ def test_keyframes_at_motion_start_and_end():
     assert abs(keyframes[0] - 30) <= 3 and abs(keyframes[1] - 60) <= 3
 
 
+def test_a_motion_ends_before_the_small_shake_of_the_release():
+    """A carry (frames 30-60) and, ten frames after it stops, a shake of 3 %
+    of its travel (the hand letting go): with ``jitter_share`` the end is
+    the carry's, without it the shake's."""
+    T = 100
+    signal = np.zeros((T, 1))
+    t = np.arange(T)
+    signal[:, 0] = np.where((t >= 30) & (t < 60), np.sin(np.pi * (t - 30) / 30), 0.0)
+    travel = signal[:, 0].sum()
+    signal[66:69, 0] = 0.03 * travel / 3
+    from orion_drake.planning.keyframes import detect_keyframes
+
+    cps = detect_keyframes(signal)
+    shaken = motion_keyframes(signal, cps)
+    kept = motion_keyframes(signal, cps, jitter_share=0.05)
+    assert abs(kept[-1] - 60) <= 3, kept
+    assert shaken[-1] >= 66, shaken
+    assert abs(kept[0] - 30) <= 3
+
+
 # --- real videos (tracking-only mode, given first-frame boxes) ----------------
 
 @pytest.mark.skipif(not (REAL / "place_mug.mp4").is_file(), reason="../shared/real_videos not present")

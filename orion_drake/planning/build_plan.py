@@ -173,6 +173,10 @@ class PlanConfig:
     """An object moves if its keypoints travel this far (m) from where they started."""
     moving_pixels: float = 15.0
     """The same for RGB-only videos, px."""
+    rgb_end_jitter_share: float = 0.05
+    """RGB-only: a motion ends before its last bursts of speed that travel
+    under this share of the motion (``keyframes.motion_keyframes``: the
+    median keypoint shaken as the hand lets go; 0: they count)."""
     use_depth: bool = True
     """False: the tracking-only mode (keypoints in the image) even with depth."""
     hand_detector: str = "auto"
@@ -621,13 +625,14 @@ def find_keyframes(ctx: PlanContext, tracks: Tracks) -> Keyframes:
         raise OrionError(f"{demo.path}: nothing moves in the video (no object travels more than "
                          f"{threshold:g} {'m' if ctx.use_depth else 'px'}); no plan to extract")
     changepoints = detect_keyframes(signal, config.penalty, config.min_size)
-    keyframes = motion_keyframes(signal, changepoints)
+    jitter = 0.0 if ctx.use_depth else config.rgb_end_jitter_share
+    keyframes = motion_keyframes(signal, changepoints, jitter)
     penalty = config.penalty
     while not keyframes and penalty > config.penalty / 16:
         # Something moves but the default penalty finds no change point (a
         # short or slow motion): look again with a smaller penalty.
         penalty /= 2
-        keyframes = motion_keyframes(signal, detect_keyframes(signal, penalty, config.min_size))
+        keyframes = motion_keyframes(signal, detect_keyframes(signal, penalty, config.min_size), jitter)
         if keyframes:
             ctx.notes.append(f"keyframes found with the KernelCPD penalty lowered to {penalty:g}")
     if not keyframes:

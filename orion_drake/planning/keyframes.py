@@ -80,9 +80,13 @@ def detect_keyframes(signal: np.ndarray, penalty: float = DEFAULT_PENALTY,
     return [int(b) for b in breakpoints[:-1]]
 
 
-def motion_keyframes(signal: np.ndarray, changepoints: list[int]) -> list[int]:
+def motion_keyframes(signal: np.ndarray, changepoints: list[int],
+                     jitter_share: float = 0.0) -> list[int]:
     """Keyframes where the segments' motion label changes, refined to the
-    start and end of each motion (see the module docstring)."""
+    start and end of each motion (see the module docstring). A motion's end
+    leaves out the last bursts above the onset threshold whose travel (the
+    signal's sum over the burst) is under ``jitter_share`` of the motion's
+    (a hand letting go shakes the object a little; 0: none left out)."""
     T, n = signal.shape
     peak = float(signal.max()) if signal.size else 0.0
     if peak <= 0:
@@ -110,6 +114,25 @@ def motion_keyframes(signal: np.ndarray, changepoints: list[int]) -> list[int]:
             start = next((bounds[j] for j in range(i - 1, -1, -1) if labels[j] != k), 0)
             thr = ONSET_FRACTION * signal[start:c, k].max()
             hi = min(T, c + REFINE_WINDOW)
-            above = np.nonzero(signal[max(0, c - REFINE_WINDOW):hi, k] > thr)[0]
-            keyframes.append(int(max(0, c - REFINE_WINDOW) + above[-1] + 1) if len(above) else c)
+            lo = max(0, c - REFINE_WINDOW)
+            above = np.nonzero(signal[lo:hi, k] > thr)[0]
+            if len(above) and jitter_share > 0:
+                above = _without_trailing_jitter(signal[:, k], lo + above, start,
+                                                 jitter_share) - lo
+            keyframes.append(int(lo + above[-1] + 1) if len(above) else c)
     return sorted(set(min(T - 1, f) for f in keyframes))
+
+
+def _without_trailing_jitter(speed: np.ndarray, frames: np.ndarray, start: int,
+                             share: float) -> np.ndarray:
+    """``frames`` (sorted, above the onset threshold near a motion's end)
+    less their trailing runs of consecutive frames whose summed ``speed`` is
+    under ``share`` of the motion's summed speed from ``start`` to that run;
+    the first run is always kept."""
+    runs = np.split(frames, np.nonzero(np.diff(frames) > 1)[0] + 1)
+    while len(runs) > 1:
+        last = runs[-1]
+        if speed[last].sum() >= share * speed[start:last[0]].sum():
+            break
+        runs.pop()
+    return np.concatenate(runs)
