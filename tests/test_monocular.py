@@ -232,6 +232,18 @@ def test_a_moved_object_is_found_where_the_image_changed_in_its_colour():
     assert none is None
 
 
+def test_the_settling_onto_the_support_starts_where_the_object_leaves_its_place():
+    """The settling of an RGB-only object onto its support is spread from
+    the first frame its median keypoint has gone the moving threshold (spread
+    from the video's start, it sank a still carton under the table)."""
+    from orion_drake.planning.build_plan import _left_its_place
+
+    displacement = np.r_[np.zeros(10), np.full(10, 12.0), 16.0 + np.arange(20)]
+    assert _left_its_place(0, displacement, 15.0) == 20
+    assert _left_its_place(25, displacement, 15.0) == 25
+    assert _left_its_place(3, np.zeros(40), 15.0) == 3
+
+
 def test_rest_schedule_and_repeated_targets():
     from orion_drake.planning.build_plan import Keyframes, StepObjects, _rest_schedule, _without_repeated_targets
 
@@ -271,6 +283,11 @@ def test_a_pour_takes_the_object_beside_it_and_a_support_does_not_move_after_a_p
     assert _support_move_ends(k, [StepObjects(0, 0, 1), StepObjects(1, 1, 0)]) == {144}
     other = [StepObjects(0, 0, 1), StepObjects(1, 2, 1)]  # Another object onto it: kept.
     assert _support_move_ends(k, other) == set()
+    # The drag cut in two: both its ends go, with the carry's end kept.
+    k4 = Keyframes([54, 109, 122, 137], np.zeros((150, 2)), [0, 1], 15.0)
+    dragged = [StepObjects(0, 0, 1), StepObjects(1, 1, 0), StepObjects(2, 1, 0)]
+    assert _support_move_ends(k4, dragged) == {122, 137}
+    assert _rgb_only_keyframes(k4, dragged)[0].frames == [54, 109]
 
     # A carry cut in two (steps 0 and 1 move the mug), then the coaster
     # dragged: both drops read the keyframes the segments index.

@@ -777,6 +777,7 @@ def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, keyframe
         if _held_at_end(landmarks, last, boxes[k], objects.masks0[k], objects.rgb0):
             continue  # Still held (pouring): it rests on nothing.
         start, rest = _rest_schedule(displacement[:, k], frames, ctx.config.moving_pixels)
+        start = _left_its_place(start, displacement[:, k], ctx.config.moving_pixels)
         centre0_C = X_CW[:3, :3] @ scaled[k].centre_W + X_CW[:3, 3]
         last_pose = X_C0C[k, -1].copy()
         moved_centre = last_pose[:3, :3] @ centre0_C + last_pose[:3, 3]
@@ -833,6 +834,16 @@ def _rest_schedule(displacement: np.ndarray, frames: list[int], threshold: float
     rest = min((f for f in frames if away and f > away[-1]), default=T - 1)
     before = [f for f in frames if f < rest and displacement[f] < 0.5 * threshold]
     return (before[-1] if before else 0), rest
+
+
+def _left_its_place(start: int, displacement: np.ndarray, threshold: float) -> int:
+    """The frame from which an object's settling onto its support is spread
+    (``_lifted``): ``start`` (``_rest_schedule``'s), or, if later, the first
+    frame its median keypoint lies ``threshold`` px from where it started
+    (``displacement`` (T,), px): spread from the video's start, the settling
+    sank a still carton under the table."""
+    left = np.nonzero(displacement > threshold)[0]
+    return max(start, int(left[0])) if len(left) else start
 
 
 def _rest_boxes(objects: DetectedObjects, surfaces, X_C0C: np.ndarray, moving: list[int],
@@ -1065,9 +1076,18 @@ def _support_move_ends(keyframes: Keyframes, step_objects: list[StepObjects]) ->
     """RGB-only: the keyframes ending a step that moves, right after a step
     put its target on it, the object under that target (it could not move
     without carrying the target along: what moved was the target's, or the
-    hand's, keypoints dragging the support's)."""
-    return {keyframes.frames[b.segment + 1] for a, b in zip(step_objects, step_objects[1:])
-            if a.reference is not None and b.target == a.reference and b.segment == a.segment + 1}
+    hand's, keypoints dragging the support's), and those ending the steps
+    right after that go on moving it (one drag cut in two)."""
+    ends = set()
+    for i, (a, b) in enumerate(zip(step_objects, step_objects[1:])):
+        if a.reference is None or b.target != a.reference or b.segment != a.segment + 1:
+            continue
+        ends.add(keyframes.frames[b.segment + 1])
+        for prev, c in zip(step_objects[i + 1:], step_objects[i + 2:]):
+            if c.target != b.target or c.segment != prev.segment + 1:
+                break
+            ends.add(keyframes.frames[c.segment + 1])
+    return ends
 
 
 def _less(keyframes: Keyframes, drop: set[int]) -> Keyframes:
