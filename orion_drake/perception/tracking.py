@@ -345,29 +345,42 @@ class _TrackerBase:
                       hidden: np.ndarray) -> None:
         """``_follow_movers`` for object ``k`` (its keypoints ``idx``, the
         hidden ones ``hidden``, indices into ``new``)."""
-        here = new[idx]
-        is_hidden = np.isin(idx, hidden)
-        ref = s.ref_colour[hidden]
-        if s.carried[k]:
-            mover = self._motion_over(prev_gray, gray, blurred, here)
-            moved = here if mover is None else _apply(mover[0], here)
-            vote = self._vote(blurred, here[is_hidden], moved[is_hidden], ref,
-                              None if mover is None else mover[1], s.distinct[hidden])
-            H, W = gray.shape
-            lost = self._colour_share(blurred, moved[is_hidden], ref, H, W) < self.carry_keep_share
-            if lost or (vote is not None and vote < -self.carry_release_margin):
-                s.carried[k] = False  # Let go (or lost): it stays.
-            else:
-                new[hidden] = moved[is_hidden]
-            return
+        step = (self._carry_on if s.carried[k] else self._pick_up)
+        step(s, k, prev_gray, gray, blurred, new, np.isin(idx, hidden), idx, hidden)
+
+    def _carry_on(self, s: _TrackState, k: int, prev_gray: np.ndarray, gray: np.ndarray,
+                  blurred: np.ndarray, new: np.ndarray, is_hidden: np.ndarray, idx: np.ndarray,
+                  hidden: np.ndarray) -> None:
+        """A carried object's hidden keypoints move on with the mover, or it
+        is let go (staying wins, or its colours are lost)."""
+        here, ref = new[idx], s.ref_colour[hidden]
+        mover = self._motion_over(prev_gray, gray, blurred, here)
+        moved = here if mover is None else _apply(mover[0], here)
+        vote = self._vote(blurred, here[is_hidden], moved[is_hidden], ref,
+                          None if mover is None else mover[1], s.distinct[hidden])
+        H, W = gray.shape
+        lost = self._colour_share(blurred, moved[is_hidden], ref, H, W) < self.carry_keep_share
+        if lost or (vote is not None and vote < -self.carry_release_margin):
+            s.carried[k] = False  # Let go (or lost): it stays.
+        else:
+            new[hidden] = moved[is_hidden]
+
+    def _pick_up(self, s: _TrackState, k: int, prev_gray: np.ndarray, gray: np.ndarray,
+                 blurred: np.ndarray, new: np.ndarray, is_hidden: np.ndarray, idx: np.ndarray,
+                 hidden: np.ndarray) -> None:
+        """A still object's moving hypothesis moves on with the mover; it wins
+        (the object is carried from here) where it keeps clearly more of the
+        object's colours and the table shows where the object stood."""
+        here, ref = new[idx], s.ref_colour[hidden]
         guess = here if s.carry_uv[k] is None else s.carry_uv[k]
         mover = self._motion_over(prev_gray, gray, blurred, guess)
         if mover is not None:
             guess = _apply(mover[0], guess)
         vote = self._vote(blurred, here[is_hidden], guess[is_hidden], ref,
                           None if mover is None else mover[1], s.distinct[hidden])
-        if vote is not None and vote >= self.carry_vote_margin and \
-                self._like(_sample(blurred, here[is_hidden]), s.around[k]).mean() >= self.carry_table_share:
+        wins = vote is not None and vote >= self.carry_vote_margin
+        if wins and self._like(_sample(blurred, here[is_hidden]), s.around[k]).mean() \
+                >= self.carry_table_share:
             new[hidden] = guess[is_hidden]
             s.carried[k], s.carry_uv[k] = True, None
         elif vote is None or vote < -self.carry_vote_margin or (mover is None and vote <= 0):
