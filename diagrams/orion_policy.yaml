@@ -139,6 +139,7 @@ placement:
     max_lift: 0.15
     footprint: 0.015
     reference_margin: 0.02
+    reference_rise: 0.01
   - !FitAmongWalls
     wall_height: 0.007
     search: 0.02

@@ -120,6 +120,13 @@ def test_a_target_let_go_passes_over_its_references_parts_beside_the_goal():
     assert not np.any(np.linalg.norm(away[:, :2] - [0.30, 0.0], axis=1) < 0.02)
     assert pl.ClearObstacles().adjust_carry(carry, dc.replace(ctx, release=False)) is carry
     assert pl.ClearObstacles(reference_margin=-1).adjust_carry(carry, ctx) is carry
+    # A plate round the goal, its surface at the goal's height, is no obstacle.
+    plate = _box([0.25, 0.0, 0.0], (0.10, 0.10, 0.0)) + [0, 0, 0.012]
+    on_plate = pl.Carry(_line([[0.0, 0, 0.10], *[[x, 0, 0.13] for x in np.linspace(0.05, 0.25, 9)],
+                               [0.30, 0, 0.112]]))
+    assert len(pl.reference_parts_away(on_plate.waypoints, target, plate, 0.02, 0.01)) == 0
+    assert pl.ClearObstacles().adjust_carry(on_plate, pl.PlacementContext(target, plate,
+                                                                         release=True)) is on_plate
 
 
 def test_fit_among_walls_moves_a_goal_off_a_wall_and_only_when_let_go():

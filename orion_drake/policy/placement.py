@@ -352,7 +352,10 @@ class ClearObstacles(_Rule):
     reference_margin: float = 0.02
     """Reference points farther than this (m, xy) outside the target's
     footprint at its goal are obstacles on the way (< 0: the reference is
-    not one)."""
+    not one)..."""
+    reference_rise: float = 0.01
+    """... if they stand more than this (m) above the target's bottom at its
+    goal (lower ones are the surface it is set on: a plate)."""
 
     def adjust_carry(self, carry, context):
         if self.clearance <= 0:
@@ -360,7 +363,8 @@ class ClearObstacles(_Rule):
         obstacles = [] if context.obstacles_W is None else [context.obstacles_W]
         if context.release and self.reference_margin >= 0 and context.reference_points_W is not None:
             obstacles.append(reference_parts_away(carry.waypoints, context.target_points_W,
-                                                  context.reference_points_W, self.reference_margin))
+                                                  context.reference_points_W, self.reference_margin,
+                                                  self.reference_rise))
         obstacles = [o for o in obstacles if len(o)]
         if not obstacles:
             return carry
@@ -370,11 +374,12 @@ class ClearObstacles(_Rule):
 
 
 def reference_parts_away(waypoints: list[RigidTransform], target_W: np.ndarray,
-                         reference_W: np.ndarray, margin: float) -> np.ndarray:
+                         reference_W: np.ndarray, margin: float, rise: float = 0.0) -> np.ndarray:
     """(M, 3) the reference points (W, m) farther than ``margin`` m (xy)
     outside the footprint (xy radius about its middle) of the target where
     the carry ``waypoints`` (tool poses X_WG, the first the grasp) set it
-    down: what the target must pass over on its way, not what it lands on."""
+    down, and more than ``rise`` m above its bottom there: what the target
+    must pass over on its way, not what it lands on."""
     R = np.asarray(reference_W, float)
     if len(target_W) == 0 or len(R) == 0:
         return np.zeros((0, 3))
@@ -382,7 +387,8 @@ def reference_parts_away(waypoints: list[RigidTransform], target_W: np.ndarray,
     lo, hi = np.percentile(at_goal[:, :2], 2, axis=0), np.percentile(at_goal[:, :2], 98, axis=0)
     radius = 0.5 * float(np.max(hi - lo))
     away = np.linalg.norm(R[:, :2] - 0.5 * (lo + hi), axis=1) > radius + margin
-    return R[away]
+    high = R[:, 2] > np.percentile(at_goal[:, 2], 2) + rise
+    return R[away & high]
 
 
 def above(X: RigidTransform, dz: float) -> RigidTransform:
