@@ -245,7 +245,11 @@ def test_the_settling_onto_the_support_starts_where_the_object_leaves_its_place(
 
 
 def test_rest_schedule_and_repeated_targets():
-    from orion_drake.planning.build_plan import Keyframes, StepObjects, _rest_schedule, _without_repeated_targets
+    from orion_drake.planning.build_plan import (Keyframes, StepObjects, _less, _repeated_target_cuts,
+                                                 _rest_schedule)
+
+    def _without_repeated_targets(k, step_objects):
+        return _less(k, _repeated_target_cuts(k, step_objects))
 
     d = np.r_[np.zeros(30), np.linspace(0, 100, 30), np.full(40, 100.0)]  # Moves from 30 to 60.
     start, rest = _rest_schedule(d, [20, 45, 70, 90], 15.0)

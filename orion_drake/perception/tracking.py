@@ -264,8 +264,8 @@ class _TrackerBase:
                     s.around = self._surroundings(blurred, uv0, object_index)
                     s.distinct = np.ones(N, bool)
                     for k, palette in enumerate(s.around):
-                        idx = np.nonzero(object_index == k)[0]
-                        s.distinct[idx] = ~self._like(s.ref_colour[idx], palette)
+                        sel = object_index == k
+                        s.distinct[sel] = ~self._like(s.ref_colour[sel], palette)
                 prev_gray = gray
                 continue
             new, seen = self._image_step(s, t, prev_gray, gray, blurred)
@@ -358,8 +358,7 @@ class _TrackerBase:
         moved = here if mover is None else _apply(mover[0], here)
         vote = self._vote(blurred, here[is_hidden], moved[is_hidden], ref,
                           None if mover is None else mover[1], s.distinct[hidden])
-        H, W = gray.shape
-        lost = self._colour_share(blurred, moved[is_hidden], ref, H, W) < self.carry_keep_share
+        lost = self._colour_share(blurred, moved[is_hidden], ref) < self.carry_keep_share
         if lost or (vote is not None and vote < -self.carry_release_margin):
             s.carried[k] = False  # Let go (or lost): it stays.
         else:
@@ -412,11 +411,12 @@ class _TrackerBase:
     def _like(self, colours: np.ndarray, palette: np.ndarray) -> np.ndarray:
         """(N,) whether each of ``colours`` (N, 3) is the surface of at least
         ``carry_mover_like`` of ``palette`` (M, 3) (``_same_surface``)."""
-        if len(palette) == 0:
+        if len(palette) == 0 or len(colours) == 0:
             return np.zeros(len(colours), bool)
-        return np.array([_same_surface(palette, np.repeat(c[None], len(palette), 0),
-                                       self.colour_threshold).mean() >= self.carry_mover_like
-                         for c in colours], bool)
+        N, M = len(colours), len(palette)
+        same = _same_surface(np.tile(palette, (N, 1)), np.repeat(colours, M, axis=0),
+                             self.colour_threshold).reshape(N, M)
+        return same.mean(axis=1) >= self.carry_mover_like
 
     def _vote(self, blurred: np.ndarray, here: np.ndarray, moved: np.ndarray, ref: np.ndarray,
               mover_colours: np.ndarray | None, distinct: np.ndarray | None = None) -> float | None:
@@ -427,14 +427,13 @@ class _TrackerBase:
         ``carry_mover_like`` share of them the same surface), at most 0 where the moved share is
         under ``carry_min_share``; None when too few keypoints vote (under
         ``carry_min_share`` of them, or 3)."""
-        H, W = blurred.shape[:2]
         voters = np.ones(len(ref), bool) if distinct is None else distinct.copy()
         if mover_colours is not None and len(mover_colours):
             voters &= ~self._like(ref, mover_colours)
         if voters.sum() < max(3, self.carry_min_share * len(ref)):
             return None
-        share_moved = self._colour_share(blurred, moved[voters], ref[voters], H, W)
-        gain = share_moved - self._colour_share(blurred, here[voters], ref[voters], H, W)
+        share_moved = self._colour_share(blurred, moved[voters], ref[voters])
+        gain = share_moved - self._colour_share(blurred, here[voters], ref[voters])
         # Under carry_min_share the moved hypothesis may lose, never win.
         return gain if share_moved >= self.carry_min_share else min(gain, 0.0)
 
@@ -465,10 +464,10 @@ class _TrackerBase:
         A = np.array([[1.0, 0.0, shift[0]], [0.0, 1.0, shift[1]]])
         return A, _sample(blurred, p1[moving])
 
-    def _colour_share(self, blurred: np.ndarray, uv: np.ndarray, reference: np.ndarray,
-                      H: int, W: int) -> float:
+    def _colour_share(self, blurred: np.ndarray, uv: np.ndarray, reference: np.ndarray) -> float:
         """The share of pixels ``uv`` (N, 2) that lie inside the image and
         show their ``reference`` colour (``_same_surface``); 0 for none."""
+        H, W = blurred.shape[:2]
         inside = (uv[:, 0] >= 0) & (uv[:, 0] <= W - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= H - 1)
         if not inside.any():
             return 0.0

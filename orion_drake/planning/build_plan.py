@@ -1097,12 +1097,6 @@ def _less(keyframes: Keyframes, drop: set[int]) -> Keyframes:
     return dc.replace(keyframes, frames=[f for f in keyframes.frames if f not in drop])
 
 
-def _without_repeated_targets(keyframes: Keyframes, step_objects: list[StepObjects]) -> Keyframes:
-    """RGB-only: the keyframes less those inside one object's carry
-    (``_repeated_target_cuts``); ``keyframes`` itself when there are none."""
-    return _less(keyframes, _repeated_target_cuts(keyframes, step_objects))
-
-
 def _rgb_only_keyframes(keyframes: Keyframes, step_objects: list[StepObjects]
                         ) -> tuple[Keyframes, list[str]]:
     """RGB-only: the keyframes less those inside one object's carry

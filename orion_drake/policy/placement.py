@@ -53,14 +53,20 @@ class PlacementContext:
         return self.release and self.reference_points_W is not None
 
 
-def footprint_centre(points_W: np.ndarray) -> np.ndarray:
-    """(3,) the centre of a cloud's footprint on the table: the middle of
-    its x-y extent (robust 2nd-98th percentiles), z = 0, m. The visible
-    surface's centroid leans towards the camera; the footprint's middle
-    does much less."""
+def footprint(points_W: np.ndarray) -> tuple[np.ndarray, float]:
+    """(the (2,) middle of a cloud's x-y extent (robust 2nd-98th
+    percentiles), half its larger side: the footprint's radius), W, m."""
     P = np.asarray(points_W, float)
     lo, hi = np.percentile(P[:, :2], 2, axis=0), np.percentile(P[:, :2], 98, axis=0)
-    return np.array([*(0.5 * (lo + hi)), 0.0])
+    return 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))
+
+
+def footprint_centre(points_W: np.ndarray) -> np.ndarray:
+    """(3,) the centre of a cloud's footprint on the table: the middle of
+    its x-y extent (``footprint``), z = 0, m. The visible surface's
+    centroid leans towards the camera; the footprint's middle does much
+    less."""
+    return np.array([*footprint(points_W)[0], 0.0])
 
 
 def ends_inside(plan, step, k1: int, depth: float) -> bool:
@@ -76,8 +82,8 @@ def ends_inside(plan, step, k1: int, depth: float) -> bool:
     T, R = g.object(step.target).points_W, g.object(step.reference).points_W
     if len(T) == 0 or len(R) == 0:
         return False
-    lo, hi = np.percentile(R[:, :2], 2, axis=0), np.percentile(R[:, :2], 98, axis=0)
-    over = np.linalg.norm(footprint_centre(T)[:2] - 0.5 * (lo + hi)) < 0.5 * float(np.max(hi - lo))
+    middle, radius = footprint(R)
+    over = np.linalg.norm(footprint(T)[0] - middle) < radius
     return bool(over and np.percentile(T[:, 2], 2) < np.percentile(R[:, 2], 98) - depth)
 
 
@@ -221,10 +227,9 @@ class IntoOpening(_Rule):
     def _into(self, S, G, context):
         """G moved into the opening found, or G."""
         P = np.asarray(context.target_points_W, float)
-        lo, hi = np.percentile(P[:, :2], 2, axis=0), np.percentile(P[:, :2], 98, axis=0)
-        footprint_now = 0.5 * (lo + hi)
+        footprint_now, radius = footprint(P)
         shift = G.mean(axis=0) - S.mean(axis=0)  # The target stands on the table now.
-        radius = 0.5 * float(np.max(hi - lo)) + self.clearance
+        radius += self.clearance
         found = find_opening(footprint_now + shift[:2], radius, context.reference_points_W, self)
         if found is None:
             return G
@@ -384,9 +389,8 @@ def reference_parts_away(waypoints: list[RigidTransform], target_W: np.ndarray,
     if len(target_W) == 0 or len(R) == 0:
         return np.zeros((0, 3))
     at_goal = (waypoints[-1] @ waypoints[0].inverse()).multiply(np.asarray(target_W, float).T).T
-    lo, hi = np.percentile(at_goal[:, :2], 2, axis=0), np.percentile(at_goal[:, :2], 98, axis=0)
-    radius = 0.5 * float(np.max(hi - lo))
-    away = np.linalg.norm(R[:, :2] - 0.5 * (lo + hi), axis=1) > radius + margin
+    middle, radius = footprint(at_goal)
+    away = np.linalg.norm(R[:, :2] - middle, axis=1) > radius + margin
     high = R[:, 2] > np.percentile(at_goal[:, 2], 2) + rise
     return R[away & high]
 
