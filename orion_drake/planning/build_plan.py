@@ -840,8 +840,7 @@ def _left_its_place(start: int, displacement: np.ndarray, threshold: float) -> i
     """The frame from which an object's settling onto its support is spread
     (``_lifted``): ``start`` (``_rest_schedule``'s), or, if later, the first
     frame its median keypoint lies ``threshold`` px from where it started
-    (``displacement`` (T,), px): spread from the video's start, the settling
-    sank a still carton under the table."""
+    (``displacement`` (T,), px): an object is not settled before it moves."""
     left = np.nonzero(displacement > threshold)[0]
     return max(start, int(left[0])) if len(left) else start
 
