@@ -21,7 +21,7 @@ from orion_drake import __version__
 from orion_drake.oog import ManipulationPlan, load_plan, save_plan
 from orion_drake.video import open_demo
 
-PLANNER_REVISION = 6
+PLANNER_REVISION = 7
 """Bumped whenever plan generation changes what it extracts from a video: part
 of the cache key, so a plan cached by older code is made again."""
 

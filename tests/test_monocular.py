@@ -8,6 +8,7 @@ import pytest
 
 from orion_drake.geometry import project
 from orion_drake.planning.monocular import (
+    base_ring,
     CylinderProxy,
     MonocularConfig,
     assumed_normal,
@@ -122,24 +123,33 @@ def _pose(yaw=0.0, tilt=0.0, t=(0.0, 0.0, 0.0), about=np.zeros(3)) -> np.ndarray
     return X
 
 
+@pytest.mark.parametrize("with_base", [False, True])
 @pytest.mark.parametrize("tilt_deg", [0.0, 60.0])
-def test_motion_from_tracked_pixels(tilt_deg):
-    """A lift-carry-place (turning about the vertical) and a pour (tilting
-    60 deg) seen only as pixels of keypoints on the object: the end pose
-    within 1.5 cm and 6 deg; the carry stays upright."""
+def test_motion_from_tracked_pixels(tilt_deg, with_base):
+    """A lift-carry-place (turning about the vertical) and a pour (lifted,
+    then tilted 60 deg) seen only as pixels of keypoints on the object: the
+    end pose within 1.5 cm and 6 deg; the carry stays upright. Keeping the
+    base out of the table (and a standing object untilted) changes nothing
+    where the motion stays above it."""
     X_WC = camera_looking_down()
     proxy = CylinderProxy(np.array([0.0, 0.0, 0.0]), 0.04, 0.10)
     model_W = cylinder_surface(proxy, X_WC[:3, 3], 300)[::6]
     centre = np.array([0.0, 0.0, 0.05])
     T = 40
     s = np.linspace(0, 1, T)
-    poses = [_pose(0.5 * a, np.radians(tilt_deg) * a, (0.15 * a, 0.05 * a, 0.08 * np.sin(np.pi * a)
-                                                        if tilt_deg == 0 else 0.1 * a), centre)
-             for a in s]
+    if tilt_deg == 0:
+        poses = [_pose(0.5 * a, 0.0, (0.15 * a, 0.05 * a, 0.08 * np.sin(np.pi * a)), centre) for a in s]
+    else:  # Lifted 5 cm first, then tilted while it goes on rising and moving.
+        up = np.clip(s / 0.25, 0, 1)
+        b = np.clip((s - 0.25) / 0.75, 0, 1)
+        poses = [_pose(0.5 * a, np.radians(tilt_deg) * c, (0.1 * c, 0.0, 0.05 * u + 0.05 * c), centre)
+                 for a, u, c in zip(s, up, b)]
     uv = _tracked(model_W, poses, X_WC)
     X_CW = np.linalg.inv(X_WC)
     model_C = model_W @ X_CW[:3, :3].T + X_CW[:3, 3]
-    motion_C = solve_motion(model_C, uv, np.ones(uv.shape[:2], bool), K, X_CW[:3, 2], MonocularConfig())
+    base = (base_ring(proxy) @ X_CW[:3, :3].T + X_CW[:3, 3], X_CW[:3, 3]) if with_base else None
+    motion_C = solve_motion(model_C, uv, np.ones(uv.shape[:2], bool), K, X_CW[:3, 2], MonocularConfig(),
+                            base=base)
     end_W = X_WC @ motion_C[-1] @ X_CW
     R_err = end_W[:3, :3] @ poses[-1][:3, :3].T
     angle = np.degrees(np.arccos(np.clip((np.trace(R_err) - 1) / 2, -1, 1)))
@@ -149,6 +159,38 @@ def test_motion_from_tracked_pixels(tilt_deg):
     if tilt_deg == 0:
         mid = X_WC @ motion_C[T // 2] @ X_CW
         assert np.degrees(np.arccos(np.clip(mid[2, 2], -1, 1))) < 1.0
+
+
+@pytest.mark.parametrize("drag", ["shrink", "tip"])
+def test_a_standing_object_dragged_keypoints_do_not_sink_it_into_the_table(drag):
+    """A box standing on the table whose tracked keypoints a hand drags
+    while it stays (they close in on one upper corner, as under closing
+    fingers): given its base, the pose solve keeps the base out of the table
+    (within 5 mm) and the box untilted; without it the solve sinks the box
+    along the camera's ray or tips it into the table by more than 1 cm."""
+    X_WC = camera_looking_down()
+    X_CW = np.linalg.inv(X_WC)
+    proxy = CylinderProxy(np.array([0.0, 0.05, 0.0]), 0.035, 0.12)
+    model_W = cylinder_surface(proxy, X_WC[:3, 3], 300)[::6]
+    model_C = model_W @ X_CW[:3, :3].T + X_CW[:3, 3]
+    T = 30
+    uv0 = _tracked(model_W, [np.eye(4)], X_WC)[0]
+    corner = uv0[np.argmin(uv0[:, 1] + (uv0[:, 0] if drag == "tip" else 0.0))]
+    uv = np.array([uv0 + 0.3 * a * (corner - uv0) for a in np.linspace(0, 1, T)])
+    base_C = base_ring(proxy) @ X_CW[:3, :3].T + X_CW[:3, 3]
+
+    def lowest(motion_C):
+        X_W = X_WC @ motion_C[-1] @ X_CW
+        return float((base_ring(proxy) @ X_W[:3, :3].T + X_W[:3, 3])[:, 2].min())
+
+    seen = np.ones(uv.shape[:2], bool)
+    free = solve_motion(model_C, uv, seen, K, X_CW[:3, 2], MonocularConfig())
+    kept = solve_motion(model_C, uv, seen, K, X_CW[:3, 2], MonocularConfig(),
+                        base=(base_C, X_CW[:3, 3]))
+    assert lowest(free) < -0.01
+    assert lowest(kept) > -0.005
+    end_W = X_WC @ kept[-1] @ X_CW
+    assert np.degrees(np.arccos(np.clip(end_W[2, 2], -1, 1))) < 1.0  # Standing: not tipped.
 
 
 def test_an_object_left_floating_is_set_down_on_its_support():

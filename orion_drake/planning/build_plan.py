@@ -72,6 +72,7 @@ from orion_drake.planning.keyframes import (
     velocity_signal,
 )
 from orion_drake.planning.monocular import (
+    base_ring,
     MetricLift,
     MonocularConfig,
     box_around,
@@ -679,8 +680,9 @@ def lift_without_depth(ctx: PlanContext, objects: DetectedObjects, tracks: Track
     motion = np.tile(np.eye(4), (len(proxies), ctx.demo.num_frames, 1, 1))
     for k in keyframes.moving:
         sel = kp.object_index == k
+        base_C = base_ring(proxies[k]) @ X_CW1[:3, :3].T + X_CW1[:3, 3]
         motion[k] = solve_motion(models[k], kp.uv[:, sel], kp.visible[:, sel], K, X_CW1[:3, 2],
-                                 config)
+                                 config, base=(base_C, X_CW1[:3, 3]))
     s, scale_source, scale_sigma = _scale(ctx, objects, keyframes, proxies, motion, X_WC1)
     ctx.lift = MetricLift(normal_source, normal_sigma, scale_source, scale_sigma, s)
     ctx.notes.append("RGB-only metric 3D: " + ctx.lift.describe())

@@ -112,7 +112,7 @@ class MonocularConfig:
     """Visible keypoints needed to solve an object's pose in a frame."""
     pnp_reprojection_px: float = 4.0
     """RANSAC inlier threshold of the pose solve, px."""
-    tilt_gain: float = 0.6
+    tilt_gain: float = 0.4
     """An object's motion tilts only where turning freely leaves at most
     this fraction of the median reprojection error of turning about the
     table's normal alone."""
@@ -128,6 +128,17 @@ class MonocularConfig:
     table, is refused (a jump along the ray the image hardly sees)."""
     max_turn_deg: float = 20.0
     """Likewise a solve that turns it further than this from the previous frame, deg."""
+    table_step: float = 0.005
+    """How far below the table (as a fraction of the camera's height above
+    it) the pose solve may put the lowest point of an object's base for the
+    cost of every keypoint's being off by ``pnp_reprojection_px``: nothing
+    passes through the table, so keypoints a hand drags over a standing
+    object do not sink it along the camera's ray or tip it into the table."""
+    tilt_clearance: float = 0.005
+    """An object whose base is less than this (a fraction of the camera's
+    height above the table) above the table turns about the table's normal
+    only: it is lifted before it tilts (a pour), so fingers closing on a
+    standing box do not tip it."""
     proxy_points: int = 900
     """Points sampled on each object's cylinder (its visible half)."""
     flat_height: float = 0.03
@@ -192,6 +203,13 @@ class CylinderProxy:
 
     def scaled(self, s: float) -> CylinderProxy:
         return CylinderProxy(self.centre_W * s, self.radius * s, self.height * s)
+
+
+def base_ring(proxy: CylinderProxy, count: int = 16) -> np.ndarray:
+    """(count, 3) points round the rim of the proxy's base, W (z = 0), m."""
+    a = np.linspace(0.0, 2.0 * np.pi, count, endpoint=False)
+    ring = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
+    return proxy.centre_W + proxy.radius * ring
 
 
 def _plane_hits(uv: np.ndarray, K: np.ndarray, X_WC: np.ndarray) -> np.ndarray:
@@ -372,7 +390,8 @@ def hand_scale_cue(contact_C: np.ndarray, uv: np.ndarray, proxy: CylinderProxy, 
 # ----------------------------------------------------------------------------
 
 def solve_motion(model_C0: np.ndarray, uv: np.ndarray, visible: np.ndarray, K: np.ndarray,
-                 up_C: np.ndarray, config: MonocularConfig) -> np.ndarray:
+                 up_C: np.ndarray, config: MonocularConfig,
+                 base: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """(T, 4, 4) an object's rigid motion X_C0C in the camera frame from
     frame 0 (p_C(t) = X p_C(0)), fitted frame by frame to its tracked
     keypoints (model (N, 3) in C at frame 0; uv (T, N, 2) px; visible
@@ -381,7 +400,9 @@ def solve_motion(model_C0: np.ndarray, uv: np.ndarray, visible: np.ndarray, K: n
     table's normal (``up_C``) only, unless turning freely fits the image
     markedly better (``MonocularConfig.tilt_gain``: a box tilted to pour).
     Held where too few keypoints are seen or the fit jumps
-    (``max_step``, ``max_turn_deg``)."""
+    (``max_step``, ``max_turn_deg``). ``base``: ((M, 3) points of the
+    object's base at frame 0, C; (3,) a point of the table plane, C): a pose
+    that puts the base under the table costs (``table_step``)."""
     T = uv.shape[0]
     out = np.tile(np.eye(4), (T, 1, 1))
     model = np.asarray(model_C0, float)
@@ -392,7 +413,7 @@ def solve_motion(model_C0: np.ndarray, uv: np.ndarray, visible: np.ndarray, K: n
         sel = visible[t]
         if sel.sum() < config.pnp_min_points:
             continue
-        X = _fit_pose(model[sel], uv[t, sel], K, centre, up_C, out[t - 1], config)
+        X = _fit_pose(model[sel], uv[t, sel], K, centre, up_C, out[t - 1], config, base)
         prev = out[last]
         step = np.linalg.norm(X[:3, :3] @ centre + X[:3, 3] - prev[:3, :3] @ centre - prev[:3, 3])
         turn = np.degrees(np.arccos(np.clip((np.trace(X[:3, :3] @ prev[:3, :3].T) - 1) / 2, -1, 1)))
@@ -420,26 +441,42 @@ def _rotation(rotvec: np.ndarray) -> np.ndarray:
 
 
 def _fit_pose(model: np.ndarray, uv: np.ndarray, K: np.ndarray, centre: np.ndarray,
-              up_C: np.ndarray, X0: np.ndarray, config: MonocularConfig) -> np.ndarray:
+              up_C: np.ndarray, X0: np.ndarray, config: MonocularConfig,
+              base: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The pose X_C0C fitting the keypoints best from ``X0``: turning about
-    the normal only, or freely where that fits markedly better."""
+    the normal only, or freely where that fits markedly better; with
+    ``base`` (``solve_motion``'s), kept out of the table."""
     from scipy.optimize import least_squares
 
     z0 = float((X0[:3, :3] @ centre + X0[:3, 3])[2])
-    weight = np.sqrt(len(model)) * config.pnp_reprojection_px / config.depth_step
+    each = np.sqrt(len(model)) * config.pnp_reprojection_px
+    weight = each / config.depth_step
 
     def residuals(x):
         X = _pose(x, centre, up_C, X0)
         depth_change = float((X[:3, :3] @ centre + X[:3, 3])[2]) - z0
-        return np.append((project(model @ X[:3, :3].T + X[:3, 3], K) - uv).ravel(),
-                         weight * depth_change)
+        r = np.append((project(model @ X[:3, :3].T + X[:3, 3], K) - uv).ravel(),
+                      weight * depth_change)
+        if base is None:
+            return r
+        return np.append(r, each / config.table_step * max(-_base_height(X, base, up_C), 0.0))
 
     fits = []
-    for n in (4, 6):
+    standing = base is not None and _base_height(X0, base, up_C) < config.tilt_clearance
+    for n in ((4,) if standing else (4, 6)):
         r = least_squares(residuals, np.zeros(n), loss="soft_l1", f_scale=config.pnp_reprojection_px)
         fits.append((float(np.median(np.abs(r.fun))), _pose(r.x, centre, up_C, X0)))
+    if len(fits) == 1:
+        return fits[0][1]
     (yaw_err, yaw_X), (free_err, free_X) = fits
     return free_X if free_err < config.tilt_gain * yaw_err else yaw_X
+
+
+def _base_height(X_C0C: np.ndarray, base: tuple[np.ndarray, np.ndarray], up_C: np.ndarray) -> float:
+    """How far above the table (unit scale, along ``up_C``) the lowest
+    point of an object's base (``solve_motion``'s ``base``) is at pose ``X_C0C``."""
+    points_C, table_C = base
+    return float(np.min((points_C @ X_C0C[:3, :3].T + X_C0C[:3, 3] - table_C) @ up_C))
 
 
 def scale_motion(X_C0C: np.ndarray, s: float) -> np.ndarray:
