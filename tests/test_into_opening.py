@@ -125,3 +125,46 @@ def test_an_rgbd_step_that_sets_its_target_into_the_reference_says_so(monkeypatc
                                 seen_free=None)
         step_planning.warp_step(plan, KeyframeMatch(False, 0, 0, "o0", "o1", True, "test"), scene)
         assert seen["context"].ends_inside is expected
+
+
+def test_an_rgb_step_ending_in_contact_may_set_its_target_into_the_reference(monkeypatch):
+    """The RGB case: a demo target that ends touching its reference, not
+    below its top (one view cannot tell a pot set into a vase from one set
+    on it), lets ``IntoOpening`` look for an opening in the robot's view
+    (``WarpingConfig.contact_may_be_inside``); switched off, only a target
+    that ends below the reference's top does."""
+    import dataclasses as dc
+    from types import SimpleNamespace
+
+    from orion_drake.policy import pose_warping
+    from orion_drake.policy.config import OrionPolicyConfig
+    from orion_drake.policy.matching import KeyframeMatch
+    from tests.test_plan_inputs import small_plan
+
+    monkeypatch.setattr(pose_warping, "_registered_target", lambda *a: None)
+    seen = {}
+
+    def capture(rules, S, G, context):
+        seen["context"] = context
+        return G
+
+    monkeypatch.setattr(pose_warping, "adjust_goal", capture)
+    plan = small_plan()
+    first = plan.oogs[0]
+    T = len(first.point_node("o0").trajectory_W)
+    poses = np.tile(np.eye(4), (T, 1, 1))
+    poses[:, :3, 3] = np.linspace([0.0, 0.0, 0.0], [0.2, 0.1, 0.01], T)
+    points = [dc.replace(p, poses_W=poses) if p.object_id == "o0" else p for p in first.points]
+    plan.oogs[0] = dc.replace(first, points=points)
+    assert ("o0", "o1") in plan.oogs[-1].object_contacts
+    vase = _box_walls((0.30, 0.10), 0.038, 0.10)
+    scene = SimpleNamespace(cloud=lambda pid: _pot() + [0.1, 0.0, 0.0] if pid == "o0" else vase,
+                            correspondence={"o0": 0, "o1": 1}, objects=[], depth=None,
+                            seen_free=None)
+    match = KeyframeMatch(False, 0, 0, "o0", "o1", True, "test")
+    for allowed in (True, False):
+        config = OrionPolicyConfig()
+        config.warping.contact_may_be_inside = allowed
+        pose_warping.pose_trajectory_warp(plan, match, scene, config)
+        assert seen["context"].ends_in_contact
+        assert seen["context"].ends_inside is allowed

@@ -301,6 +301,13 @@ class WarpingConfig:
     """A demo target whose bottom ends more than this (m) below its
     reference's top, over it, is set into it (``placement.IntoOpening``),
     from RGB-D and RGB-only plans alike."""
+    contact_may_be_inside: bool = True
+    """The RGB case: a demo target that ends in contact with its reference
+    may have been set into it too (one view cannot tell a pot set on a vase
+    from one set into it, its lower part hidden by the vase's front), so
+    ``placement.IntoOpening`` looks for an opening in the robot's view of
+    the reference (which keeps the goal where it finds none: a plate, a
+    coaster)."""
 
 
 @dc.dataclass

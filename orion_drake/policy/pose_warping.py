@@ -182,9 +182,10 @@ def pose_trajectory_warp(plan: ManipulationPlan, match: KeyframeMatch, scene: Sc
     ids = {step.target, step.reference}
     ends_in_contact = step.reference is not None and \
         any(set(c) == ids for c in plan.oogs[k1].object_contacts)
+    inside = ends_inside(plan, step, k1, config.warping.inside_depth) or \
+        (ends_in_contact and config.warping.contact_may_be_inside)
     context = PlacementContext(target, reference, _obstacles(scene, ids), step.release,
-                               ends_in_contact, ends_inside(plan, step, k1, config.warping.inside_depth),
-                               coarse_path=plan.lift is not None)
+                               ends_in_contact, inside, coarse_path=plan.lift is not None)
     G = adjust_goal(config.placement.rules, P[0], G, context)
     warped = warp_translation(P, P[0], G)
     weights = np.ones(warped.shape[:2])
