@@ -303,6 +303,19 @@ def test_rest_schedule_and_repeated_targets():
     assert _without_repeated_targets(k, [StepObjects(0, 0, 1), StepObjects(2, 1, 0)]) is k
 
 
+def test_the_last_keyframe_ends_a_motion_the_hand_leaving_drags_on_a_little():
+    """An object carried 150 px between keyframes 70 and 111, whose keypoints
+    the leaving hand drags 18 px back afterwards (more than the 15 px
+    threshold), rests from keyframe 111; one still travelling 60 px after
+    its last keyframe rests only from the video's last frame."""
+    from orion_drake.planning.build_plan import _rest_schedule
+
+    carry = np.r_[np.zeros(70), np.linspace(0, 150, 41), np.linspace(150, 132, 20), np.full(35, 132.0)]
+    assert _rest_schedule(carry, [70, 110], 15.0) == (70, 110)
+    going_on = np.r_[np.zeros(70), np.linspace(0, 150, 41), np.linspace(150, 210, 55)]
+    assert _rest_schedule(going_on, [70, 110], 15.0) == (70, len(going_on) - 1)
+
+
 def test_a_pour_takes_the_object_beside_it_and_a_support_does_not_move_after_a_placing():
     """RGB-only step objects: a carton tilted at a bowl's rim makes no
     contact and its lifted pose is not over the bowl: the bowl beside it in

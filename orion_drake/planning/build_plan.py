@@ -823,19 +823,28 @@ def _held_at_end(landmarks, last: np.ndarray, box, mask0: np.ndarray, rgb0: np.n
     return float((now & ~before).mean()) > skin_fraction
 
 
-def _rest_schedule(displacement: np.ndarray, frames: list[int], threshold: float) -> tuple[int, int]:
+def _rest_schedule(displacement: np.ndarray, frames: list[int], threshold: float,
+                   settled_share: float = 0.25) -> tuple[int, int]:
     """(the keyframe at which an object's last motion starts, the one from
     which it rests), from its median keypoint distance from where it started
     (``displacement`` (T,), px): it rests from the keyframe after the last
     one still more than ``threshold`` px from where it ends, and its motion
     starts at the last keyframe before that within ``threshold`` / 2 of
-    where it started; the video's first and last frames where none is."""
+    where it started; the video's first and last frames where none is. The
+    last keyframe ends the motion, though it is that far from the end, where
+    what the object still moves after it is under ``settled_share`` of its
+    motion from the start (the hand leaving drags a few of its keypoints)."""
     T = len(displacement)
     end = displacement[-1]
     away = [f for f in frames if abs(displacement[f] - end) > threshold]
     rest = min((f for f in frames if away and f > away[-1]), default=T - 1)
     before = [f for f in frames if f < rest and displacement[f] < 0.5 * threshold]
-    return (before[-1] if before else 0), rest
+    start = before[-1] if before else 0
+    last = frames[-1] if frames else T - 1
+    if rest == T - 1 and start < last and abs(end - displacement[last]) < \
+            settled_share * abs(displacement[last] - displacement[start]):
+        rest = last
+    return start, rest
 
 
 def _left_its_place(start: int, displacement: np.ndarray, threshold: float) -> int:
