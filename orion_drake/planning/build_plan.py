@@ -72,9 +72,9 @@ from orion_drake.planning.keyframes import (
     velocity_signal,
 )
 from orion_drake.planning.monocular import (
-    base_ring,
     MetricLift,
     MonocularConfig,
+    base_ring,
     box_around,
     combine_log_scales,
     cylinder_surface,

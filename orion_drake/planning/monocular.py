@@ -402,7 +402,8 @@ def solve_motion(model_C0: np.ndarray, uv: np.ndarray, visible: np.ndarray, K: n
     Held where too few keypoints are seen or the fit jumps
     (``max_step``, ``max_turn_deg``). ``base``: ((M, 3) points of the
     object's base at frame 0, C; (3,) a point of the table plane, C): a pose
-    that puts the base under the table costs (``table_step``)."""
+    that puts the base under the table costs (``table_step``), and an object
+    standing on the table does not tilt (``tilt_clearance``)."""
     T = uv.shape[0]
     out = np.tile(np.eye(4), (T, 1, 1))
     model = np.asarray(model_C0, float)
