@@ -8,10 +8,10 @@ import pytest
 
 from orion_drake.geometry import project
 from orion_drake.planning.monocular import (
-    base_ring,
     CylinderProxy,
     MonocularConfig,
     assumed_normal,
+    base_ring,
     combine_log_scales,
     cylinder_surface,
     fit_cylinder,
@@ -304,9 +304,9 @@ def test_rest_schedule_and_repeated_targets():
 
 
 def test_the_last_keyframe_ends_a_motion_the_hand_leaving_drags_on_a_little():
-    """An object carried 150 px between keyframes 70 and 111, whose keypoints
+    """An object carried 150 px between keyframes 70 and 110, whose keypoints
     the leaving hand drags 18 px back afterwards (more than the 15 px
-    threshold), rests from keyframe 111; one still travelling 60 px after
+    threshold), rests from keyframe 110; one still travelling 60 px after
     its last keyframe rests only from the video's last frame."""
     from orion_drake.planning.build_plan import _rest_schedule
 
