@@ -462,14 +462,15 @@ def _fit_pose(model: np.ndarray, uv: np.ndarray, K: np.ndarray, centre: np.ndarr
             return r
         return np.append(r, each / config.table_step * max(-_base_height(X, base, up_C), 0.0))
 
-    fits = []
-    standing = base is not None and _base_height(X0, base, up_C) < config.tilt_clearance
-    for n in ((4,) if standing else (4, 6)):
+    def fit(n: int) -> tuple[float, np.ndarray]:
+        """(the median residual, the pose) with ``n`` parameters: 4 yaw, 6 free."""
         r = least_squares(residuals, np.zeros(n), loss="soft_l1", f_scale=config.pnp_reprojection_px)
-        fits.append((float(np.median(np.abs(r.fun))), _pose(r.x, centre, up_C, X0)))
-    if len(fits) == 1:
-        return fits[0][1]
-    (yaw_err, yaw_X), (free_err, free_X) = fits
+        return float(np.median(np.abs(r.fun))), _pose(r.x, centre, up_C, X0)
+
+    yaw_err, yaw_X = fit(4)
+    if base is not None and _base_height(X0, base, up_C) < config.tilt_clearance:
+        return yaw_X  # Standing on the table: it does not tilt.
+    free_err, free_X = fit(6)
     return free_X if free_err < config.tilt_gain * yaw_err else yaw_X
 
 
