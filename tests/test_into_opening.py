@@ -168,3 +168,26 @@ def test_an_rgb_step_ending_in_contact_may_set_its_target_into_the_reference(mon
         pose_warping.pose_trajectory_warp(plan, match, scene, config)
         assert seen["context"].ends_in_contact
         assert seen["context"].ends_inside is allowed
+
+
+def test_a_straight_rib_on_a_plate_is_no_opening():
+    """A divided plate's rib (a straight wall 1.5 cm high across the top)
+    borders the places beside it on up to three of the four quarter-turns,
+    but leaves more than half a turn open: no opening beside it."""
+    from orion_drake.policy.placement import widest_gap_deg
+
+    rng = np.random.default_rng(1)
+    top = rng.uniform(-0.11, 0.11, (3000, 2))
+    top = top[np.linalg.norm(top, axis=1) < 0.11]
+    plate = np.column_stack([top, np.full(len(top), 0.013)])
+    y = np.arange(-0.09, 0.09, 0.003)
+    rib = np.column_stack([np.full(len(y), -0.04), y, np.full(len(y), 0.028)])
+    cloud = np.vstack([plate, rib])
+    rule = IntoOpening()
+    for start in ([-0.075, 0.0], [-0.005, 0.0], [-0.04, 0.08]):
+        assert find_opening(np.array(start), 0.033, cloud, rule) is None
+    # The angle test itself: a straight wall seen from beside it, and a ring.
+    assert widest_gap_deg(np.arctan2(y, 0.04)) > 180.0
+    assert widest_gap_deg(np.linspace(0, 2 * np.pi, 40, endpoint=False)) < 10.0
+    # Walls on three sides (a slot open at one end) still enclose.
+    assert widest_gap_deg(np.radians([0, 40, 80, 120, 160, 200, 240, 280])) <= rule.max_wall_gap_deg

@@ -260,6 +260,34 @@ class RegistrationConfig:
 
 
 @dc.dataclass
+class PatternHeadingConfig:
+    """Settings of ``pattern_yaw``."""
+
+    max_height: float = 0.03
+    """Objects whose points span at most this height are flat, m."""
+    inner_radius: float = 0.85
+    """The part of the footprint (a fraction of its radius) whose pattern counts."""
+    brightness_contrast: float = 0.35
+    """A point whose brightness differs from the cloud's median by more than
+    this fraction of it belongs to the pattern."""
+    chroma_contrast: float = 0.06
+    """Likewise a point whose chromaticity (r, g) is further than this from the median."""
+    min_share: float = 0.02
+    """The least share of the inner points the pattern must hold."""
+    max_share: float = 0.4
+    """The largest: more is a top of two colours, not a mark on it."""
+    yaw_step_deg: float = 2.0
+    """The sweep's step, deg."""
+    max_distance: float = 0.12
+    """The worst accepted fit: the patterns' symmetric mean nearest distance,
+    as a fraction of the footprint's radius."""
+    ambiguity_ratio: float = 1.5
+    """Another yaw at least ``separation_deg`` away must fit this many times
+    worse than the best."""
+    separation_deg: float = 30.0
+
+
+@dc.dataclass
 class WarpingConfig:
     """Choosing among registrations, and Algorithms 3 and 4."""
 
@@ -308,6 +336,9 @@ class WarpingConfig:
     ``placement.IntoOpening`` looks for an opening in the robot's view of
     the reference (which keeps the goal where it finds none: a plate, a
     coaster)."""
+    pattern_heading: PatternHeadingConfig = dc.field(default_factory=PatternHeadingConfig)
+    """The RGB case: a flat reference's heading from the pattern on its top
+    (``policy.pattern_heading``)."""
 
 
 @dc.dataclass

@@ -205,8 +205,10 @@ class IntoOpening(_Rule):
     the target's footprint (its radius plus ``clearance``) covers no
     reference point higher than ``floor_height`` above the lowest point
     there, and which reference points higher than that (walls) surround on
-    at least ``min_wall_sides`` of four sides within ``wall_band`` m; its
-    bottom is set on that floor. A goal where none is found is kept."""
+    at least ``min_wall_sides`` of four sides within ``wall_band`` m, leaving
+    no gap wider than ``max_wall_gap_deg`` (a straight wall, a plate's rib,
+    leaves one wider than half a turn); its bottom is set on that floor. A
+    goal where none is found is kept."""
 
     search: float = 0.15
     """How far from the demo's goal an opening is looked for, m."""
@@ -218,6 +220,8 @@ class IntoOpening(_Rule):
     """Walls count within this of the target's footprint, m."""
     min_wall_sides: int = 3
     """Of the four sides (quarters of the turn about the place), how many must have walls."""
+    max_wall_gap_deg: float = 160.0
+    """The widest turn about the place without a wall, deg."""
     grid_step: float = 0.003
     """Step of the grid of places tried, m."""
 
@@ -262,7 +266,8 @@ def find_opening(start_xy: np.ndarray, radius: float, reference_W: np.ndarray,
             return None
         angles = np.arctan2(R[ring, 1] - c[1], R[ring, 0] - c[0])
         sides = len(set((((angles + np.pi / 4) // (np.pi / 2)).astype(int) % 4).tolist()))
-        return floor if sides >= rule.min_wall_sides else None
+        enclosed = widest_gap_deg(angles) <= rule.max_wall_gap_deg
+        return floor if sides >= rule.min_wall_sides and enclosed else None
 
     for c in sorted(grid, key=lambda c: float(np.linalg.norm(c - start))):
         if np.linalg.norm(c - start) > rule.search:
@@ -276,6 +281,16 @@ def find_opening(start_xy: np.ndarray, radius: float, reference_W: np.ndarray,
         centre = np.mean([q for q, _ in fits], axis=0)
         return centre, float(np.median([f for _, f in fits]))
     return None
+
+
+def widest_gap_deg(angles: np.ndarray) -> float:
+    """The widest turn (deg) about a point between the directions
+    ``angles`` (rad) of the points round it; 360 with none."""
+    a = np.sort(np.mod(np.asarray(angles, float), 2 * np.pi))
+    if len(a) == 0:
+        return 360.0
+    gaps = np.diff(np.append(a, a[0] + 2 * np.pi))
+    return float(np.degrees(gaps.max()))
 
 
 # -- nothing through the support ----------------------------------------------

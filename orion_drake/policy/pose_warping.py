@@ -13,7 +13,11 @@ frames built from what both scenes show:
   the step's end, z up, x horizontal towards the target's footprint centre
   at the start. The demo target's end pose in B is its end pose in the
   robot's B: the side it was poured from or set down on is the side the
-  target comes from.
+  target comes from. A flat reference whose top bears a pattern (a
+  divided plate's rib) is turned instead by the yaw that lays the plan's
+  pattern on the observed one (``pattern_heading``), and the target's end
+  offset from its centre scaled by their sizes' ratio: the target ends in
+  the same area of it as in the video.
 - the target's start: the demo target's cloud registered onto the observed
   one, where the plan has that cloud and it registers (its heading then
   known: which end is the spout; for a lifted RGB-only plan only the
@@ -40,8 +44,10 @@ from orion_drake.policy.placement import (
     PlacementContext,
     adjust_goal,
     ends_inside,
+    footprint,
     footprint_centre,
 )
+from orion_drake.policy.pattern_heading import pattern_yaw
 from orion_drake.policy.registration import Registration, RegistrationError, register
 from orion_drake.policy.scene import SceneObservation
 from orion_drake.policy.step_planning import (
@@ -86,7 +92,8 @@ def _keypoints(points_W: np.ndarray, count: int, seed: int) -> np.ndarray:
 
 def replay_in_task_frame(poses: np.ndarray, p_t_demo: np.ndarray, p_r_demo: np.ndarray | None,
                          Q: np.ndarray, p_t: np.ndarray, p_r: np.ndarray | None,
-                         M_target: RigidTransform | None = None, min_separation: float = 0.02):
+                         M_target: RigidTransform | None = None, min_separation: float = 0.02,
+                         reference_turn: tuple[float, float] | None = None):
     """(P (T, K, 3): the keypoints ``Q`` (K, 3, robot W) moved by the demo
     motion ``poses`` (T, 4, 4, demo W) replayed from the target's start; G
     (K, 3): their goal; M: the demo-to-robot transform of the target's start).
@@ -106,7 +113,9 @@ def replay_in_task_frame(poses: np.ndarray, p_t_demo: np.ndarray, p_r_demo: np.n
     start_demo = RigidTransform(np.asarray(p_t_demo, float))
     end_demo = RigidTransform(poses[-1]) @ start_demo
     start = M @ start_demo
-    if p_r is not None and p_r_demo is not None:
+    if p_r is not None and p_r_demo is not None and reference_turn is not None:
+        end = _turned_about_reference(end_demo, p_r_demo, p_r, *reference_turn)
+    elif p_r is not None and p_r_demo is not None:
         X_B_demo = task_frame(p_r_demo, p_t_demo, min_separation)
         end = task_frame(p_r, p_t, min_separation) @ X_B_demo.inverse() @ end_demo
     else:
@@ -114,6 +123,33 @@ def replay_in_task_frame(poses: np.ndarray, p_t_demo: np.ndarray, p_r_demo: np.n
     P = np.stack([(M @ RigidTransform(X) @ M.inverse()).multiply(Q.T).T for X in poses])
     G = (end @ start.inverse()).multiply(np.asarray(Q, float).T).T
     return P, G, M
+
+
+def _turned_about_reference(X_demo: RigidTransform, p_r_demo: np.ndarray, p_r: np.ndarray,
+                            yaw: float, ratio: float) -> RigidTransform:
+    """A demo pose (demo W) carried to the robot's W: turned by ``yaw`` about
+    the demo reference's footprint centre ``p_r_demo``, which goes to the
+    observed ``p_r``, its horizontal offset from it scaled by ``ratio``."""
+    R = RotationMatrix.MakeZRotation(yaw)
+    offset = np.asarray(X_demo.translation(), float) - np.asarray(p_r_demo, float)
+    offset[:2] *= ratio
+    return RigidTransform(R @ X_demo.rotation(), np.asarray(p_r, float) + R.multiply(offset))
+
+
+def _reference_turn(plan: ManipulationPlan, step, k1: int, scene: SceneObservation,
+                    config: OrionPolicyConfig) -> tuple[float, float] | None:
+    """(yaw, size ratio) of the observed reference relative to the plan's,
+    from the pattern on a flat reference's top (``pattern_heading``); None
+    where there is none or it does not decide the heading."""
+    if step.reference is None or step.reference not in scene.correspondence:
+        return None
+    node = plan.oogs[k1].object(step.reference)
+    seen = scene.objects[scene.correspondence[step.reference]]
+    yaw = pattern_yaw(node.points_W, node.colors, seen.points_W, seen.colors,
+                      config.warping.pattern_heading)
+    if yaw is None:
+        return None
+    return yaw, footprint(seen.points_W)[1] / footprint(node.points_W)[1]
 
 
 def _seen(scene: SceneObservation, object_id: str, which: str) -> np.ndarray:
@@ -158,7 +194,8 @@ def pose_trajectory_warp(plan: ManipulationPlan, match: KeyframeMatch, scene: Sc
                          registrations: dict | None = None) -> WarpedStep:
     """The matched step warped as the paper's RGB case does (module
     docstring); ``registrations`` (the policy's earlier registrations) is
-    not used: the reference is not registered."""
+    not used: the reference is not registered (a flat one is turned by its
+    pattern)."""
     config = config or OrionPolicyConfig()
     if match.step is None:
         raise StepFailure(f"no step to warp: {match.reason}", FailureKind.NO_STEP)
@@ -177,8 +214,9 @@ def pose_trajectory_warp(plan: ManipulationPlan, match: KeyframeMatch, scene: Sc
     M_target = _registered_target(plan, step, k0, scene, config)
     if M_target is not None and plan.lift is not None:
         M_target = centred_on(M_target, p_t_demo, p_t)
+    turn = _reference_turn(plan, step, k1, scene, config) if plan.lift is not None else None
     P, G, M = replay_in_task_frame(poses, p_t_demo, p_r_demo, Q, p_t, p_r, M_target,
-                                   config.warping.task_frame_min_separation)
+                                   config.warping.task_frame_min_separation, turn)
     ids = {step.target, step.reference}
     ends_in_contact = step.reference is not None and \
         any(set(c) == ids for c in plan.oogs[k1].object_contacts)
@@ -189,7 +227,8 @@ def pose_trajectory_warp(plan: ManipulationPlan, match: KeyframeMatch, scene: Sc
     G = adjust_goal(config.placement.rules, P[0], G, context)
     warped = warp_translation(P, P[0], G)
     weights = np.ones(warped.shape[:2])
-    method = ("task-frame" if M_target is None else "registered") + " start, reference-frame goal"
+    method = ("task-frame" if M_target is None else "registered") + " start, " + \
+        ("goal by the reference's pattern" if turn is not None else "reference-frame goal")
     reg_t = _fixed_registration(M, method)
     return WarpedStep(step, warped, weights, reg_t, None, None, target, target, {},
                       None, scene.seen_free if scene.depth is not None else None, step.release,
