@@ -316,6 +316,28 @@ def test_the_last_keyframe_ends_a_motion_the_hand_leaving_drags_on_a_little():
     assert _rest_schedule(going_on, [70, 110], 15.0) == (70, len(going_on) - 1)
 
 
+def test_a_skin_coloured_object_still_held_at_the_end_is_seen_held():
+    """Without hand landmarks: an orange carton (it passes the skin test)
+    held in a skin-coloured hand in the video's last frame is held; moved
+    there alone (its own colours new in the box, no hand) it is not."""
+    from orion_drake.perception.hands import skin_mask
+    from orion_drake.planning.build_plan import _held_at_end
+
+    table, orange, hand = (120, 125, 135), (200, 130, 60), (225, 170, 135)
+    rgb0 = np.full((120, 160, 3), table, np.uint8)
+    rgb0[40:80, 20:45] = orange
+    mask0 = np.all(rgb0 == orange, axis=2)
+    assert skin_mask(rgb0)[mask0].mean() > 0.3 and skin_mask(np.array([[hand]], np.uint8))[0, 0]
+    box = (85, 30, 140, 95)  # Where the carton is at the end (padded).
+    alone = np.full_like(rgb0, table)
+    alone[45:80, 100:125] = orange
+    held = alone.copy()
+    held[40:70, 92:132] = hand
+    held[70:80, 100:125] = orange
+    assert _held_at_end(None, held, box, mask0, rgb0)
+    assert not _held_at_end(None, alone, box, mask0, rgb0)
+
+
 def test_a_pour_takes_the_object_beside_it_and_a_support_does_not_move_after_a_placing():
     """RGB-only step objects: a carton tilted at a bowl's rim makes no
     contact and its lifted pose is not over the bowl: the bowl beside it in

@@ -97,6 +97,30 @@ def test_a_stack_is_split_by_colour():
     assert len(split_merged([block], 2)) == 1
 
 
+def test_a_can_s_white_top_and_label_are_not_the_white_plate_s():
+    """A yellow can with a white label band and a white top stands on a white
+    plate, seen as one cluster: the colour split gives the can's white parts
+    (standing over the plate's top, next to the yellow) to the can."""
+    rng = np.random.default_rng(2)
+    r, a = np.sqrt(rng.uniform(0, 1, 2000)) * 0.11, rng.uniform(0, 2 * np.pi, 2000)
+    plate = np.c_[r * np.cos(a), r * np.sin(a), rng.uniform(0.012, 0.014, 2000)]
+    side, _ = _can_side(rng, n=600, radius=0.033, height=0.11)
+    side[:, 2] += 0.013
+    band = (side[:, 2] > 0.05) & (side[:, 2] < 0.08)
+    rt, at = np.sqrt(rng.uniform(0, 1, 200)) * 0.033, rng.uniform(0, 2 * np.pi, 200)
+    top = np.c_[rt * np.cos(at), rt * np.sin(at), np.full(200, 0.123)]
+    centre = np.array([0.04, 0.0, 0.0])
+    points = np.vstack([plate, side + centre, top + centre])
+    white, yellow = [0.92, 0.92, 0.92], [0.85, 0.7, 0.15]
+    colours = np.vstack([np.tile(white, (2000, 1)), np.where(band[:, None], white, yellow),
+                         np.tile(white, (200, 1))])
+    parts = split_merged([ObservedObject(points, colours, None)], 2)
+    assert len(parts) == 2
+    can, plate_part = sorted(parts, key=lambda o: -np.percentile(o.points_W[:, 2], 90))
+    assert np.percentile(plate_part.points_W[:, 2], 99.5) < 0.02  # Nothing of the can.
+    assert len(can.points_W) == 800  # Its side, its band and its top.
+
+
 def _box_surface(rng, lo, hi, n):
     return rng.uniform(lo, hi, (n, 3))
 

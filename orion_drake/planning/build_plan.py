@@ -76,6 +76,7 @@ from orion_drake.planning.monocular import (
     MonocularConfig,
     base_ring,
     box_around,
+    colour_likelihood,
     combine_log_scales,
     cylinder_surface,
     fit_cylinder,
@@ -802,12 +803,14 @@ def _lifted(ctx: PlanContext, objects: DetectedObjects, tracks: Tracks, keyframe
 
 
 def _held_at_end(landmarks, last: np.ndarray, box, mask0: np.ndarray, rgb0: np.ndarray,
-                 skin_fraction: float = 0.15) -> bool:
+                 skin_fraction: float = 0.1, own_ratio: float = 2.0) -> bool:
     """Whether the hand still holds an object in the video's last frame
     (pouring): the hand landmarks' contact point within the object's box
     (``box``, px, as ``_rest_boxes`` pads them, the padding left out), or,
     without landmarks, more than ``skin_fraction`` of the box skin that was
-    not skin in the first frame (unless the object itself is skin-coloured)."""
+    not skin in the first frame and is not of the object's own colours
+    (``monocular.colour_likelihood`` under ``own_ratio``: an orange box
+    passes the skin test)."""
     if box is None:
         return False
     x0, y0, x1, y1 = box
@@ -816,11 +819,11 @@ def _held_at_end(landmarks, last: np.ndarray, box, mask0: np.ndarray, rgb0: np.n
         du, dv = 0.115 * (x1 - x0), 0.115 * (y1 - y0)
         u, v = landmarks.contact_uv()
         return bool(x0 + du <= u <= x1 - du and y0 + dv <= v <= y1 - dv)
-    if skin_mask(rgb0)[mask0].mean() >= 0.3:
-        return False
-    # Skin that was not there in the first frame (a wooden table passes the skin test).
+    # Skin that was not there in the first frame (a wooden table passes the
+    # skin test), nor the object's colours (moved into the box).
     now, before = (skin_mask(img[y0:y1 + 1, x0:x1 + 1]) for img in (last, rgb0))
-    return float((now & ~before).mean()) > skin_fraction
+    own = colour_likelihood(last[y0:y1 + 1, x0:x1 + 1], mask0, rgb0) >= own_ratio
+    return float((now & ~before & ~own).mean()) > skin_fraction
 
 
 def _rest_schedule(displacement: np.ndarray, frames: list[int], threshold: float,

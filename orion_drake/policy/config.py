@@ -58,6 +58,9 @@ class PerceptionConfig:
     min_part_offset: float = 0.02
     """The two parts of a colour split whose horizontal centres are nearer
     than this (m) and whose heights overlap are one object's colours."""
+    support_overhang: float = 0.01
+    """Points of a colour split's lower part this far (m) above its top and
+    within this of the other part (horizontally) belong to the other part."""
     support_split_levels: list[float] = dc.field(default_factory=lambda: [0.5, 0.7])
     """Fractions of a cluster's height above which its points are taken for an
     object standing on the rest."""

@@ -45,7 +45,7 @@ from orion_drake.policy.config import (
     RegistrationConfig,
 )
 from orion_drake.policy.grasping import GraspError, plan_grasp
-from orion_drake.policy.placement import footprint_centre
+from orion_drake.policy.placement import footprint_centre, support_height
 from orion_drake.policy.registration import (
     RegistrationError,
     handle_point,
@@ -454,7 +454,8 @@ def _colour_split(obj: ObservedObject, config: PerceptionConfig) -> list[np.ndar
     or parts no two objects could be: one a shell raised off the table and
     less than ``config.min_part_height`` tall, such as a can's lid or a box's
     top face in a colour of its own; or the two interleaved, such as a
-    label's colours)."""
+    label's colours). The support's points standing over the other part
+    are the other's (``_over_the_other``)."""
     chroma = chromaticity(obj.colors)
     labels = _two_means(chroma)
     parts = [labels == k for k in (0, 1)]
@@ -466,7 +467,44 @@ def _colour_split(obj: ObservedObject, config: PerceptionConfig) -> list[np.ndar
     if any(_is_shell(obj.points_W[m, 2], config) for m in parts) or \
             _interleaved(obj.points_W[parts[0]], obj.points_W[parts[1]], config):
         return None
-    return parts
+    return _over_the_other(obj.points_W, parts, config)
+
+
+def _over_the_other(points: np.ndarray, parts: list[np.ndarray], config: PerceptionConfig
+                    ) -> list[np.ndarray]:
+    """A colour split's two masks with the lower part's points that stand
+    more than ``config.support_overhang`` above its top, within
+    ``config.support_overhang`` (horizontally) of the other part, given to
+    the other: the white top and label of a can standing on a white plate
+    are the can's, not the plate's. The lower part is the one of the lower
+    90th height percentile; its top is the highest surface of its points
+    away from the other part (``placement.support_height``); what is given
+    over grows from the other part through the raised points next to it."""
+    tops = [float(np.percentile(points[m, 2], 90)) for m in parts]
+    low, high = (0, 1) if tops[0] <= tops[1] else (1, 0)
+    lower = np.flatnonzero(parts[low])
+    d, _ = cKDTree(points[parts[high], :2]).query(points[lower, :2], k=1)
+    away = lower[d > config.support_overhang]
+    if len(away) < config.min_split_points:
+        return parts
+    top = support_height(points[away, 2])
+    raised = lower[points[lower, 2] > top + config.support_overhang]
+    taken = np.zeros(len(raised), bool)
+    grown = points[parts[high], :2]
+    while len(grown) and not taken.all():
+        d, _ = cKDTree(grown).query(points[raised[~taken], :2], k=1)
+        near = np.flatnonzero(~taken)[d < config.support_overhang]
+        if len(near) == 0:
+            break
+        taken[near] = True
+        grown = points[raised[near], :2]
+    moved = raised[taken]
+    if len(moved) == 0 or int(parts[low].sum()) - len(moved) < config.min_split_points:
+        return parts
+    out = [m.copy() for m in parts]
+    out[low][moved] = False
+    out[high][moved] = True
+    return out
 
 
 def _interleaved(a: np.ndarray, b: np.ndarray, config: PerceptionConfig) -> bool:
