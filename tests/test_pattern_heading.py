@@ -82,3 +82,26 @@ def test_the_goal_is_carried_about_the_reference_by_its_turn():
     expected = p_r + [0.0, 0.9 * 0.05, 0.02]
     assert np.allclose(goal_of_start[:2], expected[:2], atol=0.012)
     assert np.allclose(P[0], Q)
+
+
+def test_without_a_pattern_the_reference_s_frame_turns_and_its_size_scales_the_offset():
+    """No pattern (yaw None): the goal is carried in the reference's frame
+    (x towards the target's start) as without the turn; the size ratio
+    scales the end's horizontal offset from the reference's centre."""
+    p_r_demo, p_r = np.array([0.2, 0.0, 0.0]), np.array([0.6, 0.3, 0.0])
+    p_t_demo, p_t = np.array([0.0, 0.0, 0.0]), np.array([0.6, 0.0, 0.0])
+    end = RigidTransform([0.2, 0.04, 0.02])  # 4 cm beside the demo reference's centre.
+    poses = np.stack([np.eye(4), end.GetAsMatrix4()])
+    Q = p_t + np.array([[0.01, 0.0, 0.05], [-0.01, 0.0, 0.05], [0.0, 0.01, 0.02]])
+    _, G_plain, _ = replay_in_task_frame(poses, p_t_demo, p_r_demo, Q, p_t, p_r)
+    _, G_same, _ = replay_in_task_frame(poses, p_t_demo, p_r_demo, Q, p_t, p_r,
+                                        reference_turn=(None, 1.0))
+    _, G_half, _ = replay_in_task_frame(poses, p_t_demo, p_r_demo, Q, p_t, p_r,
+                                        reference_turn=(None, 0.5))
+    assert np.allclose(G_plain, G_same)
+    # The demo's frame B has x along -x (towards the target), so +y of the
+    # demo is -y in B; the robot's B has x along -y: the offset goes to -x.
+    offset = G_plain.mean(axis=0)[:2] - Q.mean(axis=0)[:2] + p_t[:2] - p_r[:2]
+    assert np.allclose(offset, [-0.04, 0.0], atol=1e-9)
+    half = G_half.mean(axis=0)[:2] - Q.mean(axis=0)[:2] + p_t[:2] - p_r[:2]
+    assert np.allclose(half, 0.5 * offset, atol=1e-9)

@@ -339,6 +339,11 @@ class WarpingConfig:
     ``placement.IntoOpening`` looks for an opening in the robot's view of
     the reference (which keeps the goal where it finds none: a plate, a
     coaster)."""
+    scale_by_reference: bool = True
+    """The RGB case: the target's end offset from the reference's centre is
+    scaled by the ratio of the reference's footprint as the robot sees it
+    to the plan's (an RGB-only plan's scale is an estimate; the robot's
+    view is metric: the reference's measured size fixes it)."""
     pattern_heading: PatternHeadingConfig = dc.field(default_factory=PatternHeadingConfig)
     """The RGB case: a flat reference's heading from the pattern on its top
     (``policy.pattern_heading``)."""

@@ -93,7 +93,7 @@ def _keypoints(points_W: np.ndarray, count: int, seed: int) -> np.ndarray:
 def replay_in_task_frame(poses: np.ndarray, p_t_demo: np.ndarray, p_r_demo: np.ndarray | None,
                          Q: np.ndarray, p_t: np.ndarray, p_r: np.ndarray | None,
                          M_target: RigidTransform | None = None, min_separation: float = 0.02,
-                         reference_turn: tuple[float, float] | None = None):
+                         reference_turn: tuple[float | None, float] | None = None):
     """(P (T, K, 3): the keypoints ``Q`` (K, 3, robot W) moved by the demo
     motion ``poses`` (T, 4, 4, demo W) replayed from the target's start; G
     (K, 3): their goal; M: the demo-to-robot transform of the target's start).
@@ -107,17 +107,23 @@ def replay_in_task_frame(poses: np.ndarray, p_t_demo: np.ndarray, p_r_demo: np.n
     target relative to the reference, carried in the reference's frame
     (origin at its footprint centre, x towards the target's start); without
     a reference, the demo's end moved with the target's start.
-    ``min_separation``: as ``task_frame``'s."""
+    ``min_separation``: as ``task_frame``'s. ``reference_turn``: (yaw, rad,
+    or None; size ratio) of the observed reference to the demo's: the yaw
+    where its pattern gives it (``pattern_heading``), which then turns the
+    demo reference onto the observed footprint centre in place of the
+    reference's frame; the target's end offset from the reference's centre
+    scaled by the ratio."""
     M = M_target if M_target is not None else \
         task_frame(p_t, p_r, min_separation) @ task_frame(p_t_demo, p_r_demo, min_separation).inverse()
     start_demo = RigidTransform(np.asarray(p_t_demo, float))
     end_demo = RigidTransform(poses[-1]) @ start_demo
     start = M @ start_demo
-    if p_r is not None and p_r_demo is not None and reference_turn is not None:
-        end = _turned_about_reference(end_demo, p_r_demo, p_r, *reference_turn)
-    elif p_r is not None and p_r_demo is not None:
-        X_B_demo = task_frame(p_r_demo, p_t_demo, min_separation)
-        end = task_frame(p_r, p_t, min_separation) @ X_B_demo.inverse() @ end_demo
+    if p_r is not None and p_r_demo is not None:
+        yaw, ratio = reference_turn if reference_turn is not None else (None, 1.0)
+        if yaw is None:  # The reference's frame: x towards the target's start.
+            yaw = _heading(task_frame(p_r, p_t, min_separation)) - \
+                _heading(task_frame(p_r_demo, p_t_demo, min_separation))
+        end = _turned_about_reference(end_demo, p_r_demo, p_r, yaw, ratio)
     else:
         end = M @ end_demo
     P = np.stack([(M @ RigidTransform(X) @ M.inverse()).multiply(Q.T).T for X in poses])
@@ -136,20 +142,29 @@ def _turned_about_reference(X_demo: RigidTransform, p_r_demo: np.ndarray, p_r: n
     return RigidTransform(R @ X_demo.rotation(), np.asarray(p_r, float) + R.multiply(offset))
 
 
+def _heading(X: RigidTransform) -> float:
+    """The yaw (rad) of a frame's x axis."""
+    x = X.rotation().matrix()[:, 0]
+    return float(np.arctan2(x[1], x[0]))
+
+
 def _reference_turn(plan: ManipulationPlan, step, k1: int, scene: SceneObservation,
-                    config: OrionPolicyConfig) -> tuple[float, float] | None:
-    """(yaw, size ratio) of the observed reference relative to the plan's,
-    from the pattern on a flat reference's top (``pattern_heading``); None
-    where there is none or it does not decide the heading."""
+                    config: OrionPolicyConfig) -> tuple[float | None, float] | None:
+    """(yaw or None, size ratio) of the observed reference relative to the
+    plan's: the yaw from the pattern on a flat reference's top
+    (``pattern_heading``; None where there is none or it does not decide);
+    the ratio of their footprints' radii where
+    ``WarpingConfig.scale_by_reference`` (the robot's view is metric, the
+    plan's scale an estimate), else 1. None without a seen reference."""
     if step.reference is None or step.reference not in scene.correspondence:
         return None
     node = plan.oogs[k1].object(step.reference)
     seen = scene.objects[scene.correspondence[step.reference]]
     yaw = pattern_yaw(node.points_W, node.colors, seen.points_W, seen.colors,
                       config.warping.pattern_heading)
-    if yaw is None:
-        return None
-    return yaw, footprint(seen.points_W)[1] / footprint(node.points_W)[1]
+    ratio = footprint(seen.points_W)[1] / footprint(node.points_W)[1] \
+        if config.warping.scale_by_reference else 1.0
+    return yaw, float(ratio)
 
 
 def _seen(scene: SceneObservation, object_id: str, which: str) -> np.ndarray:
@@ -228,7 +243,8 @@ def pose_trajectory_warp(plan: ManipulationPlan, match: KeyframeMatch, scene: Sc
     warped = warp_translation(P, P[0], G)
     weights = np.ones(warped.shape[:2])
     method = ("task-frame" if M_target is None else "registered") + " start, " + \
-        ("goal by the reference's pattern" if turn is not None else "reference-frame goal")
+        ("goal by the reference's pattern" if turn is not None and turn[0] is not None
+         else "reference-frame goal")
     reg_t = _fixed_registration(M, method)
     return WarpedStep(step, warped, weights, reg_t, None, None, target, target, {},
                       None, scene.seen_free if scene.depth is not None else None, step.release,
