@@ -69,6 +69,14 @@ def footprint_centre(points_W: np.ndarray) -> np.ndarray:
     return np.array([*footprint(points_W)[0], 0.0])
 
 
+def ends_touching(plan, step, k1: int) -> bool:
+    """Whether the step's target touches its reference at the step's end
+    keyframe (``k1``): a contact of the two in that keyframe's OOG."""
+    ids = {step.target, step.reference}
+    return step.reference is not None and \
+        any(set(c) == ids for c in plan.oogs[k1].object_contacts)
+
+
 def ends_inside(plan, step, k1: int, depth: float) -> bool:
     """Whether the demo sets the step's target into its reference (``plan``:
     a ``ManipulationPlan``, ``step`` one of its steps): at the step's end

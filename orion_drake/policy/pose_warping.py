@@ -44,6 +44,7 @@ from orion_drake.policy.placement import (
     PlacementContext,
     adjust_goal,
     ends_inside,
+    ends_touching,
     footprint,
     footprint_centre,
 )
@@ -233,8 +234,7 @@ def pose_trajectory_warp(plan: ManipulationPlan, match: KeyframeMatch, scene: Sc
     P, G, M = replay_in_task_frame(poses, p_t_demo, p_r_demo, Q, p_t, p_r, M_target,
                                    config.warping.task_frame_min_separation, turn)
     ids = {step.target, step.reference}
-    ends_in_contact = step.reference is not None and \
-        any(set(c) == ids for c in plan.oogs[k1].object_contacts)
+    ends_in_contact = ends_touching(plan, step, k1)
     inside = ends_inside(plan, step, k1, config.warping.inside_depth) or \
         (ends_in_contact and config.warping.contact_may_be_inside)
     context = PlacementContext(target, reference, _obstacles(scene, ids), step.release,

@@ -41,6 +41,7 @@ from orion_drake.policy.placement import (
     adjust_carry,
     adjust_goal,
     ends_inside,
+    ends_touching,
     tilt_deg,
     yaw_part,
 )
@@ -306,7 +307,7 @@ def warp_step(plan: ManipulationPlan, match: KeyframeMatch, scene: SceneObservat
     context = PlacementContext(
         scene.cloud(step.target), scene.cloud(step.reference) if reg_r is not None else None,
         _obstacles(scene, ids), step.release,
-        reg_r is not None and any(set(c) == ids for c in plan.oogs[k1].object_contacts),
+        reg_r is not None and ends_touching(plan, step, k1),
         reg_r is not None and ends_inside(plan, step, k1, config.warping.inside_depth))
     S = reg_t.apply(P[0])
     G = reg_r.apply(P[-1]) if reg_r is not None else reg_t.apply(P[-1])
