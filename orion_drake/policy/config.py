@@ -288,6 +288,7 @@ class PatternHeadingConfig:
     """Another yaw at least ``separation_deg`` away must fit this many times
     worse than the best."""
     separation_deg: float = 30.0
+    """How far (deg) a yaw must be from the best to count as another."""
 
 
 @dc.dataclass

@@ -15,9 +15,10 @@ frames built from what both scenes show:
   robot's B: the side it was poured from or set down on is the side the
   target comes from. A flat reference whose top bears a pattern (a
   divided plate's rib) is turned instead by the yaw that lays the plan's
-  pattern on the observed one (``pattern_heading``), and the target's end
-  offset from its centre scaled by their sizes' ratio: the target ends in
-  the same area of it as in the video.
+  pattern on the observed one (``pattern_heading``): the target ends in
+  the same area of it as in the video. Either way the target's end offset
+  from the reference's centre is scaled by the ratio of the reference's
+  observed size to the plan's (``WarpingConfig.scale_by_reference``).
 - the target's start: the demo target's cloud registered onto the observed
   one, where the plan has that cloud and it registers (its heading then
   known: which end is the spout; for a lifted RGB-only plan only the
@@ -49,7 +50,7 @@ from orion_drake.policy.placement import (
     footprint_centre,
 )
 from orion_drake.policy.pattern_heading import pattern_yaw
-from orion_drake.policy.registration import Registration, RegistrationError, register
+from orion_drake.policy.registration import Registration, RegistrationError, register, yaw_of
 from orion_drake.policy.scene import SceneObservation
 from orion_drake.policy.step_planning import (
     WarpedStep,
@@ -122,8 +123,8 @@ def replay_in_task_frame(poses: np.ndarray, p_t_demo: np.ndarray, p_r_demo: np.n
     if p_r is not None and p_r_demo is not None:
         yaw, ratio = reference_turn if reference_turn is not None else (None, 1.0)
         if yaw is None:  # The reference's frame: x towards the target's start.
-            yaw = _heading(task_frame(p_r, p_t, min_separation)) - \
-                _heading(task_frame(p_r_demo, p_t_demo, min_separation))
+            yaw = yaw_of(task_frame(p_r, p_t, min_separation)) - \
+                yaw_of(task_frame(p_r_demo, p_t_demo, min_separation))
         end = _turned_about_reference(end_demo, p_r_demo, p_r, yaw, ratio)
     else:
         end = M @ end_demo
@@ -141,12 +142,6 @@ def _turned_about_reference(X_demo: RigidTransform, p_r_demo: np.ndarray, p_r: n
     offset = np.asarray(X_demo.translation(), float) - np.asarray(p_r_demo, float)
     offset[:2] *= ratio
     return RigidTransform(R @ X_demo.rotation(), np.asarray(p_r, float) + R.multiply(offset))
-
-
-def _heading(X: RigidTransform) -> float:
-    """The yaw (rad) of a frame's x axis."""
-    x = X.rotation().matrix()[:, 0]
-    return float(np.arctan2(x[1], x[0]))
 
 
 def _reference_turn(plan: ManipulationPlan, step, k1: int, scene: SceneObservation,
